@@ -1,0 +1,66 @@
+# Tests: one gtest executable per module, plus the support library every test
+# links (the allocation guard). Timing is never asserted here: see tests/bench/.
+
+if(HC_GTEST_FROM_SOURCE)
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+  add_subdirectory(/usr/src/googletest ${PROJECT_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+  add_library(GTest::gtest ALIAS gtest)
+  add_library(GTest::gtest_main ALIAS gtest_main)
+else()
+  find_package(GTest REQUIRED)
+endif()
+include(GoogleTest)
+
+find_package(Eigen3 3.3 QUIET NO_MODULE)
+
+# Object library: the malloc/new replacements must be in every test executable.
+add_library(hc_test_support OBJECT support/alloc_guard.cpp)
+target_include_directories(hc_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(hc_test_support PRIVATE hc_warnings)
+if(Eigen3_FOUND)
+  target_link_libraries(hc_test_support PUBLIC Eigen3::Eigen)
+  target_compile_definitions(hc_test_support PUBLIC EIGEN_RUNTIME_NO_MALLOC HC_HAVE_EIGEN=1)
+endif()
+
+# hc_add_test(NAME SOURCES ... DEPS ...)
+function(hc_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_DEPS} hc_test_support GTest::gtest_main hc_warnings
+                                        Threads::Threads)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 300)
+endfunction()
+
+hc_add_test(hc_rt_tests
+  SOURCES rt/status_test.cpp rt/fixed_vector_test.cpp rt/spsc_ring_test.cpp
+          rt/triple_buffer_test.cpp rt/histogram_test.cpp rt/event_ring_test.cpp
+          rt/executor_test.cpp rt/deadline_monitor_test.cpp rt/rt_setup_test.cpp
+          support/alloc_guard_test.cpp
+  DEPS hc::rt)
+
+if(HC_WITH_LIBCCD)
+  find_package(ccd REQUIRED)
+  hc_add_test(hc_support_ccd_tests SOURCES support/alloc_guard_ccd_test.cpp DEPS ccd)
+endif()
+
+if(HC_BUILD_APPS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/apps/CMakeLists.txt)
+  add_subdirectory(apps)
+endif()
+
+if(HC_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# find_package(haptic_coupling) from an installed tree, as a user's project would.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME install.consumer_project
+           COMMAND ${CMAKE_COMMAND} -DHC_BUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DHC_CONSUMER_SRC=${CMAKE_CURRENT_SOURCE_DIR}/install/consumer
+                   -DHC_WORK_DIR=${PROJECT_BINARY_DIR}/install-test
+                   -DHC_GENERATOR=${CMAKE_GENERATOR}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
+  set_tests_properties(install.consumer_project PROPERTIES TIMEOUT 300)
+endif()
