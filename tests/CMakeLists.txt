@@ -5,8 +5,10 @@ if(HC_GTEST_FROM_SOURCE)
   set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
   set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
   add_subdirectory(/usr/src/googletest ${PROJECT_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
-  add_library(GTest::gtest ALIAS gtest)
-  add_library(GTest::gtest_main ALIAS gtest_main)
+  if(NOT TARGET GTest::gtest_main)
+    add_library(GTest::gtest ALIAS gtest)
+    add_library(GTest::gtest_main ALIAS gtest_main)
+  endif()
 else()
   find_package(GTest REQUIRED)
 endif()
@@ -61,6 +63,8 @@ if(NOT CMAKE_CROSSCOMPILING)
                    -DHC_CONSUMER_SRC=${CMAKE_CURRENT_SOURCE_DIR}/install/consumer
                    -DHC_WORK_DIR=${PROJECT_BINARY_DIR}/install-test
                    -DHC_GENERATOR=${CMAKE_GENERATOR}
+                   "-DHC_CXX_FLAGS=${CMAKE_CXX_FLAGS}"
+                   "-DHC_LINKER_FLAGS=${CMAKE_EXE_LINKER_FLAGS}"
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
   set_tests_properties(install.consumer_project PROPERTIES TIMEOUT 300)
 endif()

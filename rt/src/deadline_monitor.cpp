@@ -30,18 +30,19 @@ std::string us(std::int64_t ns) {
 Expected<DeadlineMonitorModel> DeadlineMonitorModel::create(const DeadlineMonitorConfig& c) {
   const std::string where = "deadline monitor: ";
   if (c.cycle_budget_ns <= 0) {
-    return fail(StatusCode::kInvalidArgument,
-                where + "cycle_budget_ns must be > 0 (got " + std::to_string(c.cycle_budget_ns) + ")");
+    return fail(StatusCode::kInvalidArgument, where + "cycle_budget_ns must be > 0 (got " +
+                                                  std::to_string(c.cycle_budget_ns) + ")");
   }
   if (c.hard_limit_ns < 0 || (c.hard_limit_ns > 0 && c.hard_limit_ns < c.cycle_budget_ns)) {
     return fail(StatusCode::kInvalidArgument,
                 where + "hard_limit_ns (" + us(c.hard_limit_ns) +
-                    ") must be 0 (off) or at least the cycle budget (" + us(c.cycle_budget_ns) + ")");
+                    ") must be 0 (off) or at least the cycle budget (" + us(c.cycle_budget_ns) +
+                    ")");
   }
   if (c.phases.size() > kMaxPhases) {
-    return fail(StatusCode::kCapacityExceeded,
-                where + std::to_string(c.phases.size()) + " phases given, at most kMaxPhases = " +
-                    std::to_string(kMaxPhases) + " are supported");
+    return fail(StatusCode::kCapacityExceeded, where + std::to_string(c.phases.size()) +
+                                                   " phases given, at most kMaxPhases = " +
+                                                   std::to_string(kMaxPhases) + " are supported");
   }
   DeadlineMonitorModel m;
   m.cycle_budget_ns_ = c.cycle_budget_ns;
@@ -146,7 +147,8 @@ Status endPhase(const DeadlineMonitorModel& model, DeadlineMonitorData& data, st
     data.phase_consecutive[phase] = 0;
   }
   if (data.in_cycle) checkHardLimit(model, data, now_ns - data.cycle_start_ns, now_ns, events);
-  if (data.safe_state_requested) return {StatusCode::kSafeState, "deadline monitor requests the safe state"};
+  if (data.safe_state_requested)
+    return {StatusCode::kSafeState, "deadline monitor requests the safe state"};
   if (phase_overrun) return {StatusCode::kOverrun, "phase exceeded its budget"};
   return Status::ok();
 }
@@ -212,17 +214,16 @@ void clearSafeStateRequest(DeadlineMonitorData& data) noexcept {
 }
 
 std::string monitorReportJson(const DeadlineMonitorModel& model, const DeadlineMonitorData& data) {
-  std::string out = "{\"cycle\":" + data.cycle_hist.toJson() +
-                    ",\"cycles\":" + std::to_string(data.cycles) +
-                    ",\"cycle_overruns\":" + std::to_string(data.cycle_overruns) +
-                    ",\"max_consecutive_overruns\":" + std::to_string(data.max_consecutive_seen) +
-                    ",\"safe_state_requests\":" + std::to_string(data.safe_state_requests) +
-                    ",\"safe_state_reason\":\"" + safeStateReasonName(data.safe_state_reason) +
-                    "\",\"phases\":[";
+  std::string out =
+      "{\"cycle\":" + data.cycle_hist.toJson() + ",\"cycles\":" + std::to_string(data.cycles) +
+      ",\"cycle_overruns\":" + std::to_string(data.cycle_overruns) +
+      ",\"max_consecutive_overruns\":" + std::to_string(data.max_consecutive_seen) +
+      ",\"safe_state_requests\":" + std::to_string(data.safe_state_requests) +
+      ",\"safe_state_reason\":\"" + safeStateReasonName(data.safe_state_reason) + "\",\"phases\":[";
   for (std::size_t i = 0; i < model.phaseCount(); ++i) {
     if (i) out += ',';
-    out += "{\"name\":\"" + std::string(model.phaseName(i)) +
-           "\",\"budget_us\":" + std::to_string(static_cast<double>(model.phaseBudgetNs(i)) * 1e-3) +
+    out += "{\"name\":\"" + std::string(model.phaseName(i)) + "\",\"budget_us\":" +
+           std::to_string(static_cast<double>(model.phaseBudgetNs(i)) * 1e-3) +
            ",\"overruns\":" + std::to_string(data.phase_overruns[i]) +
            ",\"time\":" + data.phase_hist[i].toJson() + "}";
   }

@@ -109,11 +109,12 @@ std::string RtReport::summary() const {
     s += it.applied ? "  ok  " : "  NO  ";
     s += it.name + ": " + it.detail + "\n";
   }
-  s += std::string("  --  kernel: ") + (preempt_rt ? "PREEMPT_RT" : "not PREEMPT_RT") +
-       ", sched_rt_runtime_us = " +
-       (rt_runtime_us == -2 ? std::string("unknown") : std::to_string(rt_runtime_us)) +
-       (rt_runtime_us >= 0 ? " (RT throttling on: a runaway RT thread is paused each second)" : "") +
-       "\n";
+  s +=
+      std::string("  --  kernel: ") + (preempt_rt ? "PREEMPT_RT" : "not PREEMPT_RT") +
+      ", sched_rt_runtime_us = " +
+      (rt_runtime_us == -2 ? std::string("unknown") : std::to_string(rt_runtime_us)) +
+      (rt_runtime_us >= 0 ? " (RT throttling on: a runaway RT thread is paused each second)" : "") +
+      "\n";
   return s;
 }
 
@@ -176,8 +177,8 @@ Expected<RtReport> configureRealtime(const RtConfig& c) {
     if (!ok) {
       return fail(StatusCode::kInvalidArgument,
                   "real-time set-up: CPU " + std::to_string(cpu) +
-                      " is not available to this process (allowed: " + cpuListText(allowed) +
-                      ", " + std::to_string(sysconf(_SC_NPROCESSORS_ONLN)) + " online)");
+                      " is not available to this process (allowed: " + cpuListText(allowed) + ", " +
+                      std::to_string(sysconf(_SC_NPROCESSORS_ONLN)) + " online)");
     }
   }
 
@@ -189,7 +190,9 @@ Expected<RtReport> configureRealtime(const RtConfig& c) {
     if (a == 1 && b == 1) {
       r.ok("malloc_tuning", "M_TRIM_THRESHOLD = -1, M_MMAP_MAX = 0");
     } else {
-      r.no("malloc_tuning", "mallopt refused (is this glibc's malloc?)");
+      r.no("malloc_tuning",
+           "mallopt refused: the process does not use glibc's malloc (a sanitizer's or a "
+           "replacement allocator)");
     }
   }
   if (r.failed) return fail(StatusCode::kUnavailable, r.failure);
@@ -220,7 +223,8 @@ Expected<RtReport> configureRealtime(const RtConfig& c) {
       std::free(p);
       r.ok("heap_reserve",
            std::to_string(c.heap_reserve_bytes >> 10) + " KiB touched" +
-               (c.tune_malloc ? " and kept in the heap" : " (may be returned to the OS: tune_malloc is off)"));
+               (c.tune_malloc ? " and kept in the heap"
+                              : " (may be returned to the OS: tune_malloc is off)"));
     }
   }
   if (r.failed) return fail(StatusCode::kUnavailable, r.failure);
@@ -244,14 +248,16 @@ Expected<RtReport> configureRealtime(const RtConfig& c) {
     sp.sched_priority = c.sched_priority;
     const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     if (e == 0) {
-      r.ok("sched_fifo", "calling thread at SCHED_FIFO priority " + std::to_string(c.sched_priority));
+      r.ok("sched_fifo",
+           "calling thread at SCHED_FIFO priority " + std::to_string(c.sched_priority));
     } else {
-      r.no("sched_fifo",
-           std::string(std::strerror(e)) + " setting SCHED_FIFO " + std::to_string(c.sched_priority) +
-               " (rtprio limit " + limitText(RLIMIT_RTPRIO) +
-               "): run as root or with CAP_SYS_NICE, or raise the limit: '@realtime - rtprio 98' in "
-               "/etc/security/limits.conf (LimitRTPRIO=98 under systemd; in a container "
-               "--cap-add SYS_NICE)");
+      r.no(
+          "sched_fifo",
+          std::string(std::strerror(e)) + " setting SCHED_FIFO " +
+              std::to_string(c.sched_priority) + " (rtprio limit " + limitText(RLIMIT_RTPRIO) +
+              "): run as root or with CAP_SYS_NICE, or raise the limit: '@realtime - rtprio 98' in "
+              "/etc/security/limits.conf (LimitRTPRIO=98 under systemd; in a container "
+              "--cap-add SYS_NICE)");
     }
   }
   if (r.failed) return fail(StatusCode::kPermissionDenied, r.failure);

@@ -1,1 +1,7 @@
-
+# Google Benchmark: the cost of the rt/ primitives on the cycle path.
+find_package(benchmark REQUIRED)
+add_executable(hc_rt_bench rt_bench.cpp)
+target_link_libraries(hc_rt_bench PRIVATE hc::rt benchmark::benchmark hc_warnings)
+set_target_properties(hc_rt_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+# a smoke run in ctest so the benchmarks keep building and running; no timing asserted
+add_test(NAME bench.rt_smoke COMMAND hc_rt_bench --benchmark_min_time=0.01)

@@ -143,8 +143,7 @@ TEST_F(Fixture, EscalatesOnTheNthConsecutiveOverrunExactly) {
 TEST_F(Fixture, HardLimitRaisesTheRequestBeforeTheWritePhase) {
   std::vector<Status> st;
   // the solve phase hangs for 2.5 ms: the request must be visible at its end
-  const CycleVerdict v =
-      cycle(0, {10 * kUs, 100 * kUs, 100 * kUs, 2500 * kUs, 10 * kUs}, &st);
+  const CycleVerdict v = cycle(0, {10 * kUs, 100 * kUs, 100 * kUs, 2500 * kUs, 10 * kUs}, &st);
   ASSERT_EQ(st.size(), 5u);
   EXPECT_TRUE(st[0].isOk());
   EXPECT_TRUE(st[2].isOk());

@@ -36,7 +36,8 @@ TEST(PeriodicExecutor, RejectsAbsurdPeriods) {
 TEST(PeriodicExecutor, ReleasesOnAnAbsoluteGridWithoutDrift) {
   FakeTime t;
   t.wake_latency = 37'000;  // late wake-ups and compute must not shift the grid
-  auto ex = PeriodicExecutor<FakeClock>::create({.period_ns = kP, .max_cycles = 1000}, FakeClock{&t});
+  auto ex =
+      PeriodicExecutor<FakeClock>::create({.period_ns = kP, .max_cycles = 1000}, FakeClock{&t});
   ASSERT_TRUE(ex);
   const std::int64_t start = t.now;
   std::vector<std::int64_t> releases;
@@ -118,7 +119,9 @@ TEST(PeriodicExecutor, StopsOnRequestOrOnKStop) {
   auto ex = PeriodicExecutor<FakeClock>::create({.period_ns = kP}, FakeClock{&t});
   ASSERT_TRUE(ex);
   int n = 0;
-  ex->run([&](const CycleInfo& c) noexcept { return c.index == 9 ? CycleAction::kStop : (++n, CycleAction::kContinue); });
+  ex->run([&](const CycleInfo& c) noexcept {
+    return c.index == 9 ? CycleAction::kStop : (++n, CycleAction::kContinue);
+  });
   EXPECT_EQ(ex->stats().cycles, 10u);
   EXPECT_EQ(n, 9);
   ex->run([&](const CycleInfo& c) noexcept {

@@ -65,7 +65,8 @@ TEST(LatencyHistogram, PercentilesMatchSortedSamplesWithinABucket) {
     }
     std::sort(xs.begin(), xs.end());
     for (double q : {0.0, 0.5, 0.9, 0.99, 0.999, 0.9999}) {
-      const auto rank = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(q * xs.size())));
+      const auto rank =
+          std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(q * xs.size())));
       const std::int64_t exact = xs[rank - 1];
       const std::int64_t got = h.percentileNs(q);
       // never optimistic, and at most one bucket width pessimistic
@@ -101,7 +102,7 @@ TEST(LatencyHistogram, OverflowNegativeAndEmpty) {
   H h;
   EXPECT_EQ(h.percentileNs(0.5), 0);
   EXPECT_EQ(h.minNs(), 0);
-  h.record(-5);          // counts as 0
+  h.record(-5);              // counts as 0
   h.record(10'000'000'000);  // 10 s: overflow bucket, max still exact
   EXPECT_EQ(h.count(), 2u);
   EXPECT_EQ(h.overflowCount(), 1u);

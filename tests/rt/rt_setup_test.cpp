@@ -46,7 +46,13 @@ TEST(RtSetup, BestEffortReportsEveryRequestedStep) {
   c.cpus = {allowedCpus().front()};
   auto r = configureRealtime(c);
   ASSERT_TRUE(r) << r.error().message;
+#if defined(__SANITIZE_ADDRESS__)
+  EXPECT_TRUE(has(*r, "malloc_tuning", false));  // ASan's malloc refuses mallopt
+#elif defined(__SANITIZE_THREAD__)
+  EXPECT_TRUE(has(*r, "malloc_tuning", true) || has(*r, "malloc_tuning", false));
+#else
   EXPECT_TRUE(has(*r, "malloc_tuning", true));
+#endif
   EXPECT_TRUE(has(*r, "heap_reserve", true));
   EXPECT_TRUE(has(*r, "affinity", true));
   EXPECT_TRUE(has(*r, "stack_prefault", true));
@@ -77,6 +83,7 @@ TEST(RtSetupDeathTest, EnforceFailsWithTheFixWhenPriorityIsRefused) {
         RtConfig c;
         c.policy = RtPolicy::kEnforce;
         c.lock_memory = false;
+        c.tune_malloc = false;  // (refused under sanitizers; this test is about priority)
         c.sched_priority = 80;
         auto r = configureRealtime(c);
         if (r) std::_Exit(1);

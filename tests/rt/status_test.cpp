@@ -10,7 +10,8 @@ namespace hc {
 namespace {
 
 Expected<int> parsePositive(int v) {
-  if (v <= 0) return fail(StatusCode::kInvalidArgument, "value must be > 0, got " + std::to_string(v));
+  if (v <= 0)
+    return fail(StatusCode::kInvalidArgument, "value must be > 0, got " + std::to_string(v));
   return v;
 }
 

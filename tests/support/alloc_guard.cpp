@@ -65,8 +65,9 @@ AllocCounts AllocGuard::counts() const noexcept {
 
 // The sanitizer runtimes own malloc and operator new; they call these hooks on
 // every allocation and release, whichever function made it.
-extern "C" int __sanitizer_install_malloc_and_free_hooks(
-    void (*malloc_hook)(const volatile void*, std::size_t), void (*free_hook)(const volatile void*));
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*,
+                                                                             std::size_t),
+                                                         void (*free_hook)(const volatile void*));
 
 namespace {
 void onMalloc(const volatile void* /*p*/, std::size_t /*n*/) {

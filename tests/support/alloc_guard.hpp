@@ -19,12 +19,12 @@
 namespace hc::test {
 
 struct AllocCounts {
-  std::uint64_t malloc = 0;   ///< malloc, calloc, aligned_alloc, posix_memalign, memalign, valloc
-  std::uint64_t calloc = 0;   ///< calloc alone (also counted in malloc)
-  std::uint64_t realloc = 0;  ///< realloc and reallocarray
-  std::uint64_t free = 0;     ///< free (non-null)
-  std::uint64_t news = 0;     ///< every operator new / new[]
-  std::uint64_t deletes = 0;  ///< every operator delete / delete[] (non-null)
+  std::uint64_t malloc = 0;     ///< malloc, calloc, aligned_alloc, posix_memalign, memalign, valloc
+  std::uint64_t calloc = 0;     ///< calloc alone (also counted in malloc)
+  std::uint64_t realloc = 0;    ///< realloc and reallocarray
+  std::uint64_t free = 0;       ///< free (non-null)
+  std::uint64_t news = 0;       ///< every operator new / new[]
+  std::uint64_t deletes = 0;    ///< every operator delete / delete[] (non-null)
   std::uint64_t any_alloc = 0;  ///< all of the above allocations (the only one under sanitizers)
 
   std::uint64_t allocations() const noexcept { return any_alloc; }

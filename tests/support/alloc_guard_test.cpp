@@ -76,7 +76,7 @@ TEST(AllocGuard, CatchesLibraryAllocations) {
   std::vector<int> v;
   std::string s;
   hc::test::AllocGuard g;
-  v.push_back(1);  // std::vector grows on the heap
+  v.push_back(1);      // std::vector grows on the heap
   s.assign(100, 'x');  // beyond the small-string buffer
   auto sp = std::make_shared<int>(4);
   escape(sp.get());

@@ -36,10 +36,10 @@ struct PhaseConfig {
 };
 
 struct DeadlineMonitorConfig {
-  std::int64_t cycle_budget_ns = 800'000;       ///< overrun above this cycle time [ns]
-  std::int64_t hard_limit_ns = 2'000'000;       ///< one cycle above this → safe state [ns]; 0 = off
-  std::uint32_t max_consecutive_overruns = 3;   ///< N overruns in a row → safe state; 0 = off
-  std::vector<PhaseConfig> phases;              ///< at most kMaxPhases; budgets sum <= cycle budget
+  std::int64_t cycle_budget_ns = 800'000;  ///< overrun above this cycle time [ns]
+  std::int64_t hard_limit_ns = 2'000'000;  ///< one cycle above this → safe state [ns]; 0 = off
+  std::uint32_t max_consecutive_overruns = 3;  ///< N overruns in a row → safe state; 0 = off
+  std::vector<PhaseConfig> phases;             ///< at most kMaxPhases; budgets sum <= cycle budget
 };
 
 /// Why the monitor asks for the safe state.
@@ -115,9 +115,9 @@ struct DeadlineMonitorData {
 
 /// The outcome of one cycle, as endCycle() reports it.
 struct CycleVerdict {
-  std::int64_t cycle_ns = 0;          ///< measured cycle time
-  bool overrun = false;               ///< cycle_ns > cycle budget
-  bool safe_state_request = false;    ///< the latched request (raised now or before)
+  std::int64_t cycle_ns = 0;        ///< measured cycle time
+  bool overrun = false;             ///< cycle_ns > cycle budget
+  bool safe_state_request = false;  ///< the latched request (raised now or before)
   SafeStateReason reason = SafeStateReason::kNone;
 };
 

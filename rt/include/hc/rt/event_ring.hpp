@@ -101,9 +101,7 @@ class FaultLatch {
   /// Times raised since construction (not reset by clear()).
   std::uint64_t count(std::size_t bit) const noexcept { return bit < kBits ? count_[bit] : 0; }
   /// Time of the first raise since the last clear; 0 if not set.
-  std::int64_t firstNs(std::size_t bit) const noexcept {
-    return isSet(bit) ? first_ns_[bit] : 0;
-  }
+  std::int64_t firstNs(std::size_t bit) const noexcept { return isSet(bit) ? first_ns_[bit] : 0; }
   void clear(std::size_t bit) noexcept {
     if (bit < kBits) bits_ &= ~(1ULL << bit);
   }

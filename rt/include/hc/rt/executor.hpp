@@ -36,11 +36,11 @@ struct ExecutorConfig {
 
 /// What the cycle callable is told about its cycle.
 struct CycleInfo {
-  std::uint64_t index = 0;            ///< cycles run before this one
-  std::int64_t release_ns = 0;        ///< the absolute time this cycle was due
-  std::int64_t wake_ns = 0;           ///< when the thread actually woke
-  std::int64_t wake_latency_ns = 0;   ///< wake_ns − release_ns (>= 0 on a real clock)
-  std::uint64_t missed_so_far = 0;    ///< releases skipped because of overruns so far
+  std::uint64_t index = 0;           ///< cycles run before this one
+  std::int64_t release_ns = 0;       ///< the absolute time this cycle was due
+  std::int64_t wake_ns = 0;          ///< when the thread actually woke
+  std::int64_t wake_latency_ns = 0;  ///< wake_ns − release_ns (>= 0 on a real clock)
+  std::uint64_t missed_so_far = 0;   ///< releases skipped because of overruns so far
 };
 
 /// Returned by the cycle callable (a callable returning void means kContinue).
@@ -48,11 +48,11 @@ enum class CycleAction : std::uint8_t { kContinue, kStop };
 
 /// Timing record of a run. Large (two histograms): lives on the heap, allocated at setup.
 struct ExecutorStats {
-  LatencyHistogram wake_latency;  ///< wake − release, ns
-  LatencyHistogram compute;       ///< end − wake, ns
-  std::uint64_t cycles = 0;          ///< cycles run
-  std::uint64_t overruns = 0;        ///< cycles that ended after the next release
-  std::uint64_t missed_cycles = 0;   ///< releases skipped (not run) because of overruns
+  LatencyHistogram wake_latency;    ///< wake − release, ns
+  LatencyHistogram compute;         ///< end − wake, ns
+  std::uint64_t cycles = 0;         ///< cycles run
+  std::uint64_t overruns = 0;       ///< cycles that ended after the next release
+  std::uint64_t missed_cycles = 0;  ///< releases skipped (not run) because of overruns
   std::int64_t first_release_ns = 0;
   std::int64_t last_end_ns = 0;
 

@@ -31,25 +31,26 @@ enum class RtPolicy { kEnforce, kBestEffort };
 
 struct RtConfig {
   RtPolicy policy = RtPolicy::kBestEffort;
-  bool tune_malloc = true;                         ///< M_TRIM_THRESHOLD = -1, M_MMAP_MAX = 0
-  bool lock_memory = true;                         ///< mlockall(MCL_CURRENT | MCL_FUTURE)
-  std::size_t heap_reserve_bytes = 32u << 20;      ///< heap touched and kept [bytes]; 0 = none
-  std::size_t stack_prefault_bytes = 256u << 10;   ///< stack touched [bytes]; 0 = none
-  int sched_priority = 0;                          ///< SCHED_FIFO 1..99; 0 = leave the policy alone
-  std::vector<int> cpus;                           ///< pin the calling thread; empty = leave alone
+  bool tune_malloc = true;                        ///< M_TRIM_THRESHOLD = -1, M_MMAP_MAX = 0
+  bool lock_memory = true;                        ///< mlockall(MCL_CURRENT | MCL_FUTURE)
+  std::size_t heap_reserve_bytes = 32u << 20;     ///< heap touched and kept [bytes]; 0 = none
+  std::size_t stack_prefault_bytes = 256u << 10;  ///< stack touched [bytes]; 0 = none
+  int sched_priority = 0;                         ///< SCHED_FIFO 1..99; 0 = leave the policy alone
+  std::vector<int> cpus;                          ///< pin the calling thread; empty = leave alone
 };
 
 /// One step of the set-up and what became of it.
 struct RtItem {
-  std::string name;     ///< e.g. "mlockall", "sched_fifo", "affinity"
+  std::string name;  ///< e.g. "mlockall", "sched_fifo", "affinity"
   bool applied = false;
-  std::string detail;   ///< what was done, or why not and how to fix it
+  std::string detail;  ///< what was done, or why not and how to fix it
 };
 
 struct RtReport {
   std::vector<RtItem> items;
-  bool preempt_rt = false;        ///< /sys/kernel/realtime reads 1
-  long rt_runtime_us = -2;        ///< /proc/sys/kernel/sched_rt_runtime_us (-1 = no throttling, -2 = unknown)
+  bool preempt_rt = false;  ///< /sys/kernel/realtime reads 1
+  long rt_runtime_us =
+      -2;  ///< /proc/sys/kernel/sched_rt_runtime_us (-1 = no throttling, -2 = unknown)
 
   /// True when every requested step was applied.
   bool allApplied() const;
