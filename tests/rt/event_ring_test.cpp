@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "alloc_guard.hpp"
@@ -45,6 +47,33 @@ TEST(FaultLatch, BitCounterAndFirstOccurrence) {
   EXPECT_TRUE(f.raise(3, 300));
   EXPECT_EQ(f.firstNs(3), 300);
   EXPECT_EQ(f.count(3), 3u);
+}
+
+TEST(EventRing, ConcurrentDrainLosesNothingButCountedDrops) {
+  auto ring = std::make_unique<EventRing>();
+  constexpr int kEvents = 200'000;
+  std::atomic<bool> done{false};
+  std::uint64_t received = 0;
+  bool ordered = true;
+  std::thread logger([&] {
+    std::int64_t last = -1;
+    auto sink = [&](const Event& e) {
+      if (e.value <= last) ordered = false;
+      last = e.value;
+      ++received;
+    };
+    while (!done.load(std::memory_order_acquire)) {
+      if (ring->drain(sink) == 0) std::this_thread::yield();
+    }
+    ring->drain(sink);
+  });
+  std::uint64_t pushed = 0;
+  for (int i = 0; i < kEvents; ++i) pushed += ring->push(i, EventCode::kCycleOverrun, 0, i) ? 1 : 0;
+  done.store(true, std::memory_order_release);
+  logger.join();
+  EXPECT_TRUE(ordered);
+  EXPECT_EQ(received, pushed);
+  EXPECT_EQ(pushed + ring->dropped(), static_cast<std::uint64_t>(kEvents));
 }
 
 TEST(EventRing, PushAndPopDoNotAllocate) {
