@@ -1,5 +1,6 @@
 #include "hc/rt/rt_setup.hpp"
 
+#include <fcntl.h>
 #include <malloc.h>
 #include <pthread.h>
 #include <sched.h>
@@ -8,6 +9,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -68,7 +70,12 @@ __attribute__((noinline)) std::size_t touchStack(std::size_t bytes) noexcept {
   return bytes;
 }
 
+// The PM QoS request lasts as long as the file stays open: for the process.
+int g_dma_latency_fd = -1;
+
 }  // namespace
+
+bool holdsCpuDmaLatency() noexcept { return g_dma_latency_fd >= 0; }
 
 std::size_t prefaultStack(std::size_t bytes) noexcept {
   if (bytes == 0) return 0;
@@ -273,6 +280,27 @@ Expected<RtReport> configureRealtime(const RtConfig& c) {
     }
   }
   if (r.failed) return fail(StatusCode::kUnavailable, r.failure);
+
+  if (c.hold_cpu_dma_latency) {
+    if (g_dma_latency_fd >= 0) {
+      r.ok("cpu_dma_latency", "already held at 0 us by this process");
+    } else {
+      const int fd = open("/dev/cpu_dma_latency", O_WRONLY | O_CLOEXEC);
+      const std::int32_t zero = 0;
+      if (fd >= 0 && write(fd, &zero, sizeof zero) == static_cast<ssize_t>(sizeof zero)) {
+        g_dma_latency_fd = fd;
+        r.ok("cpu_dma_latency", "held at 0 us (no deep idle states) while the process runs");
+      } else {
+        const int e = errno;
+        if (fd >= 0) close(fd);
+        r.no("cpu_dma_latency", std::string(std::strerror(e)) +
+                                    " opening /dev/cpu_dma_latency: it needs root (or write "
+                                    "access to the device); wake-ups from deep idle states "
+                                    "stay slower");
+      }
+    }
+  }
+  if (r.failed) return fail(StatusCode::kPermissionDenied, r.failure);
 
   r.report.preempt_rt = readFirstLine("/sys/kernel/realtime") == "1";
   const std::string rt_runtime = readFirstLine("/proc/sys/kernel/sched_rt_runtime_us");

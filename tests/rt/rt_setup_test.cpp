@@ -60,6 +60,20 @@ TEST(RtSetup, BestEffortReportsEveryRequestedStep) {
   EXPECT_NE(r->toJson().find("\"items\":["), std::string::npos);
 }
 
+TEST(RtSetup, CpuDmaLatencyIsHeldOrTheReasonGiven) {
+  RtConfig c;
+  c.lock_memory = false;
+  c.hold_cpu_dma_latency = true;
+  auto r = configureRealtime(c);
+  ASSERT_TRUE(r) << r.error().message;
+  const bool applied = has(*r, "cpu_dma_latency", true);
+  EXPECT_TRUE(applied || has(*r, "cpu_dma_latency", false));
+  EXPECT_EQ(applied, holdsCpuDmaLatency());
+  if (geteuid() == 0 && access("/dev/cpu_dma_latency", W_OK) == 0) {
+    EXPECT_TRUE(applied) << r->summary();
+  }
+}
+
 TEST(RtSetup, StackPrefaultIsCappedToTheStack) {
   EXPECT_EQ(prefaultStack(64u << 10), 64u << 10);
   EXPECT_LT(prefaultStack(std::size_t{1} << 40), std::size_t{1} << 40);

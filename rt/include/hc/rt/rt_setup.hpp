@@ -10,7 +10,9 @@
 ///     so later setup allocations reuse locked, already-faulted pages;
 ///  4. CPU affinity of the calling thread;
 ///  5. SCHED_FIFO at `sched_priority` for the calling thread;
-///  6. stack prefault of the calling thread (`stack_prefault_bytes`).
+///  6. stack prefault of the calling thread (`stack_prefault_bytes`);
+///  7. optionally, /dev/cpu_dma_latency held at 0 µs for the rest of the process
+///     (keeps CPUs out of deep idle states, as cyclictest does; needs root).
 /// It also reports, without acting, whether the kernel is PREEMPT_RT and whether
 /// RT throttling (sched_rt_runtime_us) is on.
 ///
@@ -37,6 +39,7 @@ struct RtConfig {
   std::size_t stack_prefault_bytes = 256u << 10;  ///< stack touched [bytes]; 0 = none
   int sched_priority = 0;                         ///< SCHED_FIFO 1..99; 0 = leave the policy alone
   std::vector<int> cpus;                          ///< pin the calling thread; empty = leave alone
+  bool hold_cpu_dma_latency = false;  ///< write 0 to /dev/cpu_dma_latency and keep it open
 };
 
 /// One step of the set-up and what became of it.
@@ -70,5 +73,8 @@ std::vector<int> allowedCpus();
 /// not take page faults on its first deep call. Returns the bytes touched (capped
 /// to leave 64 KiB of the stack untouched). Setup only.
 std::size_t prefaultStack(std::size_t bytes) noexcept;
+
+/// Whether this process holds /dev/cpu_dma_latency at 0 (see hold_cpu_dma_latency).
+bool holdsCpuDmaLatency() noexcept;
 
 }  // namespace hc
