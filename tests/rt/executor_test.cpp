@@ -134,18 +134,21 @@ TEST(PeriodicExecutor, RealClockRunsTheRequestedCycles) {
   auto ex = PeriodicExecutor<>::create({.period_ns = 200'000, .max_cycles = 200});
   ASSERT_TRUE(ex);
   std::int64_t last_release = 0;
+  std::uint64_t missed_before_last = 0;
   bool increasing = true;
   ex->run([&](const CycleInfo& c) noexcept {
     if (c.release_ns <= last_release) increasing = false;
     last_release = c.release_ns;
+    missed_before_last = c.missed_so_far;
   });
   const ExecutorStats& s = ex->stats();
   EXPECT_EQ(s.cycles, 200u);
   EXPECT_TRUE(increasing);
   EXPECT_GE(s.wake_latency.minNs(), 0);  // clock_nanosleep never returns early
-  // every release is accounted for: run, or skipped and counted
+  // every release up to the last one run is accounted for: run, or skipped and counted
   EXPECT_EQ((last_release - s.first_release_ns) / 200'000 + 1,
-            static_cast<std::int64_t>(s.cycles + s.missed_cycles));
+            static_cast<std::int64_t>(s.cycles + missed_before_last));
+  EXPECT_GE(s.missed_cycles, missed_before_last);
 }
 
 TEST(PeriodicExecutor, CycleLoopDoesNotAllocate) {
