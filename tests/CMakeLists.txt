@@ -40,6 +40,7 @@ hc_add_test(hc_rt_tests
   SOURCES rt/status_test.cpp rt/fixed_vector_test.cpp rt/spsc_ring_test.cpp
           rt/triple_buffer_test.cpp rt/histogram_test.cpp rt/event_ring_test.cpp
           rt/executor_test.cpp rt/deadline_monitor_test.cpp rt/rt_setup_test.cpp
+          rt/event_logger_test.cpp
           support/alloc_guard_test.cpp
   DEPS hc::rt)
 

@@ -23,6 +23,8 @@ const char* eventCodeName(EventCode code) noexcept {
       return "missed_cycles";
     case EventCode::kPhaseNotClosed:
       return "phase_not_closed";
+    case EventCode::kEventsDropped:
+      return "events_dropped";
   }
   return "unknown_event";
 }

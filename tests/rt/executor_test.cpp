@@ -128,6 +128,15 @@ TEST(PeriodicExecutor, StopsOnRequestOrOnKStop) {
     if (c.index == 14) ex->requestStop();
   });
   EXPECT_EQ(ex->stats().cycles, 15u);
+  // a request made before run() starts is not lost: run() returns without a cycle
+  ex->requestStop();
+  ex->run([](const CycleInfo&) noexcept {});
+  EXPECT_EQ(ex->stats().cycles, 15u);
+  // and it is used up: the next run runs
+  ex->run([&](const CycleInfo& c) noexcept {
+    return c.index == 16 ? CycleAction::kStop : CycleAction::kContinue;
+  });
+  EXPECT_EQ(ex->stats().cycles, 17u);
 }
 
 TEST(PeriodicExecutor, RealClockRunsTheRequestedCycles) {

@@ -90,7 +90,8 @@ class PeriodicExecutor {
   /// Overrun events (kMissedCycles, value = releases skipped) go here if set. Setup only.
   void setEventRing(EventRing* events) noexcept { events_ = events; }
 
-  /// Asks run() to return after the current cycle. Any thread, or the cycle itself. RT-safe.
+  /// Asks run() to return after the current cycle (or at once, if it has not started
+  /// yet); the request is used up when run() returns. Any thread, or the cycle. RT-safe.
   void requestStop() noexcept { stop_.store(true, std::memory_order_relaxed); }
 
   /// Runs cycle(const CycleInfo&) every period until it returns kStop, max_cycles
@@ -104,7 +105,6 @@ class PeriodicExecutor {
     static_assert(std::is_void_v<R> || std::is_same_v<R, CycleAction>,
                   "the cycle callable returns void or hc::CycleAction");
 
-    stop_.store(false, std::memory_order_relaxed);
     const std::int64_t period = config_.period_ns;
     ExecutorStats& s = *stats_;
     std::int64_t release = clock_.now() + period;
@@ -144,6 +144,7 @@ class PeriodicExecutor {
       release = next;
       if (action == CycleAction::kStop) break;
     }
+    stop_.store(false, std::memory_order_relaxed);  // a stop request is used up by one run
   }
 
   const ExecutorStats& stats() const noexcept { return *stats_; }
