@@ -14,6 +14,7 @@ option(HC_BUILD_TESTS "Build the unit and integration tests" ON)
 option(HC_BUILD_BENCH "Build the Google Benchmark benchmarks" ON)
 option(HC_BUILD_APPS "Build the hc-* programs" ON)
 option(HC_WITH_LIBCCD "Use libccd (needed by contact/ and the guard's libccd test)" ON)
+option(HC_WITH_SIM "Build sim/ (needs Eigen and tinyxml2)" ON)
 option(HC_GTEST_FROM_SOURCE "Build GoogleTest from /usr/src/googletest (cross builds)" OFF)
 
 include(GNUInstallDirs)
@@ -47,6 +48,9 @@ endfunction()
 find_package(Threads REQUIRED)
 
 add_subdirectory(rt)
+if(HC_WITH_SIM)
+  add_subdirectory(sim)
+endif()
 
 if(HC_BUILD_APPS)
   add_subdirectory(apps)
