@@ -44,6 +44,13 @@ hc_add_test(hc_rt_tests
           support/alloc_guard_test.cpp
   DEPS hc::rt)
 
+if(TARGET hc::sim)
+  hc_add_test(hc_sim_tests
+    SOURCES sim/lie_test.cpp sim/kinematics_test.cpp sim/dynamics_test.cpp
+            sim/integrator_test.cpp
+    DEPS hc::sim)
+endif()
+
 if(HC_WITH_LIBCCD)
   find_package(ccd REQUIRED)
   hc_add_test(hc_support_ccd_tests SOURCES support/alloc_guard_ccd_test.cpp DEPS ccd)

@@ -95,8 +95,7 @@ ModelBuilder::ModelBuilder(std::string model_name) {
 Expected<std::size_t> ModelBuilder::addJoint(std::string joint_name, JointType type,
                                              std::size_t parent, const Se3& placement,
                                              const Vec3& axis, std::string body_name,
-                                             const JointLimits& limits,
-                                             const Inertial& inertial) {
+                                             const JointLimits& limits, const Inertial& inertial) {
   Model& m = model_;
   const std::string where = "joint '" + joint_name + "': ";
   if (m.nbodies >= kMaxBodies) {
@@ -189,8 +188,9 @@ Expected<std::size_t> ModelBuilder::addFrame(std::string frame_name, std::size_t
                                              const Se3& placement) {
   Model& m = model_;
   if (m.frames.size() >= kMaxFrames) {
-    return fail(StatusCode::kCapacityExceeded, "frame '" + frame_name + "': more than kMaxFrames = " +
-                                                   std::to_string(kMaxFrames) + " frames");
+    return fail(StatusCode::kCapacityExceeded,
+                "frame '" + frame_name + "': more than kMaxFrames = " + std::to_string(kMaxFrames) +
+                    " frames");
   }
   if (frame_name.empty() || m.findFrame(frame_name)) {
     return fail(StatusCode::kInvalidArgument,
@@ -236,9 +236,8 @@ Expected<void> ModelBuilder::addShape(CollisionShape shape) {
       break;
   }
   if (!ok) {
-    return fail(StatusCode::kInvalidArgument,
-                where + std::string(shapeTypeName(shape.type)) +
-                    " dimensions must be finite and positive");
+    return fail(StatusCode::kInvalidArgument, where + std::string(shapeTypeName(shape.type)) +
+                                                  " dimensions must be finite and positive");
   }
   m.shapes.push_back(std::move(shape));
   return {};

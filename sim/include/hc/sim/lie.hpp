@@ -53,9 +53,7 @@ Mat3 leftJacobianSo3(const Vec3& w) noexcept;
 Mat3 leftJacobianInverseSo3(const Vec3& w) noexcept;
 /// J_r(ω) = J_l(−ω).
 inline Mat3 rightJacobianSo3(const Vec3& w) noexcept { return leftJacobianSo3(-w); }
-inline Mat3 rightJacobianInverseSo3(const Vec3& w) noexcept {
-  return leftJacobianInverseSo3(-w);
-}
+inline Mat3 rightJacobianInverseSo3(const Vec3& w) noexcept { return leftJacobianInverseSo3(-w); }
 
 /// Unit quaternion of exp(ω̂), stable near 0.
 Quat expQuat(const Vec3& w) noexcept;
@@ -78,8 +76,6 @@ Mat6 leftJacobianSe3(const Vec6& xi) noexcept;
 /// Its inverse: [J⁻¹, −J⁻¹ Q J⁻¹; 0, J⁻¹].
 Mat6 leftJacobianInverseSe3(const Vec6& xi) noexcept;
 inline Mat6 rightJacobianSe3(const Vec6& xi) noexcept { return leftJacobianSe3(-xi); }
-inline Mat6 rightJacobianInverseSe3(const Vec6& xi) noexcept {
-  return leftJacobianInverseSe3(-xi);
-}
+inline Mat6 rightJacobianInverseSe3(const Vec6& xi) noexcept { return leftJacobianInverseSe3(-xi); }
 
 }  // namespace hc::sim

@@ -64,19 +64,19 @@ constexpr int jointNv(JointType t) noexcept {
 
 /// Joint limits, in the joint's units (rad, m; rad/s, m/s; N·m, N).
 struct JointLimits {
-  bool has_position = false;  ///< revolute/prismatic: lower/upper apply
-  double lower = 0.0;         ///< [rad] or [m]
-  double upper = 0.0;         ///< [rad] or [m]
-  double max_angle_rad = 0.0; ///< spherical: |log R| <= this; 0 = unlimited
-  double velocity = 0.0;      ///< [rad/s] or [m/s] per coordinate; 0 = unlimited
-  double effort = 0.0;        ///< [N·m] or [N] per coordinate; 0 = unlimited
+  bool has_position = false;   ///< revolute/prismatic: lower/upper apply
+  double lower = 0.0;          ///< [rad] or [m]
+  double upper = 0.0;          ///< [rad] or [m]
+  double max_angle_rad = 0.0;  ///< spherical: |log R| <= this; 0 = unlimited
+  double velocity = 0.0;       ///< [rad/s] or [m/s] per coordinate; 0 = unlimited
+  double effort = 0.0;         ///< [N·m] or [N] per coordinate; 0 = unlimited
 };
 
 /// Mass properties of a body, in its body frame.
 struct Inertial {
   double mass_kg = 0.0;
-  Vec3 com_m = Vec3::Zero();                   ///< centre of mass [m]
-  Mat3 inertia_kg_m2 = Mat3::Zero();           ///< about the com, body axes [kg·m²]
+  Vec3 com_m = Vec3::Zero();          ///< centre of mass [m]
+  Mat3 inertia_kg_m2 = Mat3::Zero();  ///< about the com, body axes [kg·m²]
 };
 
 enum class ShapeType : std::uint8_t { kSphere, kBox, kCapsule, kCylinder };
@@ -88,10 +88,10 @@ struct CollisionShape {
   std::string name;
   std::size_t body = 0;
   ShapeType type = ShapeType::kSphere;
-  Se3 placement;                     ///< shape frame in the body frame
-  double radius_m = 0.0;             ///< sphere, capsule, cylinder
-  double length_m = 0.0;             ///< capsule (between the cap centres), cylinder
-  Vec3 box_size_m = Vec3::Zero();    ///< box: full extents along x, y, z
+  Se3 placement;                   ///< shape frame in the body frame
+  double radius_m = 0.0;           ///< sphere, capsule, cylinder
+  double length_m = 0.0;           ///< capsule (between the cap centres), cylinder
+  Vec3 box_size_m = Vec3::Zero();  ///< box: full extents along x, y, z
 };
 
 /// A named frame fixed to a body (each body also has a frame of its own name).
@@ -122,9 +122,9 @@ class Model {
   std::array<JointLimits, kMaxBodies> limits{};
   std::array<Inertial, kMaxBodies> inertial{};
 
-  std::vector<std::string> body_names;   ///< setup only (lookups, reports)
-  std::vector<std::string> joint_names;  ///< joint i's name; [0] = "universe"
-  std::vector<Frame> frames;             ///< in creation order; frames[0] is "world"
+  std::vector<std::string> body_names;               ///< setup only (lookups, reports)
+  std::vector<std::string> joint_names;              ///< joint i's name; [0] = "universe"
+  std::vector<Frame> frames;                         ///< in creation order; frames[0] is "world"
   std::array<std::size_t, kMaxBodies> body_frame{};  ///< the frame named after body i
   std::vector<CollisionShape> shapes;
 
