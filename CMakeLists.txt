@@ -26,6 +26,11 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
 add_library(hc_warnings INTERFACE)
 target_compile_options(hc_warnings INTERFACE -Wall -Wextra -Wpedantic -Werror -Wshadow
                                              -Wnon-virtual-dtor -Wcast-align)
+# g++ 12 at -O3 reports std::string concatenation as overlapping memcpy (GCC bug
+# 105329, a false positive inside libstdc++): keep the warning, not as an error.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(hc_warnings INTERFACE -Wno-error=restrict)
+endif()
 
 # hc_add_module(NAME SOURCES ... DEPS ...): library hc_<name>, alias hc::<name>.
 function(hc_add_module name)
