@@ -4,3 +4,6 @@ find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(common)
 add_subdirectory(hc_bench)
+if(TARGET hc::sim)
+  add_subdirectory(hc_model)
+endif()

@@ -47,7 +47,7 @@ hc_add_test(hc_rt_tests
 if(TARGET hc::sim)
   hc_add_test(hc_sim_tests
     SOURCES sim/lie_test.cpp sim/kinematics_test.cpp sim/dynamics_test.cpp
-            sim/integrator_test.cpp
+            sim/integrator_test.cpp sim/urdf_test.cpp
     DEPS hc::sim)
 endif()
 

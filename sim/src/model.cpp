@@ -131,6 +131,11 @@ Expected<std::size_t> ModelBuilder::addJoint(std::string joint_name, JointType t
   } else {
     a = Vec3::Zero();
   }
+  if (m.frames.size() >= kMaxFrames) {
+    return fail(StatusCode::kCapacityExceeded,
+                where + "its body frame would exceed kMaxFrames = " + std::to_string(kMaxFrames) +
+                    " frames");
+  }
   if (m.nq + jointNq(type) > static_cast<int>(kMaxNq) ||
       m.nv + jointNv(type) > static_cast<int>(kMaxDof)) {
     return fail(StatusCode::kCapacityExceeded,
@@ -217,6 +222,11 @@ Expected<void> ModelBuilder::addShape(CollisionShape shape) {
   }
   if (shape.body >= m.nbodies) {
     return fail(StatusCode::kInvalidArgument, where + "body does not exist");
+  }
+  for (const CollisionShape& other : m.shapes) {
+    if (!shape.name.empty() && other.name == shape.name) {
+      return fail(StatusCode::kInvalidArgument, where + "a shape of this name already exists");
+    }
   }
   if (!finite(shape.placement) || !isRotation(shape.placement.R)) {
     return fail(StatusCode::kInvalidArgument, where + "placement is not a finite rigid transform");

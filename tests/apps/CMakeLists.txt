@@ -1,12 +1,23 @@
 # Tests of the hc-* programs: unit tests of their libraries, and integration
 # tests that run the built programs. Timing is never asserted.
-if(NOT TARGET hc-bench)
-  return()
-endif()
 find_package(nlohmann_json 3 REQUIRED)
 
-hc_add_test(hc_bench_tests
-  SOURCES hc_bench_test.cpp
-  DEPS hc_bench_lib hc_app_common nlohmann_json::nlohmann_json)
-target_compile_definitions(hc_bench_tests PRIVATE HC_BENCH_EXE="$<TARGET_FILE:hc-bench>")
-add_dependencies(hc_bench_tests hc-bench)
+if(TARGET hc-bench)
+  hc_add_test(hc_bench_tests
+    SOURCES hc_bench_test.cpp
+    DEPS hc_bench_lib hc_app_common nlohmann_json::nlohmann_json)
+  target_compile_definitions(hc_bench_tests PRIVATE HC_BENCH_EXE="$<TARGET_FILE:hc-bench>")
+  add_dependencies(hc_bench_tests hc-bench)
+endif()
+
+# hc-model: the fixtures are in data/; the shipped models are read from the source tree.
+if(TARGET hc-model)
+  hc_add_test(hc_model_tests
+    SOURCES hc_model_test.cpp
+    DEPS hc_model_lib hc_app_common hc::sim nlohmann_json::nlohmann_json)
+  target_compile_definitions(hc_model_tests PRIVATE
+    HC_MODEL_EXE="$<TARGET_FILE:hc-model>"
+    HC_MODEL_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    HC_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/sim/models")
+  add_dependencies(hc_model_tests hc-model)
+endif()

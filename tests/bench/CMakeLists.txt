@@ -5,3 +5,11 @@ target_link_libraries(hc_rt_bench PRIVATE hc::rt benchmark::benchmark hc_warning
 set_target_properties(hc_rt_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 # a smoke run in ctest so the benchmarks keep building and running; no timing asserted
 add_test(NAME bench.rt_smoke COMMAND hc_rt_bench --benchmark_min_time=0.01)
+
+# the manikin on the default humanoid (sim/models/humanoid.urdf)
+if(TARGET hc::sim)
+  add_executable(hc_sim_bench sim_bench.cpp)
+  target_link_libraries(hc_sim_bench PRIVATE hc::sim benchmark::benchmark hc_warnings)
+  set_target_properties(hc_sim_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  add_test(NAME bench.sim_smoke COMMAND hc_sim_bench --benchmark_min_time=0.01)
+endif()
