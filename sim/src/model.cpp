@@ -132,9 +132,8 @@ Expected<std::size_t> ModelBuilder::addJoint(std::string joint_name, JointType t
     a = Vec3::Zero();
   }
   if (m.frames.size() >= kMaxFrames) {
-    return fail(StatusCode::kCapacityExceeded,
-                where + "its body frame would exceed kMaxFrames = " + std::to_string(kMaxFrames) +
-                    " frames");
+    return fail(StatusCode::kCapacityExceeded, where + "its body frame would exceed kMaxFrames = " +
+                                                   std::to_string(kMaxFrames) + " frames");
   }
   if (m.nq + jointNq(type) > static_cast<int>(kMaxNq) ||
       m.nv + jointNv(type) > static_cast<int>(kMaxDof)) {

@@ -14,12 +14,12 @@ inline constexpr std::size_t kEventRingSize = 256;  ///< events buffered RT -> n
 inline constexpr std::size_t kMaxCpus = 64;         ///< CPUs an affinity set may name
 
 // sim/, control/, contact/, hal/ (used by the modules as they land)
-inline constexpr std::size_t kMaxDof = 64;            ///< velocity DOF of one model (nv)
-inline constexpr std::size_t kMaxBodies = 64;         ///< bodies (= joints) of one kinematic tree
-inline constexpr std::size_t kMaxNq = 96;             ///< configuration size of one model (nq)
-inline constexpr std::size_t kMaxFrames = 128;        ///< named frames of one model (bodies included)
-inline constexpr std::size_t kMaxShapes = 128;        ///< collision shapes of one model
-inline constexpr std::size_t kMaxContacts = 64;       ///< contact points per cycle
+inline constexpr std::size_t kMaxDof = 64;       ///< velocity DOF of one model (nv)
+inline constexpr std::size_t kMaxBodies = 64;    ///< bodies (= joints) of one kinematic tree
+inline constexpr std::size_t kMaxNq = 96;        ///< configuration size of one model (nq)
+inline constexpr std::size_t kMaxFrames = 128;   ///< named frames of one model (bodies included)
+inline constexpr std::size_t kMaxShapes = 128;   ///< collision shapes of one model
+inline constexpr std::size_t kMaxContacts = 64;  ///< contact points per cycle
 inline constexpr std::size_t kMaxControlPoints = 16;  ///< task-space springs per manikin
 inline constexpr std::size_t kMaxDrives = 8;          ///< CAN drives on one exoskeleton
 
