@@ -1,8 +1,13 @@
-// Uses the installed headers and library: an executor cycle, a histogram, a ring.
+// Uses the installed headers, libraries and models: an executor cycle, a ring,
+// and the shipped humanoid from the installed models directory.
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 
 #include "hc/rt/executor.hpp"
 #include "hc/rt/spsc_ring.hpp"
+#include "hc/sim/kinematics.hpp"
+#include "hc/sim/models.hpp"
 
 int main() {
   auto ex = hc::PeriodicExecutor<>::create({.period_ns = 100'000, .max_cycles = 50});
@@ -16,5 +21,21 @@ int main() {
   while (ring.tryPop(v)) ++n;
   std::printf("consumer: %d cycles, p50 wake-up latency %lld ns\n", n,
               static_cast<long long>(ex->stats().wake_latency.percentileNs(0.5)));
-  return n == 50 ? 0 : 1;
+
+  // the test points HC_MODELS_DIR at the installed models: they must be the ones used
+  const char* want = std::getenv("HC_MODELS_DIR");
+  if (want == nullptr || hc::sim::modelsDir() != want) {
+    std::fprintf(stderr, "consumer: models dir '%s', expected '%s'\n", hc::sim::modelsDir().c_str(),
+                 want ? want : "(unset)");
+    return 1;
+  }
+  auto m = hc::sim::loadHumanoid();
+  if (!m) {
+    std::fprintf(stderr, "%s\n", m.error().message.c_str());
+    return 1;
+  }
+  hc::sim::Data d(*m);
+  hc::sim::forwardKinematics(*m, d, m->neutral());
+  std::printf("consumer: humanoid nv %d, %zu bodies\n", m->nv, m->nbodies);
+  return n == 50 && m->nv >= 30 ? 0 : 1;
 }
