@@ -55,6 +55,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(rt)
 if(HC_WITH_SIM)
   add_subdirectory(sim)
+  add_subdirectory(control)
 endif()
 
 if(HC_BUILD_APPS)

@@ -51,6 +51,10 @@ if(TARGET hc::sim)
     DEPS hc::sim)
 endif()
 
+if(TARGET hc::control)
+  hc_add_test(hc_control_tests SOURCES control/controller_test.cpp DEPS hc::control)
+endif()
+
 if(HC_WITH_LIBCCD)
   find_package(ccd REQUIRED)
   hc_add_test(hc_support_ccd_tests SOURCES support/alloc_guard_ccd_test.cpp DEPS ccd)

@@ -1,0 +1,3 @@
+hc_add_module(control
+  SOURCES src/control_point.cpp src/controller.cpp
+  DEPS hc::rt hc::sim)
