@@ -27,9 +27,11 @@ add_library(hc_warnings INTERFACE)
 target_compile_options(hc_warnings INTERFACE -Wall -Wextra -Wpedantic -Werror -Wshadow
                                              -Wnon-virtual-dtor -Wcast-align)
 # g++ 12 at -O3 reports std::string concatenation as overlapping memcpy (GCC bug
-# 105329, a false positive inside libstdc++): keep the warning, not as an error.
+# 105329) and Eigen's fixed-size product evaluators as maybe-uninitialized (GCC
+# bug 105562 and relatives): false positives inside libstdc++/Eigen. Keep the
+# warnings, not as errors.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  target_compile_options(hc_warnings INTERFACE -Wno-error=restrict)
+  target_compile_options(hc_warnings INTERFACE -Wno-error=restrict -Wno-error=maybe-uninitialized)
 endif()
 
 # hc_add_module(NAME SOURCES ... DEPS ...): library hc_<name>, alias hc::<name>.

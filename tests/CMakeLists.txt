@@ -52,7 +52,8 @@ if(TARGET hc::sim)
 endif()
 
 if(TARGET hc::control)
-  hc_add_test(hc_control_tests SOURCES control/controller_test.cpp DEPS hc::control)
+  hc_add_test(hc_control_tests SOURCES control/controller_test.cpp control/passivity_test.cpp
+              DEPS hc::control)
 endif()
 
 if(HC_WITH_LIBCCD)
