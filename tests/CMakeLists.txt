@@ -53,6 +53,7 @@ endif()
 
 if(TARGET hc::control)
   hc_add_test(hc_control_tests SOURCES control/controller_test.cpp control/passivity_test.cpp
+              control/infeasibility_test.cpp
               DEPS hc::control)
 endif()
 

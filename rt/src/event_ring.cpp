@@ -25,6 +25,10 @@ const char* eventCodeName(EventCode code) noexcept {
       return "phase_not_closed";
     case EventCode::kEventsDropped:
       return "events_dropped";
+    case EventCode::kInfeasibleTarget:
+      return "infeasible_target";
+    case EventCode::kTargetFeasibleAgain:
+      return "target_feasible_again";
   }
   return "unknown_event";
 }

@@ -27,7 +27,11 @@ enum class EventCode : std::uint16_t {
   kSafeStateRequested = 5,   ///< the monitor asks the application for its safe state
   kMissedCycles = 6,         ///< the executor skipped releases; value = how many
   kPhaseNotClosed = 7,       ///< a phase was begun but not ended before the cycle closed
-  kEventsDropped = 8,  ///< (logger) the ring was full; value = events lost since the last report
+  kEventsDropped = 8,
+  kInfeasibleTarget = 9,  ///< (control) a target cannot be reached; source = point, value = reason
+  kTargetFeasibleAgain =
+      10,  ///< (control) that target is within reach again; source = point  ///< (logger) the ring
+           ///< was full; value = events lost since the last report
 };
 
 /// Stable lowercase name, e.g. "cycle_overrun". RT-safe.
