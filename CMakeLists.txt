@@ -57,6 +57,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(rt)
 if(HC_WITH_SIM)
   add_subdirectory(sim)
+  add_subdirectory(contact)
   add_subdirectory(control)
 endif()
 

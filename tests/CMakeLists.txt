@@ -53,7 +53,7 @@ endif()
 
 if(TARGET hc::control)
   hc_add_test(hc_control_tests SOURCES control/controller_test.cpp control/passivity_test.cpp
-              control/infeasibility_test.cpp
+              control/infeasibility_test.cpp control/limits_test.cpp
               DEPS hc::control)
 endif()
 
@@ -81,4 +81,9 @@ if(NOT CMAKE_CROSSCOMPILING)
                    "-DHC_LINKER_FLAGS=${CMAKE_EXE_LINKER_FLAGS}"
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
   set_tests_properties(install.consumer_project PROPERTIES TIMEOUT 300)
+endif()
+
+# contact/: the LCP solvers
+if(TARGET hc::contact)
+  hc_add_test(hc_contact_tests SOURCES contact/lcp_test.cpp DEPS hc::contact)
 endif()

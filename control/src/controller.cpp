@@ -25,6 +25,14 @@ Expected<ControllerModel> ControllerModel::create(const sim::Model& model,
   cm.dt_ = c.dt_s;
   cm.max_jump_m_ = c.max_target_jump_m;
   cm.max_jump_rad_ = c.max_target_jump_rad;
+  cm.joint_limits_ = c.joint_limits;
+  if (!(c.limit_margin >= 0.0) || !std::isfinite(c.limit_margin)) {
+    return fail(StatusCode::kInvalidArgument, "controller: limit_margin must be finite and >= 0");
+  }
+  cm.limit_margin_ = c.limit_margin;
+  auto lcp = contact::LcpModel::create(c.lcp);
+  if (!lcp) return fail(lcp.error().withContext("controller: lcp"));
+  cm.lcp_ = *lcp;
   for (std::size_t i = 0; i < c.points.size(); ++i) {
     const ControlPointConfig& p = c.points[i];
     if (p.name.empty()) {
@@ -62,13 +70,16 @@ std::optional<std::size_t> ControllerModel::findPoint(std::string_view n) const 
 
 ControllerData::ControllerData(const sim::Model& model, const sim::DynamicsModel& dyn_model,
                                const ControllerModel& cm)
-    : kin(model), dyn(model, dyn_model), integ(model) {
+    : kin(model), dyn(model, dyn_model), integ(model), lcp(static_cast<int>(kMaxConstraintRows)) {
   for (std::size_t i = 0; i < kMaxControlPoints; ++i) {
     J[i].setZero(6, model.nv);
     BJ[i].setZero(6, model.nv);
   }
   H.setZero(model.nv, model.nv);
   q_next.setZero(model.nq);
+  rows.clear(model.nv);
+  tau_c.setZero(model.nv);
+  lambda.resize(0);
   rhs.setZero(model.nv);
   qdot.setZero(model.nv);
   (void)cm;
@@ -113,6 +124,7 @@ Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
     sim::forwardKinematics(model, cd.kin, q);
     cd.rhs.setZero(model.nv);
   }
+  cd.rhs += cd.tau_c;
   for (std::size_t i = 0; i < cm.pointCount(); ++i) {
     if (!cd.has_target[i]) {
       cd.error[i].setZero();
@@ -148,10 +160,43 @@ Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
   return Status::ok();
 }
 
+namespace {
+// λ for this step from the state at q: the LCP on the Delassus operator of the
+// rows active at q, with the free velocity of eq. 10 (tau_c = 0).
+Status solveConstraints(const sim::Model& model, const sim::DynamicsModel& dyn,
+                        const ControllerModel& cm, ControllerData& cd,
+                        const sim::ConfigVector& q) noexcept {
+  cd.tau_c.setZero(model.nv);
+  cd.rows.clear(model.nv);
+  if (cm.jointLimits()) addJointLimitRows(model, q, cm.limitMargin(), cd.rows);
+  const int m = cd.rows.rows;
+  if (m == 0) {
+    cd.lambda.resize(0);
+    cd.lcp_result = {contact::LcpStatus::kConverged, 0, 0.0};
+    return Status::ok();
+  }
+  const Status s = computeVelocity(model, dyn, cm, cd, q);  // q̇_free; H factored in cd.dyn
+  if (!s.isOk()) return s;
+  const auto Jc = cd.rows.J.topRows(m);
+  cd.X.noalias() = cd.dyn.ldlt.solve(Jc.transpose());
+  cd.W.noalias() = Jc * cd.X;
+  cd.b.noalias() = Jc * cd.qdot;
+  cd.b += cd.rows.gap.head(m) / cm.dt();
+  if (cd.lambda.size() != m) cd.lambda.setZero(m);  // warm start only on the same rows
+  cd.lcp_result = contact::solvePgs(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
+  if (cd.lcp_result.status == contact::LcpStatus::kIterationCap) ++cd.lcp_iteration_caps;
+  if (cd.lcp_result.status == contact::LcpStatus::kInvalidInput) {
+    return {StatusCode::kInvalidArgument, "constraint LCP input is not finite"};
+  }
+  cd.tau_c.noalias() = Jc.transpose() * cd.lambda;
+  return Status::ok();
+}
+}  // namespace
+
 Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
                       const ControllerModel& cm, ControllerData& cd, sim::ConfigVector& q,
                       std::int64_t now_ns) noexcept {
-  Status first = Status::ok();
+  Status first = solveConstraints(model, dyn, cm, cd, q);
   auto field = [&](const sim::ConfigVector& x, sim::TangentVector& xdot) noexcept {
     const Status s = computeVelocity(model, dyn, cm, cd, x);
     if (!s.isOk() && first.isOk()) first = s;

@@ -13,3 +13,12 @@ if(TARGET hc::sim)
   set_target_properties(hc_sim_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   add_test(NAME bench.sim_smoke COMMAND hc_sim_bench --benchmark_min_time=0.01)
 endif()
+
+# the LCP solvers on contact-like problems of the default humanoid
+if(TARGET hc::contact)
+  add_executable(hc_contact_bench lcp_bench.cpp)
+  target_link_libraries(hc_contact_bench PRIVATE hc::contact benchmark::benchmark hc_warnings)
+  set_target_properties(hc_contact_bench PROPERTIES
+                        RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  add_test(NAME bench.contact_smoke COMMAND hc_contact_bench --benchmark_min_time=0.01)
+endif()

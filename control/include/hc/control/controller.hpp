@@ -22,6 +22,8 @@
 #include <string_view>
 #include <vector>
 
+#include "hc/contact/lcp.hpp"
+#include "hc/control/constraints.hpp"
 #include "hc/control/control_point.hpp"
 #include "hc/rt/capacities.hpp"
 #include "hc/rt/event_ring.hpp"
@@ -38,6 +40,9 @@ struct ControllerConfig {
   double dt_s = 1e-3;                ///< integration step [s]
   double max_target_jump_m = 0.25;   ///< refuse a target further than this from the last [m]
   double max_target_jump_rad = 1.0;  ///< ... or rotated further than this [rad]
+  bool joint_limits = true;          ///< enforce the model's joint limits (LCP rows)
+  double limit_margin = 0.05;        ///< rows for limits closer than this [rad] or [m]
+  contact::LcpConfig lcp;            ///< iteration cap and tolerance of the PGS solve
 };
 
 /// Fault bits latched in ControllerData::faults.
@@ -63,6 +68,9 @@ class ControllerModel {
   double dt() const noexcept { return dt_; }
   double maxJumpM() const noexcept { return max_jump_m_; }
   double maxJumpRad() const noexcept { return max_jump_rad_; }
+  bool jointLimits() const noexcept { return joint_limits_; }
+  double limitMargin() const noexcept { return limit_margin_; }
+  const contact::LcpModel& lcp() const noexcept { return lcp_; }
 
  private:
   std::size_t count_ = 0;
@@ -74,6 +82,9 @@ class ControllerModel {
   double dt_ = 1e-3;
   double max_jump_m_ = 0.25;
   double max_jump_rad_ = 1.0;
+  bool joint_limits_ = true;
+  double limit_margin_ = 0.05;
+  contact::LcpModel lcp_;
 };
 
 /// All mutable state of the controller. Sized at setup (large: allocate it once,
@@ -97,6 +108,18 @@ struct ControllerData {
   sim::TangentMatrix H;
   sim::TangentVector rhs, qdot;
   sim::ConfigVector q_next;  ///< controllerStep's workspace
+
+  // unilateral constraints (joint limits; contacts later)
+  ConstraintRows rows;
+  contact::LcpData lcp;
+  contact::LcpMatrix W;          ///< J_c H⁻¹ J_cᵀ
+  contact::LcpVector b, lambda;  ///< λ: the constraint multipliers of the last step
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, static_cast<int>(kMaxDof),
+                static_cast<int>(kMaxConstraintRows)>
+      X;                                 ///< H⁻¹ J_cᵀ
+  sim::TangentVector tau_c;              ///< J_cᵀ λ, held over the step [N·m, N]
+  contact::LcpResult lcp_result;         ///< of the last step
+  std::uint64_t lcp_iteration_caps = 0;  ///< steps whose PGS hit its cap (normal, counted)
 
   FaultLatch faults;
   std::uint64_t refused_targets = 0;

@@ -1,0 +1,42 @@
+#pragma once
+/// Unilateral constraints of the controller (paper section II.B.2): rows
+/// j_k q̇ + gap_k / dt ≥ 0 (a gap that must stay ≥ 0 after the step), solved with
+/// the eq. 10 matrix H as the LCP  w = Wλ + b, W = J_c H⁻¹ J_cᵀ (the Delassus
+/// operator), b = J_c q̇_free + gap/dt, λ ≥ 0, w ≥ 0, λᵀw = 0; the constrained
+/// velocity is q̇ = q̇_free + H⁻¹ J_cᵀ λ. Joint limits are the first source of
+/// rows; contacts will add theirs through the same ConstraintRows. RT-safe.
+
+#include <cstdint>
+
+#include "hc/contact/lcp.hpp"
+#include "hc/sim/model.hpp"
+
+namespace hc::control {
+
+/// Rows of the constraint Jacobian (m × nv) and their gaps. Bounded: never allocates.
+struct ConstraintRows {
+  using Matrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor,
+                               static_cast<int>(kMaxConstraintRows), static_cast<int>(kMaxDof)>;
+  Matrix J;                ///< row k < rows: j_k (kMaxConstraintRows × nv, rows used)
+  contact::LcpVector gap;  ///< [rad] or [m] (≥ 0 when satisfied; < 0 when violated)
+  std::array<std::uint16_t, kMaxConstraintRows> source{};  ///< joint index (limits)
+  int rows = 0;
+  std::uint64_t dropped = 0;  ///< rows that did not fit (counted, never silent)
+
+  /// Empties the set (keeps the storage, sized kMaxConstraintRows × nv once).
+  void clear(int nv) noexcept {
+    rows = 0;
+    if (J.cols() != nv || J.rows() != static_cast<Eigen::Index>(kMaxConstraintRows)) {
+      J.resize(static_cast<Eigen::Index>(kMaxConstraintRows), nv);
+      gap.resize(static_cast<Eigen::Index>(kMaxConstraintRows));
+    }
+  }
+};
+
+/// Adds a row for every joint limit within `margin` of being reached at q:
+/// revolute/prismatic lower (q − lower ≥ 0) and upper (upper − q ≥ 0); spherical
+/// max_angle (max − |log R| ≥ 0, along the current rotation axis). RT-safe.
+void addJointLimitRows(const sim::Model& model, const sim::ConfigVector& q, double margin,
+                       ConstraintRows& rows) noexcept;
+
+}  // namespace hc::control
