@@ -21,14 +21,8 @@
 #include <cstdint>
 #include <memory>
 
+#include "hc/rt/capacities.hpp"
 #include "hc/rt/expected.hpp"
-
-namespace hc {
-
-// Capacity of contact/: to move into rt/capacities.hpp with the other kMax*.
-inline constexpr std::size_t kMaxConstraintRows = 128;  ///< rows of one LCP
-
-}  // namespace hc
 
 namespace hc::contact {
 

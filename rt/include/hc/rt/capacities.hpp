@@ -20,7 +20,8 @@ inline constexpr std::size_t kMaxNq = 96;        ///< configuration size of one 
 inline constexpr std::size_t kMaxFrames = 128;   ///< named frames of one model (bodies included)
 inline constexpr std::size_t kMaxShapes = 128;   ///< collision shapes of one model
 inline constexpr std::size_t kMaxContacts = 64;  ///< contact points per cycle
-inline constexpr std::size_t kMaxControlPoints = 16;  ///< task-space springs per manikin
-inline constexpr std::size_t kMaxDrives = 8;          ///< CAN drives on one exoskeleton
+inline constexpr std::size_t kMaxControlPoints = 16;    ///< task-space springs per manikin
+inline constexpr std::size_t kMaxConstraintRows = 128;  ///< rows of one LCP (limits + contacts)
+inline constexpr std::size_t kMaxDrives = 8;            ///< CAN drives on one exoskeleton
 
 }  // namespace hc
