@@ -71,7 +71,7 @@ if(HC_BUILD_BENCH)
 endif()
 
 # find_package(haptic_coupling) from an installed tree, as a user's project would.
-if(NOT CMAKE_CROSSCOMPILING)
+if(NOT CMAKE_CROSSCOMPILING AND TARGET hc::sim)
   add_test(NAME install.consumer_project
            COMMAND ${CMAKE_COMMAND} -DHC_BUILD_DIR=${PROJECT_BINARY_DIR}
                    -DHC_CONSUMER_SRC=${CMAKE_CURRENT_SOURCE_DIR}/install/consumer
