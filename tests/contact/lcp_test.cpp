@@ -610,6 +610,7 @@ TEST(Pgs, DoesNotAllocate) {
   }
   EXPECT_EQ(guard.allocations(), 0u);
   EXPECT_EQ(guard.frees(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_EQ(converged + capped, 1000);
   EXPECT_GT(converged, 0);
 }
@@ -627,6 +628,7 @@ TEST(Lemke, DoesNotAllocate) {
     converged += solveLemke(model, data, p.W, p.b, lambda).status == LcpStatus::kConverged;
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_EQ(guard.frees(), 0u);
   EXPECT_EQ(converged, 1000);
 }

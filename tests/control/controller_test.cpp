@@ -229,6 +229,7 @@ TEST(Controller, CycleDoesNotAllocate) {
       (void)controllerStep(m, dyn, cm, *cd, q, i);
     }
     EXPECT_EQ(guard.allocations(), 0u) << sim::integratorName(kind);
+    EXPECT_EQ(guard.frees(), 0u) << sim::integratorName(kind);
     EXPECT_TRUE(q.allFinite());
   }
 }

@@ -124,6 +124,7 @@ TEST(Infeasibility, ConfigIsValidatedAndUpdateDoesNotAllocate) {
   ::hc::test::AllocGuard guard;
   r.run(1.0);
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
 }
 
 }  // namespace

@@ -328,6 +328,7 @@ TEST(Internal, FullCycleDoesNotAllocate) {
       ASSERT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, q, k).isOk());
     }
     EXPECT_EQ(guard.allocations(), 0u) << sim::integratorName(kind);
+    EXPECT_EQ(guard.frees(), 0u) << sim::integratorName(kind);
     EXPECT_GT(r.cd->rows.rows, 0);  // the elbows and knees sit at their limits
   }
 }

@@ -132,6 +132,7 @@ TEST(JointLimits, RowsForRevoluteAndSphericalLimits) {
     addJointLimitRows(m, q, 0.05, rows);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
 }
 
 TEST(JointLimits, ConstrainedCycleDoesNotAllocate) {
@@ -153,6 +154,7 @@ TEST(JointLimits, ConstrainedCycleDoesNotAllocate) {
   ::hc::test::AllocGuard guard;
   for (int i = 0; i < 1000; ++i) (void)controllerStep(m, dyn, cm, *cd, q, i);
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_GT(cd->rows.rows, 0);
 }
 

@@ -239,6 +239,7 @@ TEST(Passivity, ProjectorIsOrthogonalOntoTheKernel) {
   ::hc::test::AllocGuard guard;
   for (int i = 0; i < 1000; ++i) nullSpaceProjector(J, Bi, 1e-12, Pt);
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
 }
 
 TEST(Passivity, TankNeverGoesBelowItsFloorNorAboveItsCap) {

@@ -245,6 +245,7 @@ TEST(FrameTime, PhasesAtTheirRates) {
   volatile double sink = frameTime(frameBits(classic(8)), false, 500'000, 0).worst_s;
   EXPECT_DOUBLE_EQ(sink, 270e-6);
   EXPECT_EQ(g.allocations(), 0u);
+  EXPECT_EQ(g.frees(), 0u);
 }
 
 // ---- the cycle's frames ---------------------------------------------------------

@@ -157,6 +157,7 @@ TEST(CanOpen, PdoCodecFromMappingTables) {
     ASSERT_EQ(back.i32(kPositionActual), p);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
 }
 
 // Entries that are not byte-aligned take the bit-by-bit path: against an

@@ -420,6 +420,7 @@ TEST_F(SocketCanTest, ReceiveAndSendDoNotAllocate) {
     got += b->receive(rx);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_GT(got, 0u);
 }
 

@@ -450,6 +450,7 @@ TEST(VirtualBusTest, TheCyclePathDoesNotAllocate) {
   hc::test::AllocGuard guard;
   for (int i = 0; i < 2000; ++i) cycle(i);
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_GT(master->stats().rx_frames, rx_before);
   EXPECT_GT(drive->stats().error_frames, 0u);
   EXPECT_GT(bus->faultStats().dropped, 0u);
@@ -693,6 +694,7 @@ TEST(CandumpLoggerTest, PushIsAllocationFreeAndCountsDrops) {
     }
     for (std::size_t i = 0; i < 1000; ++i) queued += log.push(batch);
     EXPECT_EQ(guard.allocations(), 0u);
+    EXPECT_EQ(guard.frees(), 0u);
   }
   EXPECT_EQ(queued, CandumpLogger::kRingCapacity);
   EXPECT_EQ(log.dropped(), 5000u - CandumpLogger::kRingCapacity);

@@ -928,6 +928,7 @@ TEST(VirtualDrive, NoAllocationInHandleAndTick) {
     out.clear();
   }
   EXPECT_EQ(g.allocations(), 0u);
+  EXPECT_EQ(g.frees(), 0u);
   EXPECT_GT(d.counters().tpdos, 1000u);
   EXPECT_EQ(d.counters().emcys, 2u);  // the fault and its reset
 }
@@ -1087,6 +1088,7 @@ TEST(DriveBus, PollDoesNotAllocate) {
     }
   }
   EXPECT_EQ(g.allocations(), 0u);
+  EXPECT_EQ(g.frees(), 0u);
   EXPECT_EQ(db->drive(0).counters().tpdos, 1000u);
 }
 

@@ -213,6 +213,7 @@ TEST_F(Fixture, MonitorCycleDoesNotAllocate) {
     }
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_GT(data->cycle_overruns, 0u);
 }
 

@@ -87,6 +87,7 @@ TEST(EventRing, PushAndPopDoNotAllocate) {
     (void)ring->pop(e);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
 }
 
 }  // namespace

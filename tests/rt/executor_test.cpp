@@ -171,6 +171,7 @@ TEST(PeriodicExecutor, CycleLoopDoesNotAllocate) {
   test::AllocGuard guard;
   ex2->run(cycle);
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_EQ(ex2->stats().cycles, 1000u);
 }
 

@@ -91,6 +91,7 @@ TEST(FixedVector, NoAllocationOverManyCycles) {
     if (v.size() != 32u) break;
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_EQ(v.size(), 32u);
 }
 

@@ -135,6 +135,7 @@ TEST(LatencyHistogram, RecordDoesNotAllocate) {
   static H other;
   other.merge(h);
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_GT(p99, 0);
 }
 

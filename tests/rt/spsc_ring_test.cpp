@@ -96,6 +96,7 @@ TEST(SpscRing, NoAllocationOverManyCycles) {
     (void)r.tryPop(out);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
 }
 
 }  // namespace

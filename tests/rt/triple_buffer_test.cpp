@@ -84,6 +84,7 @@ TEST(TripleBuffer, NoAllocationOverManyCycles) {
     (void)tb.readLatest(out);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_EQ(out.seq, 5000u);
 }
 

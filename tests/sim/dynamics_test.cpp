@@ -123,6 +123,7 @@ TEST(Dynamics, SolvesDoNotAllocate) {
     acc += qdot.sum() + x.sum();
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_TRUE(std::isfinite(acc));
 }
 

@@ -181,6 +181,7 @@ TEST(Integrators, StepsOnTheDynamicsFieldDoNotAllocate) {
     integratorStep(m, IntegratorKind::kRkmk4, id, f, q, 1e-3, q);
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_TRUE(q.allFinite());
 }
 

@@ -251,6 +251,7 @@ TEST(Kinematics, CycleEntryPointsDoNotAllocate) {
     acc[0] += gravityPotential(m, d) + G.sum() + dv.sum();
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_TRUE(acc.allFinite());
 }
 

@@ -171,6 +171,7 @@ TEST(Lie, NoAllocation) {
     acc.tail<3>() += logSo3(expSo3(xi.tail<3>())) + expQuat(xi.tail<3>()).vec();
   }
   EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
   EXPECT_TRUE(acc.allFinite());
 }
 
