@@ -31,6 +31,10 @@ const char* safeReasonName(SafeReason r) noexcept {
       return "requested";
     case SafeReason::kNotBooted:
       return "not_booted";
+    case SafeReason::kDriveDroppedOut:
+      return "drive_dropped_out";
+    case SafeReason::kStaleFeedback:
+      return "stale_feedback";
   }
   return "unknown";
 }
@@ -48,11 +52,17 @@ Expected<ExoDriver> ExoDriver::create(const ExoDriverConfig& c) {
   if (!(c.heartbeat_timeout_ms > 1.5 * c.heartbeat_producer_ms)) {
     return bad("heartbeat_timeout_ms must exceed 1.5 x heartbeat_producer_ms");
   }
+  if (c.max_feedback_age_periods < 1 || c.max_feedback_age_periods > 100000) {
+    return bad("max_feedback_age_periods is " + std::to_string(c.max_feedback_age_periods) +
+               ", must be 1..100000 (cycle periods a drive's TPDOs may be late before the safe "
+               "state; 3 tolerates three late cycles in a row)");
+  }
   ExoDriver d;
   d.cfg_ = c;
   d.n_ = c.drives.size();
   d.period_ns_ = static_cast<std::int64_t>(std::llround(1e9 / c.cycle_hz));
   d.hb_timeout_ns_ = static_cast<std::int64_t>(c.heartbeat_timeout_ms * 1e6);
+  d.max_age_ns_ = static_cast<std::int64_t>(c.max_feedback_age_periods) * d.period_ns_;
   for (std::size_t i = 0; i < d.n_; ++i) {
     const DriveConfig& dc = c.drives[i];
     const std::string who =
@@ -262,16 +272,26 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
     joints_[i].last_heartbeat_ns = t;
     cw_[i] = cia402::kCwDisableVoltage;
     joints_[i].commanded_nm = 0.0;
+    joints_[i].fresh = false;
+    joints_[i].feedback_age_ns = kNoFeedback;
+    have_feedback_[i] = false;
   }
   booted_ = true;
   synced_once_ = false;
-  goal_ = cia402::Goal::kDisabled;
+  sync_started_ = false;
+  bus_state_ = bus.state();
+  setGoalDisabled();
   safe_ = SafeReason::kNone;
   return {};
 }
 
-void ExoDriver::enterSafe(SafeReason r, std::size_t drive, std::int64_t now_ns) noexcept {
+void ExoDriver::setGoalDisabled() noexcept {
   goal_ = cia402::Goal::kDisabled;
+  for (std::size_t i = 0; i < n_; ++i) reached_enabled_[i] = false;
+}
+
+void ExoDriver::enterSafe(SafeReason r, std::size_t drive, std::int64_t now_ns) noexcept {
+  setGoalDisabled();
   if (safe_ != SafeReason::kNone) return;  // the first cause is kept
   safe_ = r;
   safe_drive_ = drive;
@@ -283,6 +303,7 @@ void ExoDriver::enterSafe(SafeReason r, std::size_t drive, std::int64_t now_ns) 
 }
 
 void ExoDriver::receive(CanTransport& bus, std::int64_t now_ns) noexcept {
+  for (std::size_t i = 0; i < n_; ++i) got_tpdo1_[i] = got_tpdo2_[i] = false;
   std::array<CanFrame, 32> batch;
   for (int round = 0; round < 8; ++round) {  // bounded: at most 256 frames per cycle
     const std::size_t got = bus.receive(batch);
@@ -299,11 +320,14 @@ void ExoDriver::receive(CanTransport& bus, std::int64_t now_ns) noexcept {
             j.last_tpdo_ns = now_ns;
             ++j.tpdos;
             tpdo_since_sync_[i] = true;
+            got_tpdo1_[i] = true;
           }
         } else if (f.id == tpdo2_[i].cob_id) {
           if (decodePdo(tpdo2_[i], f, image_[i])) {
             j.velocity_rad_s = cfg_.drives[i].scaling.velocityRadS(image_[i].i32(kVelocityActual));
             j.torque_nm = cfg_.drives[i].scaling.torqueNm(image_[i].i16(kTorqueActual));
+            j.last_tpdo2_ns = now_ns;
+            got_tpdo2_[i] = true;
           }
         } else if (f.id == kHeartbeatBase + node) {
           if (const auto h = parseHeartbeat(f)) {
@@ -331,31 +355,63 @@ void ExoDriver::receive(CanTransport& bus, std::int64_t now_ns) noexcept {
     }
     if (got < batch.size()) break;
   }
+  bus_state_ = bus.state();
   if (!booted_) return;
-  if (bus.state() == BusState::kBusOff) {
+  if (bus_state_ == BusState::kBusOff) {
     if (safe_ == SafeReason::kNone && events_) {
       events_->push(now_ns, EventCode::kHalBusOff, 0, 0);
     }
     enterSafe(SafeReason::kBusOff, 0, now_ns);
   }
-  for (std::size_t i = 0; i < n_; ++i) {
-    JointState& j = joints_[i];
-    const std::int64_t silent = now_ns - j.last_heartbeat_ns;
-    if (silent > hb_timeout_ns_) {
-      if (safe_ == SafeReason::kNone) {
-        safe_silence_ns_ = silent;
-        if (events_) {
-          events_->push(now_ns, EventCode::kHalHeartbeatLost, static_cast<std::uint16_t>(i),
-                        silent);
-        }
+  for (std::size_t i = 0; i < n_; ++i) checkDrive(i, now_ns);
+}
+
+// The per-drive checks of one receive(), after its frames: heartbeat, CiA 402
+// fault, drop-out from operation enabled, feedback age.
+void ExoDriver::checkDrive(std::size_t i, std::int64_t now_ns) noexcept {
+  JointState& j = joints_[i];
+  const std::int64_t silent = now_ns - j.last_heartbeat_ns;
+  if (silent > hb_timeout_ns_) {
+    if (safe_ == SafeReason::kNone) {
+      safe_silence_ns_ = silent;
+      if (events_) {
+        events_->push(now_ns, EventCode::kHalHeartbeatLost, static_cast<std::uint16_t>(i), silent);
       }
-      enterSafe(SafeReason::kHeartbeatLost, i, now_ns);
     }
-    if (j.state == cia402::State::kFault || j.state == cia402::State::kFaultReactionActive) {
-      enterSafe(SafeReason::kDriveFault, i, now_ns);
-    }
-    if (synced_once_ && !tpdo_since_sync_[i]) ++j.missed_pdos;
+    enterSafe(SafeReason::kHeartbeatLost, i, now_ns);
   }
+  if (j.state == cia402::State::kFault || j.state == cia402::State::kFaultReactionActive) {
+    enterSafe(SafeReason::kDriveFault, i, now_ns);
+  }
+  // Operation enabled reached under the goal "enabled" and left again without a
+  // request (a request sets the goal to disabled first): the drive dropped out by
+  // itself. Sending the enable sequence again would switch it back on.
+  if (goal_ == cia402::Goal::kEnabled) {
+    if (j.state == cia402::State::kOperationEnabled) {
+      reached_enabled_[i] = true;
+    } else if (reached_enabled_[i]) {
+      if (safe_ == SafeReason::kNone) safe_state_seen_ = j.state;
+      enterSafe(SafeReason::kDriveDroppedOut, i, now_ns);
+    }
+  }
+  // feedback age: both TPDOs, stamped with the receive() that read them
+  if (got_tpdo1_[i] && got_tpdo2_[i]) have_feedback_[i] = true;
+  j.fresh = got_tpdo1_[i] && got_tpdo2_[i];
+  const std::int64_t last = std::min(j.last_tpdo_ns, j.last_tpdo2_ns);
+  j.feedback_age_ns = have_feedback_[i] ? now_ns - last : kNoFeedback;
+  if (sync_started_) {
+    // no TPDO is due before the first SYNC: age from it while nothing came since
+    const std::int64_t ref = have_feedback_[i] ? std::max(last, sync_start_ns_) : sync_start_ns_;
+    const std::int64_t age = now_ns - ref;
+    if (age > max_age_ns_) {
+      if (safe_ == SafeReason::kNone) {
+        safe_age_ns_ = age;
+        safe_never_heard_ = !have_feedback_[i];
+      }
+      enterSafe(SafeReason::kStaleFeedback, i, now_ns);
+    }
+  }
+  if (synced_once_ && !tpdo_since_sync_[i]) ++j.missed_pdos;
 }
 
 Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
@@ -405,6 +461,9 @@ Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
   if (sent != n_ + 1) {
     ++send_failures_;
     if (result.isOk()) result = {StatusCode::kUnavailable, "not every frame could be queued"};
+  } else if (!sync_started_) {
+    sync_started_ = true;  // from now on the drives owe us TPDOs
+    sync_start_ns_ = now_ns;
   }
   synced_once_ = true;
   ++cycles_;
@@ -413,26 +472,48 @@ Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
 
 Status ExoDriver::requestEnable(std::int64_t now_ns) noexcept {
   if (!booted_) return {StatusCode::kUnavailable, "the drives are not booted"};
-  if (safe_ != SafeReason::kNone) {
-    for (std::size_t i = 0; i < n_; ++i) {
-      const JointState& j = joints_[i];
-      if (now_ns - j.last_heartbeat_ns > hb_timeout_ns_ || j.nmt != NmtState::kOperational) {
-        return {StatusCode::kUnavailable, "a drive is still silent or not operational"};
-      }
-      if (j.state == cia402::State::kFault || j.state == cia402::State::kFaultReactionActive) {
-        return {StatusCode::kUnavailable, "a drive is in fault: requestFaultReset() first"};
+  // every cause that can persist, latched or not: nothing changes when refused
+  if (bus_state_ == BusState::kBusOff) {
+    return {StatusCode::kUnavailable,
+            "bus-off: our CAN controller is off the bus; enable refused until it recovers"};
+  }
+  for (std::size_t i = 0; i < n_; ++i) {
+    const JointState& j = joints_[i];
+    if (now_ns - j.last_heartbeat_ns > hb_timeout_ns_ || j.nmt != NmtState::kOperational) {
+      return {StatusCode::kUnavailable, "a drive is still silent or not operational"};
+    }
+    if (j.state == cia402::State::kFault || j.state == cia402::State::kFaultReactionActive) {
+      return {StatusCode::kUnavailable, "a drive is in fault: requestFaultReset() first"};
+    }
+    if (j.state == cia402::State::kQuickStopActive) {
+      return {StatusCode::kUnavailable, "a drive is still in quick stop active"};
+    }
+    if (sync_started_) {
+      const std::int64_t ref =
+          have_feedback_[i] ? std::max(std::min(j.last_tpdo_ns, j.last_tpdo2_ns), sync_start_ns_)
+                            : sync_start_ns_;
+      if (now_ns - ref > max_age_ns_) {
+        return {StatusCode::kUnavailable,
+                "a drive's feedback is stale (no TPDO within max_feedback_age_periods)"};
       }
     }
-    safe_ = SafeReason::kNone;
   }
-  goal_ = cia402::Goal::kEnabled;
+  safe_ = SafeReason::kNone;
+  goal_ = cia402::Goal::kEnabled;  // reached_enabled_ stays: set while the goal stays enabled
   return Status::ok();
 }
 
-void ExoDriver::requestDisable() noexcept { goal_ = cia402::Goal::kDisabled; }
+void ExoDriver::requestDisable() noexcept { setGoalDisabled(); }
 
 void ExoDriver::requestSafeState(SafeReason reason, std::int64_t now_ns) noexcept {
   enterSafe(reason == SafeReason::kNone ? SafeReason::kRequested : reason, 0, now_ns);
+}
+
+bool ExoDriver::allFresh() const noexcept {
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (!joints_[i].fresh) return false;
+  }
+  return n_ > 0;
 }
 
 bool ExoDriver::allEnabled() const noexcept {
@@ -466,6 +547,17 @@ std::string ExoDriver::describeSafeState() const {
       return "safe state requested (e.g. by the deadline monitor)";
     case SafeReason::kNotBooted:
       return "the drives are not booted";
+    case SafeReason::kDriveDroppedOut:
+      return "drive dropped out of operation enabled: " + who + " reports " +
+             cia402::stateName(safe_state_seen_) +
+             " without being asked (its own stop input, a quick stop or a disable); "
+             "requestEnable() to switch it on again";
+    case SafeReason::kStaleFeedback:
+      std::snprintf(b, sizeof b, "stale feedback: %s: %s for %.1f ms (limit %.1f ms = %u periods)",
+                    who.c_str(), safe_never_heard_ ? "no TPDO1/TPDO2 ever" : "no TPDO1/TPDO2",
+                    static_cast<double>(safe_age_ns_) * 1e-6,
+                    static_cast<double>(max_age_ns_) * 1e-6, cfg_.max_feedback_age_periods);
+      return b;
     case SafeReason::kNone:
       break;
   }

@@ -269,7 +269,7 @@ TEST(ExoDriver, SilentDriveReachesTheSafeState) {
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
-  runUntilSafe(rig, SafeReason::kHeartbeatLost, 1000);
+  runUntilSafe(rig, SafeReason::kStaleFeedback, 1000);
   EXPECT_GT(rig.driver.joint(0).missed_pdos, 0u);  // its TPDOs stopped too
 }
 

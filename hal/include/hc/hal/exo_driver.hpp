@@ -15,13 +15,25 @@
 ///   send(torques, now)    torque and torque-rate limits, RPDO1 per drive, then SYNC
 /// A safe state is reached within the cycle its cause is seen: that cycle's
 /// RPDOs carry torque 0 and quick stop (then disable voltage), on heartbeat loss,
-/// an EMCY, bus-off, a NaN/Inf command, a drive in fault, or requestSafeState()
-/// (e.g. the deadline monitor's safe-state request). The reason is latched and
-/// reported; leaving it needs requestEnable(), refused while the cause persists.
+/// an EMCY, bus-off, a NaN/Inf command, a drive in fault, a drive that leaves
+/// operation enabled by itself, stale feedback (no TPDO within
+/// max_feedback_age_periods), or requestSafeState() (e.g. the deadline monitor's
+/// safe-state request). The reason is latched and reported; leaving it needs
+/// requestEnable(), refused while the cause persists.
+///
+/// Feedback age: a TPDO is stamped with the `now_ns` of the receive() that reads
+/// it. A drive's feedback age is now_ns minus the older of its latest TPDO1 and
+/// TPDO2 stamps; the limit applies from the first SYNC send() queues after boot
+/// (before that no TPDO is due), counting that SYNC's time as the reference while
+/// a drive has sent nothing since. So boot and the first cycle never trip it, a
+/// drive that never answers trips it max_feedback_age_periods + 1 cycles after the
+/// first SYNC, and a late cycle alone does not (its receive() reads the TPDOs that
+/// waited). The loop above can refuse a reading: JointState::fresh, feedbackAgeNs().
 
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -57,6 +69,10 @@ struct ExoDriverConfig {
   std::uint32_t bitrate = 1'000'000;  ///< nominal bit rate [bit/s]
   double max_bus_load = 0.70;         ///< refused above this worst-case load, (0, 1]
   bool check_bus_load = true;  ///< false only for a bus without a bit rate (vcan, in-process)
+  /// A drive whose feedback (TPDO1 and TPDO2) is older than this many cycle
+  /// periods latches SafeReason::kStaleFeedback, 1..100000 [periods]. 3 at 1 kHz:
+  /// three cycles in a row without a TPDO are tolerated, the fourth trips.
+  std::uint32_t max_feedback_age_periods = 3;
 };
 
 enum class SafeReason : std::uint8_t {
@@ -68,6 +84,11 @@ enum class SafeReason : std::uint8_t {
   kDriveFault,
   kRequested,  ///< requestSafeState(), e.g. the deadline monitor
   kNotBooted,
+  /// A drive that had reached operation enabled under goal "enabled" reported
+  /// another CiA 402 state without being asked (its own stop input, a quick stop,
+  /// a transition to switch on disabled).
+  kDriveDroppedOut,
+  kStaleFeedback,  ///< a drive's feedback is older than max_feedback_age_periods
 };
 const char* safeReasonName(SafeReason r) noexcept;
 
@@ -79,7 +100,14 @@ struct JointState {
   cia402::State state = cia402::State::kUnknown;
   canopen::NmtState nmt = canopen::NmtState::kUnknown;
   std::int64_t last_heartbeat_ns = 0;
-  std::int64_t last_tpdo_ns = 0;
+  std::int64_t last_tpdo_ns = 0;   ///< receive() time of the latest TPDO1 [ns]
+  std::int64_t last_tpdo2_ns = 0;  ///< receive() time of the latest TPDO2 [ns]
+  /// The latest receive() read this drive's TPDO1 and TPDO2: position, velocity
+  /// and torque are this cycle's. False: they are older (feedback_age_ns).
+  bool fresh = false;
+  /// As of the latest receive(): its now_ns minus the older of last_tpdo_ns and
+  /// last_tpdo2_ns; ExoDriver::kNoFeedback before both ever arrived [ns].
+  std::int64_t feedback_age_ns = std::numeric_limits<std::int64_t>::max();
   std::uint64_t tpdos = 0;
   std::uint64_t missed_pdos = 0;  ///< cycles without a TPDO1 since the previous SYNC
   std::uint64_t emcys = 0;
@@ -95,6 +123,9 @@ struct DriveIdentity {
 
 class ExoDriver {
  public:
+  /// JointState::feedback_age_ns of a drive that has not sent both TPDOs yet.
+  static constexpr std::int64_t kNoFeedback = std::numeric_limits<std::int64_t>::max();
+
   static Expected<ExoDriver> create(const ExoDriverConfig& config);
 
   /// Boots the drives on `bus` (setup: blocks up to the configured timeouts).
@@ -108,8 +139,14 @@ class ExoDriver {
   /// One torque per drive [N·m, joint side]. Returns kInvalidArgument for a
   /// non-finite command (the safe state is entered the same call).
   Status send(CanTransport& bus, std::span<const double> torque_nm, std::int64_t now_ns) noexcept;
-  /// Ask for operation enabled (refused while a safe-state cause persists; the
-  /// drives then step through the CiA 402 sequence over the next cycles).
+  /// Ask for operation enabled (the drives then step through the CiA 402 sequence
+  /// over the next cycles). Refused (kUnavailable, nothing changes) while a cause
+  /// persists, whether or not a safe state is latched: the bus is off (as the
+  /// latest receive() saw it), a drive is silent (heartbeat timeout) or not
+  /// NMT operational, a drive's feedback is stale, a drive is in fault (fault
+  /// reaction active, fault: requestFaultReset() first) or still in quick stop
+  /// active. Error passive is accepted: frames still flow, and what it costs
+  /// (late or lost frames) is caught by the heartbeat and feedback-age limits.
   Status requestEnable(std::int64_t now_ns) noexcept;
   void requestDisable() noexcept;
   /// Enter the safe state now (the deadline monitor calls this). RT-safe.
@@ -119,13 +156,21 @@ class ExoDriver {
 
   std::size_t driveCount() const noexcept { return n_; }
   const JointState& joint(std::size_t i) const noexcept { return joints_[i]; }
+  /// joint(i).feedback_age_ns: how old drive i's position/velocity/torque are [ns].
+  std::int64_t feedbackAgeNs(std::size_t i) const noexcept { return joints_[i].feedback_age_ns; }
+  /// The configured limit, max_feedback_age_periods × the period [ns].
+  std::int64_t maxFeedbackAgeNs() const noexcept { return max_age_ns_; }
+  /// Every drive's joint(i).fresh.
+  bool allFresh() const noexcept;
+  /// The bus state the latest receive() (or boot()) saw.
+  BusState busState() const noexcept { return bus_state_; }
   const DriveIdentity& identity(std::size_t i) const noexcept { return ids_[i]; }
   const DriveConfig& drive(std::size_t i) const noexcept { return cfg_.drives[i]; }
   bool inSafeState() const noexcept { return safe_ != SafeReason::kNone; }
   SafeReason safeReason() const noexcept { return safe_; }
   std::size_t safeDrive() const noexcept { return safe_drive_; }  ///< which drive caused it
   std::int64_t safeSinceNs() const noexcept { return safe_since_ns_; }
-  /// "heartbeat lost: node 3 (elbow) silent for 212 ms" etc. Static buffer, setup-side use.
+  /// "heartbeat lost: node 3 (elbow) silent for 212 ms" etc. Allocates: not from the cycle.
   std::string describeSafeState() const;
   bool allEnabled() const noexcept;
   std::uint64_t cycles() const noexcept { return cycles_; }
@@ -136,6 +181,8 @@ class ExoDriver {
 
  private:
   void enterSafe(SafeReason r, std::size_t drive, std::int64_t now_ns) noexcept;
+  void setGoalDisabled() noexcept;
+  void checkDrive(std::size_t i, std::int64_t now_ns) noexcept;
 
   ExoDriverConfig cfg_;
   std::size_t n_ = 0;
@@ -147,6 +194,15 @@ class ExoDriver {
   std::array<canopen::ProcessImage, kMaxDrives> image_{};
   std::array<std::uint16_t, kMaxDrives> cw_{};
   std::array<bool, kMaxDrives> tpdo_since_sync_{};
+  std::array<bool, kMaxDrives> got_tpdo1_{}, got_tpdo2_{};  // in this receive()
+  std::array<bool, kMaxDrives> have_feedback_{};            // both TPDOs ever since boot
+  // operation enabled was reached under the present goal "enabled": leaving it now
+  // is a drop-out, not a step of the enable sequence
+  std::array<bool, kMaxDrives> reached_enabled_{};
+  std::int64_t max_age_ns_ = 3'000'000;
+  bool sync_started_ = false;       // a SYNC was queued since boot
+  std::int64_t sync_start_ns_ = 0;  // the first one's send() time
+  BusState bus_state_ = BusState::kErrorActive;
   cia402::Goal goal_ = cia402::Goal::kDisabled;
   bool fault_reset_ = false;
   bool booted_ = false;
@@ -156,6 +212,9 @@ class ExoDriver {
   std::int64_t safe_since_ns_ = 0;
   std::uint16_t safe_emcy_code_ = 0;
   std::int64_t safe_silence_ns_ = 0;
+  std::int64_t safe_age_ns_ = 0;   // kStaleFeedback: the age that tripped it
+  bool safe_never_heard_ = false;  // kStaleFeedback: no TPDO pair since boot
+  cia402::State safe_state_seen_ = cia402::State::kUnknown;  // kDriveDroppedOut
   std::uint64_t cycles_ = 0;
   std::uint64_t send_failures_ = 0;
   double bus_load_worst_ = 0.0;
