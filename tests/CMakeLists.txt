@@ -58,12 +58,17 @@ if(TARGET hc::control)
               DEPS hc::control)
 endif()
 
+if(TARGET hc::coupling)
+  hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp DEPS hc::coupling)
+endif()
+
 if(HC_WITH_LIBCCD)
   find_package(ccd REQUIRED)
   hc_add_test(hc_support_ccd_tests SOURCES support/alloc_guard_ccd_test.cpp DEPS ccd)
 endif()
 
 add_subdirectory(hal)
+add_subdirectory(toolchain)
 
 if(HC_BUILD_APPS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/apps/CMakeLists.txt)
   add_subdirectory(apps)

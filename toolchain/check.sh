@@ -12,7 +12,7 @@ preset() {
   echo "== $1: configure, build, test"
   cmake --preset "$1" >/dev/null
   cmake --build --preset "$1"
-  ctest --preset "$1" -LE socketcan # those need vcan0: run-tests.sh runs them
+  ctest --preset "$1" -LE "socketcan|vm" # vcan0 and the VM: run-tests.sh runs them
 }
 
 format() {

@@ -8,13 +8,23 @@
 # Fails if ctest fails, if no test with the label ran, or if one was skipped.
 #
 #   bash toolchain/vcan-vm.sh [--build-dir DIR] [--label L] [--timeout S]
-#                             [--vm | --native] [-- extra ctest args]
+#                             [--vm | --native] [--probe-only] [-- extra ctest args]
 #
 #   --build-dir DIR  the configured, built tree (default: build/ of the repo)
 #   --label L        the ctest label to run (default: socketcan)
 #   --timeout S      kill the VM after S seconds (default: 600)
 #   --vm             use the VM even where this kernel has vcan
 #   --native         never use the VM (fail where there is no vcan)
+#   --probe-only     choose the VM's accelerator (below), say which and why, exit
+#
+# The accelerator: a writable /dev/kvm is no proof that KVM works (on some
+# hosts a KVM guest never prints a line and qemu dumps "KVM internal error"
+# after a while). KVM is used only when a probe boot under it (the same kernel
+# and initramfs, told to print a marker and power off) printed the marker within
+# HC_VM_KVM_PROBE_S seconds (default 20; TCG boots in about 3 s); otherwise
+# TCG. HC_VM_ACCEL=tcg|kvm skips the probe; HC_VM_KVM_PROBE=fail replaces the
+# probe's guest by a silent process (tests the watchdog and the fallback),
+# HC_VM_KVM_PROBE=tcg runs the probe boot under TCG (tests the detection).
 #
 # The kernel (apt-get download + dpkg -x, never installed), the modules it needs
 # and the initramfs are cached in DIR/vcan-vm/; the kernel package is resolved
@@ -28,6 +38,7 @@ build_dir=$repo/build
 label=socketcan
 timeout_s=600
 mode=auto
+probe_only=0
 extra=()
 
 while [ $# -gt 0 ]; do
@@ -37,8 +48,9 @@ while [ $# -gt 0 ]; do
     --timeout) timeout_s=${2:?--timeout needs seconds}; shift 2 ;;
     --vm) mode=vm; shift ;;
     --native) mode=native; shift ;;
+    --probe-only) probe_only=1; shift ;;
     --) shift; extra=("$@"); break ;;
-    -h | --help) sed -n '2,23p' "$0"; exit 0 ;;
+    -h | --help) sed -n '2,33p' "$0"; exit 0 ;;
     *) echo "vcan-vm.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -116,7 +128,7 @@ run_native() {
   say "timings: tests $(secs "$t0" "$(now)") s (native)"
 }
 
-if [ "$mode" != vm ]; then
+if [ "$mode" != vm ] && [ "$probe_only" -eq 0 ]; then
   how=$(probe_native)
   if [ "$how" != none ]; then
     run_native "$how"
@@ -295,6 +307,11 @@ finish() {
   poweroff -f
   sleep 10
 }
+if grep -q 'hc_probe=1' /proc/cmdline; then
+  echo "HC-VCAN-VM-PROBE $nonce"
+  poweroff -f
+  sleep 10
+fi
 fail() {
   echo "vcan-vm guest: $*"
   finish 99
@@ -377,16 +394,79 @@ echo "$nonce" >"$run/cpio/hc/nonce"
 (cd "$run/cpio" && find . -print0 | cpio --null -o -H newc --owner=0:0 --quiet) | gzip -1 >"$run/run.cpio.gz"
 cat "$cache/initramfs.cpio.gz" "$run/run.cpio.gz" >"$run/initrd"
 
-accel=tcg cpu=max
-if [ -w /dev/kvm ]; then accel=kvm cpu=host; fi
 kernel=$cache/kernel/$(cat "$cache/kernel/boot")
 log=$run/serial.log
-qemu=(qemu-system-x86_64 -machine "pc,accel=$accel" -cpu "$cpu" -smp 2 -m 1024
-  -nodefaults -no-user-config -display none -monitor none -serial stdio -no-reboot
-  -kernel "$kernel" -initrd "$run/initrd"
-  -append "console=ttyS0 quiet loglevel=3 panic=-1 oops=panic mitigations=off"
-  -fsdev "local,id=hostroot,path=/,security_model=none,readonly=on,multidevs=remap"
-  -device "virtio-9p-pci,fsdev=hostroot,mount_tag=hostroot")
+# qemu_cmd ACCEL CPU [extra kernel args]: the VM's command line
+qemu_cmd() {
+  qemu=(qemu-system-x86_64 -machine "pc,accel=$1" -cpu "$2" -smp 2 -m 1024
+    -nodefaults -no-user-config -display none -monitor none -serial stdio -no-reboot
+    -kernel "$kernel" -initrd "$run/initrd"
+    -append "console=ttyS0 quiet loglevel=3 panic=-1 oops=panic mitigations=off${3:+ $3}"
+    -fsdev "local,id=hostroot,path=/,security_model=none,readonly=on,multidevs=remap"
+    -device "virtio-9p-pci,fsdev=hostroot,mount_tag=hostroot")
+}
+
+# probe_kvm: boots the VM once (under KVM, or as HC_VM_KVM_PROBE says) to a
+# marker and powers it off; a watchdog kills it after HC_VM_KVM_PROBE_S s.
+# Sets probe_ok (1/0) and probe_why.
+probe_kvm() {
+  local limit=${HC_VM_KVM_PROBE_S:-20} plog=$run/probe.log ppid t0 waited
+  [[ "$limit" =~ ^[0-9]+$ ]] && [ "$limit" -ge 1 ] || die "HC_VM_KVM_PROBE_S wants whole seconds >= 1, got '$limit'"
+  case "${HC_VM_KVM_PROBE:-}" in
+    fail) qemu=(sleep 3600) ;; # a guest that never prints: what a broken KVM looks like
+    tcg) qemu_cmd tcg max hc_probe=1 ;;
+    '') qemu_cmd kvm host hc_probe=1 ;;
+    *) die "HC_VM_KVM_PROBE must be fail, tcg or unset, got '$HC_VM_KVM_PROBE'" ;;
+  esac
+  t0=$(now)
+  "${qemu[@]}" </dev/null >"$plog" 2>"$run/probe.qemu.log" &
+  ppid=$!
+  probe_ok=0
+  while kill -0 "$ppid" 2>/dev/null; do
+    if grep -aq "^HC-VCAN-VM-PROBE $nonce" "$plog"; then probe_ok=1; break; fi
+    waited=$(secs "$t0" "$(now)")
+    if [ "${waited%.*}" -ge "$limit" ]; then break; fi
+    sleep 0.1
+  done
+  grep -aq "^HC-VCAN-VM-PROBE $nonce" "$plog" && probe_ok=1
+  kill "$ppid" 2>/dev/null || true # ours, by PID; gone already after a clean poweroff
+  wait "$ppid" 2>/dev/null || true
+  waited=$(secs "$t0" "$(now)")
+  if [ "$probe_ok" -eq 1 ]; then
+    probe_why="a probe boot printed its marker in $waited s"
+  elif [ -s "$plog" ] || [ -s "$run/probe.qemu.log" ]; then
+    probe_why="a probe boot printed no marker in $waited s (qemu: $(tr -d '\r' <"$run/probe.qemu.log" | head -c 200 | tr '\n' ' '))"
+  else
+    probe_why="a probe boot printed nothing in $waited s (killed it, PID $ppid)"
+  fi
+}
+
+choose_accel() {
+  accel=tcg cpu=max
+  case "${HC_VM_ACCEL:-auto}" in
+    tcg) accel_why="HC_VM_ACCEL=tcg"; return ;;
+    kvm) accel=kvm cpu=host accel_why="HC_VM_ACCEL=kvm (not probed)"; return ;;
+    auto) ;;
+    *) die "HC_VM_ACCEL must be tcg, kvm or auto, got '$HC_VM_ACCEL'" ;;
+  esac
+  if [ -z "${HC_VM_KVM_PROBE:-}" ] && [ ! -w /dev/kvm ]; then
+    accel_why="no writable /dev/kvm"
+    return
+  fi
+  probe_kvm
+  if [ "$probe_ok" -eq 1 ]; then
+    if [ -z "${HC_VM_KVM_PROBE:-}" ]; then accel=kvm cpu=host; fi
+    accel_why="KVM probe passed: $probe_why"
+  else
+    accel_why="KVM probe failed, using TCG: $probe_why"
+  fi
+  if [ -n "${HC_VM_KVM_PROBE:-}" ]; then accel_why="$accel_why [HC_VM_KVM_PROBE=$HC_VM_KVM_PROBE: the probe was a test]"; fi
+}
+
+choose_accel
+say "accelerator: $accel ($accel_why)"
+[ "$probe_only" -eq 0 ] || exit 0
+qemu_cmd "$accel" "$cpu"
 
 say "booting $(cat "$cache/kernel/kver") ($accel, timeout ${timeout_s} s); guest output follows"
 t_boot=$(now)
