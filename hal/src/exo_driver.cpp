@@ -485,6 +485,10 @@ Status ExoDriver::requestEnable(std::int64_t now_ns) noexcept {
     if (j.state == cia402::State::kFault || j.state == cia402::State::kFaultReactionActive) {
       return {StatusCode::kUnavailable, "a drive is in fault: requestFaultReset() first"};
     }
+    if (j.last_emcy_code != 0) {
+      return {StatusCode::kUnavailable,
+              "a drive's EMCY is not cleared (no EMCY 0x0000 since): requestFaultReset() first"};
+    }
     if (j.state == cia402::State::kQuickStopActive) {
       return {StatusCode::kUnavailable, "a drive is still in quick stop active"};
     }

@@ -94,8 +94,13 @@ const char* validateDriveConfig(const VirtualDriveConfig& c) noexcept {
       !(c.scaling.velocity_counts_per_s > 0.0))
     return "scaling: counts, gear, velocity unit must be > 0, rated torque 1..2^32-1 mN*m";
   const FaultInjection& f = c.faults;
-  if (f.stop_heartbeat_at_ns < 0 || f.emcy_at_ns < 0 || f.silent_at_ns < 0 || f.pdo_delay_ns < 0)
+  if (f.stop_heartbeat_at_ns < 0 || f.emcy_at_ns < 0 || f.silent_at_ns < 0 || f.pdo_delay_ns < 0 ||
+      f.pdo_delay_at_ns < 0 || f.drop_out_at_ns < 0)
     return "fault injection times must be >= 0";
+  if (f.drop_out_to != State::kSwitchOnDisabled && f.drop_out_to != State::kQuickStopActive &&
+      f.drop_out_to != State::kReadyToSwitchOn && f.drop_out_to != State::kSwitchedOn)
+    return "drop_out_to must be switch on disabled, quick stop active, ready to switch on or "
+           "switched on";
   if (c.default_mode != canopen::kModeCyclicSyncTorque) return "only mode 10 (CST) is supported";
   if (c.fault_reaction_ns < 0 || c.quick_stop_ns < 0) return "state timers must be >= 0";
   return nullptr;
@@ -116,6 +121,7 @@ void VirtualDrive::resetApplication() noexcept {
   state_ = State::kSwitchOnDisabled;  // not ready to switch on → switch on disabled (automatic)
   controlword_ = 0;
   previous_cw_ = 0;
+  hold_cw_ = false;
   mode_ = cfg_.default_mode;
   target_torque_ = 0;
   error_register_ = 0;
@@ -315,7 +321,10 @@ void VirtualDrive::sendTpdos(std::int64_t now_ns, DriveOutbox& out) noexcept {
     p.sync_count = 0;
     const CanFrame f = canopen::encodePdo(p.map, image_);
     ++counters_.tpdos;
-    if (cfg_.faults.pdo_delay_ns > 0) {
+    const bool delaying =
+        cfg_.faults.pdo_delay_ns > 0 &&
+        (cfg_.faults.pdo_delay_at_ns == 0 || due(cfg_.faults.pdo_delay_at_ns, now_ns - boot_ns_));
+    if (delaying) {
       if (!delayed_.push_back(Delayed{now_ns + cfg_.faults.pdo_delay_ns, f})) {
         ++counters_.delay_queue_full;
       }
@@ -357,6 +366,22 @@ void VirtualDrive::faultTimers(std::int64_t now_ns, DriveOutbox& out) noexcept {
     emcy_injected_ = true;
     injectFault(cfg_.faults.emcy_code, now_ns, out);
   }
+  if (!dropped_out_ && due(cfg_.faults.drop_out_at_ns, t) && state_ == State::kOperationEnabled) {
+    dropped_out_ = true;
+    advance(now_ns);  // the torque acted until now
+    setState(cfg_.faults.drop_out_to, now_ns);
+    hold_cw_ = true;
+    held_cw_ = controlword_;
+  }
+}
+
+void VirtualDrive::setFaults(const FaultInjection& faults) noexcept {
+  cfg_.faults = faults;
+  const std::int64_t t = now_ns_ - boot_ns_;
+  heartbeat_stopped_ = powered_ && due(faults.stop_heartbeat_at_ns, t);
+  silent_ = powered_ && due(faults.silent_at_ns, t);
+  emcy_injected_ = false;
+  dropped_out_ = false;
 }
 
 void VirtualDrive::tick(std::int64_t now_ns, DriveOutbox& out) noexcept {
@@ -416,6 +441,10 @@ void VirtualDrive::applyControlword(std::int64_t now_ns) noexcept {
   previous_cw_ = cw;
   // fault reaction and quick stop end on the drive's own timers (tick)
   if (state_ == State::kFaultReactionActive) return;
+  if (hold_cw_) {
+    if (cw == held_cw_) return;  // dropped out: only a new command moves it
+    hold_cw_ = false;
+  }
   const State next = cia402::applyControlword(state_, cw, prev);
   if (state_ == State::kFault && next != State::kFault) {
     error_code_ = 0;

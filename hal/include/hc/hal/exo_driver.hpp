@@ -144,9 +144,11 @@ class ExoDriver {
   /// persists, whether or not a safe state is latched: the bus is off (as the
   /// latest receive() saw it), a drive is silent (heartbeat timeout) or not
   /// NMT operational, a drive's feedback is stale, a drive is in fault (fault
-  /// reaction active, fault: requestFaultReset() first) or still in quick stop
-  /// active. Error passive is accepted: frames still flow, and what it costs
-  /// (late or lost frames) is caught by the heartbeat and feedback-age limits.
+  /// reaction active, fault: requestFaultReset() first) or its last EMCY had a
+  /// non-zero error code (no EMCY 0x0000 "error reset" since: the fault may not
+  /// show in its statusword yet), or a drive is still in quick stop active. Error passive is
+  /// accepted: frames still flow, and what it costs (late or lost frames) is caught by the
+  /// heartbeat and feedback-age limits.
   Status requestEnable(std::int64_t now_ns) noexcept;
   void requestDisable() noexcept;
   /// Enter the safe state now (the deadline monitor calls this). RT-safe.

@@ -24,7 +24,9 @@
 ///  - Physics: I θ̈ = τ_motor + τ_operator − b θ̇ − τ_c sign(θ̇) (with a stiction
 ///    band), semi-implicit Euler at a fixed step; an operator arm model
 ///    τ_operator = K_op (θ_op(t) − θ) + B_op (θ̇_op(t) − θ̇), θ_op a sinusoid.
-///  - Fault injection: heartbeats stop, an EMCY + fault, total silence, TPDO delay.
+///  - Fault injection: heartbeats stop, an EMCY + fault, total silence, TPDO delay
+///    (from a given time), a drop-out from operation enabled by the drive itself;
+///    setFaults() replaces the schedule at run time (ending a fault: the cause gone).
 ///
 /// RT-safe after construction: handle() and tick() are noexcept, never allocate,
 /// and every loop is bounded by a constant.
@@ -74,6 +76,16 @@ struct FaultInjection {
   std::uint16_t emcy_code = 0x2310;       ///< its error code (0x2310: continuous overcurrent)
   std::int64_t silent_at_ns = 0;          ///< sends nothing and ignores everything from then on
   std::int64_t pdo_delay_ns = 0;          ///< every TPDO leaves this much later [ns]
+  std::int64_t pdo_delay_at_ns = 0;       ///< … from then on (0: from power-on) [ns]
+  /// The drive leaves operation enabled by itself (its own stop input, a quick
+  /// stop, a disable) at that time, once: the first moment at or after it that it
+  /// is in operation enabled. It goes to drop_out_to and does not act on the
+  /// controlword it already holds: only a new command moves it (a real drive's
+  /// state machine acts on commands; the held 0x000F would undo the drop at once).
+  std::int64_t drop_out_at_ns = 0;
+  /// Where it drops to: switch on disabled, quick stop active (then switch on
+  /// disabled after quick_stop_ns), ready to switch on or switched on.
+  cia402::State drop_out_to = cia402::State::kSwitchOnDisabled;
 };
 
 struct VirtualDriveConfig {
@@ -167,6 +179,14 @@ class VirtualDrive {
 
   /// Injects a fault now (as FaultInjection::emcy_at_ns does): EMCY `code`, fault reaction.
   void injectFault(std::uint16_t code, std::int64_t now_ns, DriveOutbox& out) noexcept;
+  /// Replaces the fault schedule (times from power-on, as in the config). What the
+  /// old one had started ends (heartbeats resume, the silence and the TPDO delay
+  /// end: TPDOs already delayed still leave at their time) unless the new one has it
+  /// due; its one-shot faults (EMCY, drop-out) are armed again. Unchecked: give it
+  /// what validateDriveConfig accepts.
+  void setFaults(const FaultInjection& faults) noexcept;
+  /// When the drive powered on (the time its fault schedule counts from) [ns].
+  std::int64_t powerOnNs() const noexcept { return boot_ns_; }
 
  private:
   enum class Type : std::uint8_t { kU8, kU16, kU32, kI8, kI16, kI32, kString };
@@ -234,6 +254,9 @@ class VirtualDrive {
   bool silent_ = false;
   bool heartbeat_stopped_ = false;
   bool emcy_injected_ = false;
+  bool dropped_out_ = false;   ///< the drop-out of the schedule happened
+  bool hold_cw_ = false;       ///< after a drop-out: wait for a new controlword
+  std::uint16_t held_cw_ = 0;  ///< … other than this one
   std::int64_t boot_ns_ = 0;
   std::int64_t now_ns_ = 0;  ///< the time of the handle()/tick() in progress
   bool reset_emcy_pending_ = false;

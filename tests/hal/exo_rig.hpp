@@ -1,0 +1,294 @@
+#pragma once
+// The test rig of the exoskeleton driver: an ExoDriver on the in-process virtual
+// bus with N simulated CiA 402 drives, and a sniffer port on the same bus that
+// logs, cycle by cycle, what the master put on the bus (RPDO1 controlword and
+// target torque of every drive, the SYNC) and what arrived for that cycle's
+// receive() (TPDO1 statusword, TPDO2, heartbeats, EMCYs). Assertions on the log
+// are about frames on the bus, not about the driver's own latch.
+//
+// One cycle c at bus time t_c = cycleTime(c): the driver's receive(t_c) and
+// send(t_c) (RPDOs + SYNC, delivered at t_c), the sniffer's drain (the drives'
+// frames due by t_c: exactly those receive() read, and the master's frames of
+// t_c), then the drives: half a period later they take the SYNC (apply the RPDOs,
+// answer with their TPDOs), and they tick again at t_c + period.
+
+#include <array>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "hc/hal/canopen.hpp"
+#include "hc/hal/cia402.hpp"
+#include "hc/hal/exo_driver.hpp"
+#include "hc/hal/virtual_bus.hpp"
+#include "hc/hal/virtual_drive.hpp"
+#include "hc/rt/fixed_vector.hpp"
+
+namespace hc::hal::test {
+
+constexpr std::int64_t kPeriod = 1'000'000;  // 1 kHz
+
+/// What the sniffer saw in one cycle.
+struct CycleLog {
+  struct Rpdo {
+    bool seen = false;
+    std::uint16_t cw = 0;
+    std::int16_t torque = 0;  ///< per mille of rated torque
+  };
+  std::int64_t t_ns = 0;
+  bool sync = false;                     ///< the master's SYNC went out
+  std::array<Rpdo, kMaxDrives> rpdo{};   ///< the master's RPDO1 per drive
+  std::array<bool, kMaxDrives> tpdo1{};  ///< arrived for this cycle's receive()
+  std::array<bool, kMaxDrives> tpdo2{};
+  std::array<cia402::State, kMaxDrives> tpdo1_state{};  ///< from the last TPDO1's statusword
+  std::array<bool, kMaxDrives> heartbeat{};
+  std::array<std::uint16_t, kMaxDrives> emcy{};  ///< a non-zero EMCY error code, else 0
+
+  /// Every drive got torque 0 with quick stop (0x0002) or disable voltage (0x0000).
+  bool allSafe(std::size_t n) const {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!rpdo[i].seen || rpdo[i].torque != 0) return false;
+      if (rpdo[i].cw != cia402::kCwQuickStop && rpdo[i].cw != cia402::kCwDisableVoltage) {
+        return false;
+      }
+    }
+    return true;
+  }
+  bool anyRpdo(std::size_t n) const {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (rpdo[i].seen) return true;
+    }
+    return false;
+  }
+  /// Some RPDO carries torque or the enable-operation controlword.
+  bool anyTorqueOrEnable(std::size_t n) const {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (rpdo[i].seen && (rpdo[i].torque != 0 || rpdo[i].cw == cia402::kCwEnableOperation)) {
+        return true;
+      }
+    }
+    return false;
+  }
+};
+
+struct RigOptions {
+  int drives = 4;
+  std::uint32_t max_feedback_age_periods = 3;
+  std::uint16_t heartbeat_producer_ms = 50;
+  double heartbeat_timeout_ms = 200.0;
+  std::int64_t quick_stop_ns = 20'000'000;  ///< the simulated drives' quick stop time
+};
+
+struct ExoRig {
+  RigOptions options;
+  std::unique_ptr<VirtualBus> bus = VirtualBus::create({}).value();
+  VirtualBusPort* master = bus->attach("master").value();
+  VirtualBusPort* field = bus->attach("drives").value();
+  VirtualBusPort* sniffer = bus->attach("sniffer").value();
+  std::vector<std::unique_ptr<VirtualDrive>> drives;
+  FixedVector<CanFrame, 256> outbox;
+  ExoDriverConfig config;
+  ExoDriver driver;
+  std::vector<CycleLog> log;  // one per cycle(), reserved: no allocation while cycling
+  bool logging = true;
+  std::array<CanFrame, 64> sniffed{};
+  std::array<CanFrame, 64> in{};
+
+  static ExoDriverConfig makeConfig(const RigOptions& o) {
+    ExoDriverConfig c;
+    c.check_bus_load = false;  // the in-process bus has no bit rate
+    c.max_feedback_age_periods = o.max_feedback_age_periods;
+    c.heartbeat_producer_ms = o.heartbeat_producer_ms;
+    c.heartbeat_timeout_ms = o.heartbeat_timeout_ms;
+    for (int i = 0; i < o.drives; ++i) {
+      DriveConfig d;
+      d.node_id = static_cast<std::uint8_t>(i + 1);
+      d.joint = "j" + std::to_string(i);
+      d.torque_limit_nm = 10.0;
+      d.torque_rate_nm_s = 5000.0;
+      c.drives.push_back(d);
+    }
+    return c;
+  }
+
+  explicit ExoRig(const RigOptions& o = {}, FaultInjection faults = {}, int faulty = -1)
+      : options(o), config(makeConfig(o)), driver(ExoDriver::create(config).value()) {
+    for (int i = 0; i < o.drives; ++i) {
+      VirtualDriveConfig dc;
+      dc.node_id = static_cast<std::uint8_t>(i + 1);
+      dc.scaling.rated_torque_mnm = 250.0 + 50.0 * i;  // the driver must read these
+      dc.quick_stop_ns = o.quick_stop_ns;
+      if (i == faulty) dc.faults = faults;
+      drives.push_back(std::make_unique<VirtualDrive>(dc));
+    }
+    log.reserve(1 << 16);
+  }
+
+  std::size_t n() const { return drives.size(); }
+  std::int64_t now() const { return bus->now(); }
+
+  // the drives' side, at the bus's time: deliver, tick, send what they produced
+  void pump() {
+    const std::int64_t t = bus->now();
+    while (true) {
+      const std::size_t got = field->receive(in);
+      for (std::size_t k = 0; k < got; ++k) {
+        for (auto& d : drives) {
+          outbox.clear();
+          d->handle(in[k], t, outbox);
+          (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
+        }
+      }
+      if (got < in.size()) break;
+    }
+    for (auto& d : drives) {
+      outbox.clear();
+      d->tick(t, outbox);
+      (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
+    }
+  }
+
+  void boot() {
+    auto r = driver.boot(
+        *master,
+        [&] {
+          bus->advance(100'000);
+          pump();
+        },
+        [&] { return bus->now(); });
+    ASSERT_TRUE(r) << r.error().message;
+    drainSniffer(nullptr);  // the boot's frames
+  }
+
+  // reads everything the sniffer has, into `c` (nullptr: discards)
+  void drainSniffer(CycleLog* c) {
+    while (true) {
+      const std::size_t got = sniffer->receive(sniffed);
+      for (std::size_t k = 0; c != nullptr && k < got; ++k) note(sniffed[k], *c);
+      if (got < sniffed.size()) break;
+    }
+  }
+
+  void note(const CanFrame& f, CycleLog& c) const {
+    if (f.error || f.extended) return;
+    if (f.id == canopen::kSyncId && f.len == 0) {
+      c.sync = true;
+      return;
+    }
+    for (std::size_t i = 0; i < n(); ++i) {
+      const std::uint32_t node = static_cast<std::uint32_t>(i + 1);
+      if (f.id == 0x200 + node && f.len == 4) {
+        c.rpdo[i].seen = true;
+        c.rpdo[i].cw = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
+        c.rpdo[i].torque = static_cast<std::int16_t>(f.data[2] | f.data[3] << 8);
+      } else if (f.id == 0x180 + node && f.len == 6) {
+        c.tpdo1[i] = true;
+        c.tpdo1_state[i] =
+            cia402::decodeStatusword(static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8));
+      } else if (f.id == 0x280 + node && f.len == 6) {
+        c.tpdo2[i] = true;
+      } else if (f.id == 0x700 + node && f.len == 1) {
+        c.heartbeat[i] = true;
+      } else if (f.id == 0x080 + node && f.len == 8) {
+        const auto code = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
+        if (code != 0) c.emcy[i] = code;
+      }
+    }
+  }
+
+  /// One control cycle (see the file comment); returns send()'s status.
+  Status cycle(std::span<const double> tau) {
+    const std::int64_t t = bus->now();
+    driver.receive(*master, t);
+    const Status s = driver.send(*master, tau, t);
+    if (logging) {
+      CycleLog c;
+      c.t_ns = t;
+      drainSniffer(&c);
+      log.push_back(c);
+    } else {
+      drainSniffer(nullptr);
+    }
+    bus->advance(kPeriod / 2);
+    pump();
+    bus->advance(kPeriod / 2);
+    pump();
+    return s;
+  }
+  Status cycle(double tau_all) {
+    std::array<double, kMaxDrives> t{};
+    t.fill(tau_all);
+    return cycle(std::span<const double>(t.data(), n()));
+  }
+
+  /// requestEnable, then cycles with torque 0 until every drive reports operation enabled.
+  bool enableAll(int max_cycles = 10) {
+    if (!driver.requestEnable(bus->now()).isOk()) return false;
+    for (int k = 0; k < max_cycles; ++k) {
+      (void)cycle(0.0);
+      if (driver.allEnabled()) return true;
+    }
+    return false;
+  }
+
+  /// The cycle index the next cycle() will log.
+  long next() const { return static_cast<long>(log.size()); }
+
+  /// Drive i's time since power-on now [ns] (its fault schedule's clock).
+  std::int64_t driveTime(std::size_t i) const { return bus->now() - drives[i]->powerOnNs(); }
+
+  // ---- bounds computed from the log and the configuration ----
+
+  /// The first logged cycle >= from whose RPDOs are all safe, or -1.
+  long firstSafe(long from) const {
+    for (long c = from; c < next(); ++c) {
+      if (log[static_cast<std::size_t>(c)].allSafe(n())) return c;
+    }
+    return -1;
+  }
+  /// The first cycle c > after with t_c − t_after > limit_ns (a timeout that
+  /// counts from what arrived for cycle `after`'s receive), by the period grid.
+  long timeoutCycle(long after, std::int64_t limit_ns) const {
+    return after + static_cast<long>(limit_ns / kPeriod) + 1;
+  }
+  /// The last cycle in [from, next) in which drive i's heartbeat arrived, or -1.
+  long lastHeartbeat(std::size_t i, long from = 0) const {
+    long last = -1;
+    for (long c = from; c < next(); ++c) {
+      if (log[static_cast<std::size_t>(c)].heartbeat[i]) last = c;
+    }
+    return last;
+  }
+  /// The last cycle before the first one >= from without drive i's TPDO1 + TPDO2.
+  long lastTpdoPairBeforeGap(std::size_t i, long from) const {
+    for (long c = from; c < next(); ++c) {
+      const CycleLog& l = log[static_cast<std::size_t>(c)];
+      if (!(l.tpdo1[i] && l.tpdo2[i])) return c - 1;
+    }
+    return -1;
+  }
+  /// The first cycle >= from in which a non-zero EMCY of drive i arrived, or -1.
+  long firstEmcy(std::size_t i, long from) const {
+    for (long c = from; c < next(); ++c) {
+      if (log[static_cast<std::size_t>(c)].emcy[i] != 0) return c;
+    }
+    return -1;
+  }
+  /// The first cycle >= from in which drive i's TPDO1 reported a state other than
+  /// operation enabled, or -1.
+  long firstNotEnabled(std::size_t i, long from) const {
+    for (long c = from; c < next(); ++c) {
+      const CycleLog& l = log[static_cast<std::size_t>(c)];
+      if (l.tpdo1[i] && l.tpdo1_state[i] != cia402::State::kOperationEnabled) return c;
+    }
+    return -1;
+  }
+};
+
+}  // namespace hc::hal::test
