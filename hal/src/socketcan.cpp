@@ -1,5 +1,6 @@
 #include "hc/hal/socketcan.hpp"
 
+#include <fcntl.h>
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <linux/can/raw.h>
@@ -271,6 +272,31 @@ Expected<std::unique_ptr<SocketCanTransport>> SocketCanTransport::open(
   return t;
 }
 
+Expected<std::unique_ptr<SocketCanTransport>> SocketCanTransport::adopt(int socket_fd,
+                                                                        std::string interface,
+                                                                        bool fd) {
+  if (socket_fd < 0) {
+    return fail(StatusCode::kInvalidArgument,
+                "adopt: socket descriptor " + std::to_string(socket_fd) + " is not open");
+  }
+  int type = 0;
+  socklen_t len = sizeof(type);
+  if (::getsockopt(socket_fd, SOL_SOCKET, SO_TYPE, &type, &len) != 0) {
+    return osError(StatusCode::kInvalidArgument,
+                   "adopt: descriptor " + std::to_string(socket_fd) + " is not a socket", errno);
+  }
+  const int flags = ::fcntl(socket_fd, F_GETFL);
+  if (flags < 0 || (flags & O_NONBLOCK) == 0) {
+    return fail(StatusCode::kInvalidArgument,
+                "adopt: socket " + std::to_string(socket_fd) +
+                    " must be non-blocking (SOCK_NONBLOCK or fcntl O_NONBLOCK): the cycle "
+                    "never waits");
+  }
+  std::unique_ptr<SocketCanTransport> t(new SocketCanTransport(
+      socket_fd, std::move(interface), fd, fd ? static_cast<int>(CANFD_MTU) : CAN_MTU));
+  return t;
+}
+
 SocketCanTransport::SocketCanTransport(int socket_fd, std::string interface, bool fd, int mtu)
     : fd_socket_(socket_fd),
       interface_(std::move(interface)),
@@ -292,12 +318,15 @@ SocketCanTransport::~SocketCanTransport() {
 
 std::size_t SocketCanTransport::receive(std::span<CanFrame> out) noexcept {
   Buffers& b = *buf_;
-  std::size_t n = 0;
+  std::size_t n = 0;     // frames returned
+  std::size_t read = 0;  // datagrams read, good or malformed: the call's bound is out.size()
   bool have_offset = false;
   std::int64_t realtime_minus_mono_ns = 0;
-  // each round reads up to kBatch; a short round means the queue is empty
-  while (n < out.size()) {
-    const std::size_t want = out.size() - n < kBatch ? out.size() - n : kBatch;
+  // each round reads up to kBatch; a short round means the queue is empty. A
+  // malformed datagram counts against the bound too: a flood of them cannot make
+  // one call read more than out.size() datagrams.
+  while (read < out.size()) {
+    const std::size_t want = out.size() - read < kBatch ? out.size() - read : kBatch;
     for (std::size_t i = 0; i < want; ++i) {
       msghdr& h = b.rx_msgs[i].msg_hdr;
       h.msg_name = nullptr;
@@ -315,6 +344,7 @@ std::size_t SocketCanTransport::receive(std::span<CanFrame> out) noexcept {
       if (r < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) ++stats_.rx_errors;
       break;
     }
+    read += static_cast<std::size_t>(r);
     if (!have_offset) {
       timespec rt{};
       const std::int64_t m0 = monotonicNs();
@@ -346,6 +376,7 @@ std::size_t SocketCanTransport::receive(std::span<CanFrame> out) noexcept {
       const bool is_fd = m.msg_len == CANFD_MTU;
       if ((m.msg_len != CAN_MTU && !is_fd) || (m.msg_hdr.msg_flags & MSG_TRUNC) != 0) {
         ++stats_.rx_errors;
+        ++rx_malformed_;
         continue;
       }
       CanFrame& f = out[n];

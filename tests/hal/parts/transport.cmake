@@ -10,6 +10,11 @@ if(HC_LOG2LONG AND NOT CMAKE_CROSSCOMPILING)
   target_compile_definitions(hc_hal_transport_tests PRIVATE HC_LOG2LONG="${HC_LOG2LONG}")
 endif()
 
+# SocketCanTransport::receive() over an adopted unix datagram socket pair: no CAN
+# interface needed, runs everywhere (the receive loop's bound, malformed frames)
+hc_add_test(hc_hal_socketcan_receive_tests
+            SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/socketcan_receive_test.cpp DEPS hc::hal)
+
 add_executable(hc_hal_socketcan_tests ${CMAKE_CURRENT_SOURCE_DIR}/socketcan_test.cpp)
 target_link_libraries(hc_hal_socketcan_tests PRIVATE hc::hal hc_test_support GTest::gtest_main
                                                      hc_warnings Threads::Threads)

@@ -20,7 +20,8 @@
 ///
 /// open() is setup (allocates, may fail with an actionable Error); receive(),
 /// send(), state(), stats() are RT-safe: noexcept, no allocation, non-blocking,
-/// bounded by the span sizes. One thread at a time per transport.
+/// bounded by the span sizes: receive() reads at most out.size() datagrams, the
+/// malformed ones (counted, dropped) included. One thread at a time per transport.
 
 #include <cstddef>
 #include <cstdint>
@@ -71,6 +72,13 @@ class SocketCanTransport final : public CanTransport {
   /// Opens, configures and binds the socket. Errors say what to do, e.g. "no CAN
   /// interface 'vcan0': ip link add dev vcan0 type vcan && ip link set vcan0 up".
   static Expected<std::unique_ptr<SocketCanTransport>> open(const SocketCanConfig& config);
+  /// Takes an already open, configured and bound socket (e.g. a CAN_RAW socket a
+  /// privileged helper opened and passed over a unix socket); the transport owns
+  /// it from then on. It must be non-blocking; `fd` says whether CAN FD frames are
+  /// enabled on it. Nothing else is checked or set: the socket options are the
+  /// caller's (open() does all of it for an interface name). Setup.
+  static Expected<std::unique_ptr<SocketCanTransport>> adopt(int socket_fd, std::string interface,
+                                                             bool fd);
 
   ~SocketCanTransport() override;
   SocketCanTransport(const SocketCanTransport&) = delete;
@@ -89,6 +97,10 @@ class SocketCanTransport final : public CanTransport {
   int sndbufBytes() const noexcept { return sndbuf_bytes_; }
   /// The socket, for poll()/epoll in a non-RT thread; the transport owns it.
   int nativeHandle() const noexcept { return fd_socket_; }
+  /// Datagrams receive() read and dropped as malformed (neither a CAN nor a CAN FD
+  /// frame's size, or truncated); also counted in stats().rx_errors. Each counts
+  /// against receive()'s bound like a frame.
+  std::uint64_t rxMalformed() const noexcept { return rx_malformed_; }
 
  private:
   struct Buffers;  // recvmmsg/sendmmsg storage, preallocated at open()
@@ -102,6 +114,7 @@ class SocketCanTransport final : public CanTransport {
   int sndbuf_bytes_ = 0;
   std::uint32_t last_drop_count_ = 0;  // the kernel's SO_RXQ_OVFL counter (wraps at 2^32)
   std::int64_t last_rx_t_ns_ = 0;      // receive timestamps never go back
+  std::uint64_t rx_malformed_ = 0;
   BusState state_ = BusState::kErrorActive;
   CanStats stats_;
   std::unique_ptr<Buffers> buf_;
