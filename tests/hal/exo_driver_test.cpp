@@ -1,8 +1,11 @@
 // The exoskeleton driver against simulated CiA 402 drives on the in-process
-// virtual bus: boot (NMT, SDO configuration, PDO mapping), enable, >= 1000 cycles
-// of SYNC/PDO exchange with the joints moving as physics says, and every fault of
-// the issue reaching the safe state within one cycle (the RPDOs of the cycle the
-// cause is seen carry torque 0 and quick stop), with the reason reported.
+// virtual bus (tests/hal/exo_rig.hpp): boot (NMT, SDO configuration, PDO
+// mapping), enable, >= 1000 cycles of SYNC/PDO exchange with the joints moving as
+// physics says, the feedback-age rules, and faults reaching the safe state at
+// their bound: the cycle the cause reaches the master or its timeout expires,
+// computed from the configuration and the frames on the bus (a sniffer port),
+// with that cycle's RPDOs carrying torque 0 and quick stop. The full fault matrix
+// is exo_fault_matrix_test.cpp.
 #include "hc/hal/exo_driver.hpp"
 
 #include <gtest/gtest.h>
@@ -13,6 +16,7 @@
 #include <vector>
 
 #include "alloc_guard.hpp"
+#include "exo_rig.hpp"
 #include "hc/hal/virtual_bus.hpp"
 #include "hc/hal/virtual_drive.hpp"
 
@@ -20,120 +24,18 @@ namespace hc::hal {
 namespace {
 
 using canopen::NmtState;
+using test::ExoRig;
+using test::kPeriod;
+using test::RigOptions;
 
-constexpr std::int64_t kPeriod = 1'000'000;  // 1 kHz
-
-struct Rig {
-  std::unique_ptr<VirtualBus> bus = VirtualBus::create({}).value();
-  VirtualBusPort* master = bus->attach("master").value();
-  VirtualBusPort* field = bus->attach("drives").value();
-  std::vector<std::unique_ptr<VirtualDrive>> drives;
-  FixedVector<CanFrame, 256> outbox;
-  std::vector<CanFrame> seen_by_drives;  // every frame the master sent since clear
-  bool record = false;
-  ExoDriver driver;
-
-  explicit Rig(int n, FaultInjection faults = {}, int faulty = -1)
-      : driver([&] {
-          ExoDriverConfig c;
-          c.check_bus_load = false;  // the in-process bus has no bit rate
-          for (int i = 0; i < n; ++i) {
-            DriveConfig d;
-            d.node_id = static_cast<std::uint8_t>(i + 1);
-            d.joint = "j" + std::to_string(i);
-            d.torque_limit_nm = 10.0;
-            d.torque_rate_nm_s = 5000.0;
-            c.drives.push_back(d);
-          }
-          return ExoDriver::create(c).value();
-        }()) {
-    for (int i = 0; i < n; ++i) {
-      VirtualDriveConfig dc;
-      dc.node_id = static_cast<std::uint8_t>(i + 1);
-      dc.scaling.rated_torque_mnm = 250.0 + 50.0 * i;  // the driver must read these
-      if (i == faulty) dc.faults = faults;
-      drives.push_back(std::make_unique<VirtualDrive>(dc));
-    }
-  }
-
-  // the drives' side, at the bus's time: deliver, tick, send what they produced
-  void pump() {
-    std::array<CanFrame, 64> in;
-    const std::int64_t now = bus->now();
-    while (true) {
-      const std::size_t got = field->receive(in);
-      for (std::size_t k = 0; k < got; ++k) {
-        if (record) seen_by_drives.push_back(in[k]);
-        for (auto& d : drives) {
-          outbox.clear();
-          d->handle(in[k], now, outbox);
-          (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
-        }
-      }
-      if (got < in.size()) break;
-    }
-    for (auto& d : drives) {
-      outbox.clear();
-      d->tick(now, outbox);
-      (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
-    }
-  }
-
-  void boot() {
-    auto r = driver.boot(
-        *master,
-        [&] {
-          bus->advance(100'000);
-          pump();
-        },
-        [&] { return bus->now(); });
-    ASSERT_TRUE(r) << r.error().message;
-    std::printf("booted %zu drives at bus time %.1f ms\n", drives.size(),
-                1e-6 * static_cast<double>(bus->now()));
-  }
-
-  // one control cycle: receive, send the torques (RPDOs + SYNC), the drives react
-  // within the period
-  Status cycle(std::span<const double> tau) {
-    driver.receive(*master, bus->now());
-    const Status s = driver.send(*master, tau, bus->now());
-    bus->advance(kPeriod / 2);
-    pump();
-    bus->advance(kPeriod / 2);
-    pump();
-    return s;
-  }
-
-  bool enableAll(int max_cycles = 10) {
-    const std::vector<double> zero(drives.size(), 0.0);
-    if (!driver.requestEnable(bus->now()).isOk()) return false;
-    for (int k = 0; k < max_cycles; ++k) {
-      (void)cycle(zero);
-      if (driver.allEnabled()) return true;
-    }
-    return false;
-  }
-
-  // the RPDO1 the drives received from the master in the recorded frames: for each
-  // drive, the last one (controlword, target torque per-mille)
-  struct Rpdo {
-    std::uint16_t cw = 0xFFFF;
-    std::int16_t torque = 0x7FFF;
-  };
-  Rpdo lastRpdo(std::size_t i) const {
-    Rpdo r;
-    for (const CanFrame& f : seen_by_drives) {
-      if (f.id == 0x200u + i + 1 && f.len == 4) {
-        r.cw = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
-        r.torque = static_cast<std::int16_t>(f.data[2] | f.data[3] << 8);
-      }
-    }
-    return r;
-  }
-};
+RigOptions drives(int n) {
+  RigOptions o;
+  o.drives = n;
+  return o;
+}
 
 TEST(ExoDriver, BootsConfiguresAndEnablesFourDrives) {
-  Rig rig(4);
+  ExoRig rig;
   rig.boot();
   if (HasFatalFailure()) return;
   for (std::size_t i = 0; i < 4; ++i) {
@@ -157,14 +59,18 @@ TEST(ExoDriver, BootsConfiguresAndEnablesFourDrives) {
 }
 
 // >= 1000 cycles: a constant torque on joint 0 accelerates it as I θ̈ = τ − b θ̇ − τ_c
-// says; the others, unpowered, stay still; no TPDO is missed.
+// says; the others, unpowered, stay still; no TPDO is missed, every reading fresh.
 TEST(ExoDriver, ThousandCyclesMoveTheJointsAsPhysicsSays) {
-  Rig rig(4);
+  ExoRig rig;
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
   const std::vector<double> tau = {1.0, 0.0, 0.0, 0.0};
-  for (int k = 0; k < 1200; ++k) ASSERT_TRUE(rig.cycle(tau).isOk()) << k;
+  for (int k = 0; k < 1200; ++k) {
+    ASSERT_TRUE(rig.cycle(tau).isOk()) << k;
+    ASSERT_TRUE(rig.driver.allFresh()) << k;
+    for (std::size_t i = 0; i < 4; ++i) ASSERT_EQ(rig.driver.feedbackAgeNs(i), 0) << k;
+  }
   rig.driver.receive(*rig.master, rig.bus->now());
   const JointPhysics ph;  // the drives' defaults
   // steady velocity of I θ̈ = τ − b θ̇ − τ_c: (τ − τ_c) / b, reached with time constant I/b = 0.1 s
@@ -182,53 +88,37 @@ TEST(ExoDriver, ThousandCyclesMoveTheJointsAsPhysicsSays) {
   EXPECT_GE(rig.driver.cycles(), 1200u);
 }
 
-// The frames the drives receive in the cycle a cause is seen: torque 0, quick stop.
-void expectSafeFramesThisCycle(Rig& rig, const std::vector<double>& tau) {
-  rig.seen_by_drives.clear();
-  rig.record = true;
-  (void)rig.cycle(tau);
-  rig.record = false;
-  for (std::size_t i = 0; i < rig.drives.size(); ++i) {
-    const Rig::Rpdo r = rig.lastRpdo(i);
-    EXPECT_EQ(r.torque, 0) << "drive " << i;
-    EXPECT_EQ(r.cw, 0x0002) << "drive " << i << ": quick stop";
-  }
-}
-
-// Runs enabled with a torque until the driver sees the cause; checks the safe
-// frames went out in that very cycle.
-void runUntilSafe(Rig& rig, SafeReason want, int max_cycles) {
-  const std::vector<double> tau(rig.drives.size(), 0.5);
+// Cycles with torque until the driver latches (at most max_cycles); returns the
+// cycle of the latch (-1 if none). That cycle's RPDOs must be the safe ones.
+long runUntilSafe(ExoRig& rig, int max_cycles) {
   for (int k = 0; k < max_cycles; ++k) {
-    rig.seen_by_drives.clear();
-    rig.record = true;
-    (void)rig.cycle(tau);
-    rig.record = false;
+    const long c = rig.next();
+    (void)rig.cycle(0.5);
     if (rig.driver.inSafeState()) {
-      std::printf("safe state (%s) after %d cycles, at bus time %.1f ms: %s\n",
-                  safeReasonName(rig.driver.safeReason()), k + 1,
-                  1e-6 * static_cast<double>(rig.bus->now()),
+      std::printf("safe state (%s) in cycle %ld, at bus time %.1f ms: %s\n",
+                  safeReasonName(rig.driver.safeReason()), c,
+                  1e-6 * static_cast<double>(rig.log.back().t_ns),
                   rig.driver.describeSafeState().c_str());
-      EXPECT_EQ(rig.driver.safeReason(), want) << safeReasonName(rig.driver.safeReason());
-      for (std::size_t i = 0; i < rig.drives.size(); ++i) {
-        const Rig::Rpdo r = rig.lastRpdo(i);
-        EXPECT_EQ(r.torque, 0) << "drive " << i << ", cycle " << k;
-        EXPECT_EQ(r.cw, 0x0002) << "drive " << i << ": quick stop in the same cycle";
-      }
-      return;
+      EXPECT_TRUE(rig.log.back().allSafe(rig.n())) << "torque 0 + quick stop in the latch cycle";
+      EXPECT_FALSE(rig.log[static_cast<std::size_t>(c - 1)].allSafe(rig.n()));
+      return c;
     }
   }
-  ADD_FAILURE() << "no safe state within " << max_cycles << " cycles";
+  return -1;
 }
 
-TEST(ExoDriver, HeartbeatLossReachesTheSafeStateWithinOneCycle) {
+TEST(ExoDriver, HeartbeatLossReachesTheSafeStateWhenItsTimeoutExpires) {
   FaultInjection f;
   f.stop_heartbeat_at_ns = 300'000'000;
-  Rig rig(4, f, 2);
+  ExoRig rig({}, f, 2);
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
-  runUntilSafe(rig, SafeReason::kHeartbeatLost, 1000);
+  const long latched = runUntilSafe(rig, 600);  // 300 ms + 200 ms timeout from power-on
+  ASSERT_GE(latched, 0);
+  // the bound: the cycle that read the last heartbeat + 200 ms / 1 ms + 1
+  EXPECT_EQ(latched, rig.timeoutCycle(rig.lastHeartbeat(2), 200'000'000));
+  EXPECT_EQ(rig.driver.safeReason(), SafeReason::kHeartbeatLost);
   EXPECT_EQ(rig.driver.safeDrive(), 2u);
   EXPECT_NE(rig.driver.describeSafeState().find("node 3"), std::string::npos)
       << rig.driver.describeSafeState();
@@ -236,62 +126,194 @@ TEST(ExoDriver, HeartbeatLossReachesTheSafeStateWithinOneCycle) {
   EXPECT_FALSE(rig.driver.requestEnable(rig.bus->now()).isOk());
 }
 
-TEST(ExoDriver, EmergencyReachesTheSafeStateWithinOneCycle) {
+TEST(ExoDriver, EmergencyReachesTheSafeStateInTheCycleItArrives) {
   FaultInjection f;
   f.emcy_at_ns = 200'000'000;
   f.emcy_code = 0x4310;
-  Rig rig(4, f, 1);
+  ExoRig rig({}, f, 1);
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
-  runUntilSafe(rig, SafeReason::kEmergency, 1000);
+  const long latched = runUntilSafe(rig, 300);
+  ASSERT_GE(latched, 0);
+  EXPECT_EQ(latched, rig.firstEmcy(1, 0));
+  EXPECT_EQ(rig.driver.safeReason(), SafeReason::kEmergency);
   EXPECT_EQ(rig.driver.safeDrive(), 1u);
   const std::string why = rig.driver.describeSafeState();
   EXPECT_NE(why.find("0x4310"), std::string::npos) << why;
   EXPECT_NE(why.find("temperature"), std::string::npos) << why;
   // the faulty drive: fault; reset it, then re-enable explicitly
-  const std::vector<double> zero(4, 0.0);
-  for (int k = 0; k < 30; ++k) (void)rig.cycle(zero);
+  for (int k = 0; k < 30; ++k) (void)rig.cycle(0.0);
   EXPECT_EQ(rig.drives[1]->driveState(), cia402::State::kFault);
   EXPECT_FALSE(rig.driver.requestEnable(rig.bus->now()).isOk());  // still in fault
   rig.driver.requestFaultReset();
-  for (int k = 0; k < 5; ++k) (void)rig.cycle(zero);
+  for (int k = 0; k < 5; ++k) (void)rig.cycle(0.0);
   EXPECT_EQ(rig.drives[1]->driveState(), cia402::State::kSwitchOnDisabled);
+  EXPECT_EQ(rig.driver.joint(1).last_emcy_code, 0u) << "the EMCY 0x0000 of the reset";
   EXPECT_TRUE(rig.driver.inSafeState());  // nothing re-enables by itself
   EXPECT_TRUE(rig.enableAll());
   EXPECT_FALSE(rig.driver.inSafeState());
 }
 
-TEST(ExoDriver, SilentDriveReachesTheSafeState) {
+// A silent drive (no frame at all): its TPDOs stop first, so the feedback-age
+// limit (3 periods) trips long before the heartbeat timeout (200 ms).
+TEST(ExoDriver, SilentDriveReachesTheSafeStateAtTheFeedbackAgeLimit) {
   FaultInjection f;
   f.silent_at_ns = 250'000'000;
-  Rig rig(2, f, 0);
+  ExoRig rig(drives(2), f, 0);
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
-  runUntilSafe(rig, SafeReason::kStaleFeedback, 1000);
-  EXPECT_GT(rig.driver.joint(0).missed_pdos, 0u);  // its TPDOs stopped too
+  const long start = rig.next();
+  const long latched = runUntilSafe(rig, 300);
+  ASSERT_GE(latched, 0);
+  const long last = rig.lastTpdoPairBeforeGap(0, start);
+  EXPECT_EQ(latched, last + 3 + 1) << "the last TPDO pair in cycle " << last;
+  EXPECT_EQ(rig.driver.safeReason(), SafeReason::kStaleFeedback);
+  const std::string why = rig.driver.describeSafeState();
+  EXPECT_NE(why.find("node 1"), std::string::npos) << why;
+  EXPECT_NE(why.find("4.0 ms"), std::string::npos) << why;
+  EXPECT_EQ(rig.driver.joint(0).missed_pdos, 4u);
+  EXPECT_FALSE(rig.driver.joint(0).fresh);
+  EXPECT_EQ(rig.driver.feedbackAgeNs(0), 4 * kPeriod);
+  EXPECT_FALSE(rig.driver.requestEnable(rig.bus->now()).isOk()) << "feedback still stale";
+}
+
+// max_feedback_age_periods = 3: TPDOs 3 ms late leave 3 cycles without a reading
+// (not fresh, age up to 3 periods), tolerated; 3.6 ms late leave 4, the 4th trips.
+TEST(ExoDriver, FeedbackAgeToleratesNLateCyclesAndTripsOnTheNext) {
+  for (const std::int64_t delay : {3'000'000, 3'600'000}) {
+    ExoRig rig;
+    rig.boot();
+    if (HasFatalFailure()) return;
+    ASSERT_TRUE(rig.enableAll());
+    for (int k = 0; k < 10; ++k) (void)rig.cycle(0.5);
+    FaultInjection f;
+    f.pdo_delay_ns = delay;
+    f.pdo_delay_at_ns = rig.driveTime(0);
+    rig.drives[0]->setFaults(f);
+    std::int64_t max_age = 0;
+    int not_fresh = 0;
+    for (int k = 0; k < 50 && !rig.driver.inSafeState(); ++k) {
+      (void)rig.cycle(0.5);
+      max_age = std::max(max_age, rig.driver.feedbackAgeNs(0));
+      not_fresh += rig.driver.joint(0).fresh ? 0 : 1;
+      EXPECT_TRUE(rig.driver.joint(1).fresh);
+    }
+    if (delay == 3'000'000) {
+      EXPECT_FALSE(rig.driver.inSafeState()) << rig.driver.describeSafeState();
+      EXPECT_EQ(max_age, 3 * kPeriod);
+      EXPECT_EQ(not_fresh, 3);
+    } else {
+      EXPECT_EQ(rig.driver.safeReason(), SafeReason::kStaleFeedback);
+      EXPECT_EQ(max_age, 4 * kPeriod);
+      EXPECT_TRUE(rig.log.back().allSafe(rig.n()));
+    }
+  }
+}
+
+// Before the first SYNC no TPDO is due: a long wait after boot (heartbeats still
+// flowing) trips nothing; feedback counts as absent until both TPDOs came.
+TEST(ExoDriver, FeedbackAgeStartsWithTheFirstSync) {
+  ExoRig rig;
+  rig.boot();
+  if (HasFatalFailure()) return;
+  for (int k = 0; k < 500; ++k) {
+    rig.bus->advance(kPeriod);
+    rig.pump();
+  }
+  rig.driver.receive(*rig.master, rig.now());
+  EXPECT_FALSE(rig.driver.inSafeState()) << rig.driver.describeSafeState();
+  EXPECT_EQ(rig.driver.feedbackAgeNs(0), ExoDriver::kNoFeedback);
+  EXPECT_FALSE(rig.driver.allFresh());
+  EXPECT_TRUE(rig.driver.requestEnable(rig.now()).isOk());
+  for (int k = 0; k < 20; ++k) (void)rig.cycle(0.0);
+  EXPECT_FALSE(rig.driver.inSafeState()) << rig.driver.describeSafeState();
+  EXPECT_TRUE(rig.driver.allFresh());
+  EXPECT_TRUE(rig.driver.allEnabled());
+}
+
+// A drive that never sends a TPDO trips the limit N + 1 = 4 cycles after the first SYNC.
+TEST(ExoDriver, ADriveThatNeverSendsTripsFromTheFirstSync) {
+  ExoRig rig(drives(2));
+  rig.boot();
+  if (HasFatalFailure()) return;
+  FaultInjection f;
+  f.silent_at_ns = rig.driveTime(1);
+  rig.drives[1]->setFaults(f);
+  long latched = -1;
+  for (int k = 0; k < 10 && latched < 0; ++k) {
+    const long c = rig.next();
+    (void)rig.cycle(0.0);
+    if (rig.driver.inSafeState()) latched = c;
+  }
+  EXPECT_EQ(latched, 4) << "the first SYNC in cycle 0, the limit 3 periods";
+  EXPECT_EQ(rig.driver.safeReason(), SafeReason::kStaleFeedback);
+  EXPECT_EQ(rig.driver.safeDrive(), 1u);
+  const std::string why = rig.driver.describeSafeState();
+  EXPECT_NE(why.find("ever"), std::string::npos) << why;
+}
+
+// Leaving operation enabled is a drop-out only when unasked: requestDisable() and
+// the enable sequence are not; a second requestEnable() while enabled does not
+// hide a later drop-out; after one, nothing of the enable sequence (0x06, 0x07,
+// 0x0F) goes to the drives.
+TEST(ExoDriver, DropOutOnlyWhenUnasked) {
+  ExoRig rig;
+  rig.boot();
+  if (HasFatalFailure()) return;
+  ASSERT_TRUE(rig.enableAll());
+  for (int k = 0; k < 10; ++k) (void)rig.cycle(0.5);
+  rig.driver.requestDisable();
+  for (int k = 0; k < 30; ++k) (void)rig.cycle(0.5);
+  EXPECT_FALSE(rig.driver.inSafeState()) << rig.driver.describeSafeState();
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(rig.drives[i]->driveState(), cia402::State::kSwitchOnDisabled) << i;
+  }
+  ASSERT_TRUE(rig.enableAll());  // through ready to switch on, switched on: no drop-out
+  EXPECT_FALSE(rig.driver.inSafeState()) << rig.driver.describeSafeState();
+  EXPECT_TRUE(rig.driver.requestEnable(rig.now()).isOk());  // again, while enabled
+  for (int k = 0; k < 10; ++k) (void)rig.cycle(0.5);
+  FaultInjection f;
+  f.drop_out_at_ns = rig.driveTime(3);
+  f.drop_out_to = cia402::State::kSwitchOnDisabled;
+  rig.drives[3]->setFaults(f);
+  const long from = rig.next();
+  const long latched = runUntilSafe(rig, 10);
+  ASSERT_GE(latched, 0);
+  EXPECT_EQ(latched, rig.firstNotEnabled(3, from));
+  EXPECT_EQ(rig.driver.safeReason(), SafeReason::kDriveDroppedOut);
+  EXPECT_EQ(rig.driver.safeDrive(), 3u);
+  const std::string why = rig.driver.describeSafeState();
+  EXPECT_NE(why.find("node 4 (j3)"), std::string::npos) << why;
+  EXPECT_NE(why.find("switch_on_disabled"), std::string::npos) << why;
+  for (int k = 0; k < 50; ++k) (void)rig.cycle(0.5);
+  for (long c = latched; c < rig.next(); ++c) {
+    const test::CycleLog& l = rig.log[static_cast<std::size_t>(c)];
+    for (std::size_t i = 0; i < 4; ++i) {
+      EXPECT_EQ(l.rpdo[i].torque, 0);
+      EXPECT_NE(l.rpdo[i].cw, cia402::kCwShutdown) << "cycle " << c << " drive " << i;
+      EXPECT_NE(l.rpdo[i].cw, cia402::kCwSwitchOn) << "cycle " << c << " drive " << i;
+      EXPECT_NE(l.rpdo[i].cw, cia402::kCwEnableOperation) << "cycle " << c << " drive " << i;
+    }
+  }
+  EXPECT_EQ(rig.drives[3]->driveState(), cia402::State::kSwitchOnDisabled);
+  EXPECT_TRUE(rig.enableAll());  // an explicit request
 }
 
 TEST(ExoDriver, NanCommandReachesTheSafeStateInTheSameCycle) {
-  Rig rig(3);
+  ExoRig rig(drives(3));
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
-  const std::vector<double> ok = {0.5, 0.5, 0.5};
-  for (int k = 0; k < 20; ++k) ASSERT_TRUE(rig.cycle(ok).isOk());
-  rig.seen_by_drives.clear();
-  rig.record = true;
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(rig.cycle(0.5).isOk());
   const std::vector<double> bad = {0.5, std::nan(""), 0.5};
   EXPECT_EQ(rig.cycle(bad).code(), StatusCode::kInvalidArgument);
-  rig.record = false;
   EXPECT_EQ(rig.driver.safeReason(), SafeReason::kNonFiniteCommand);
-  for (std::size_t i = 0; i < 3; ++i) {
-    EXPECT_EQ(rig.lastRpdo(i).torque, 0) << i;
-    EXPECT_EQ(rig.lastRpdo(i).cw, 0x0002) << i;
-  }
+  EXPECT_TRUE(rig.log.back().allSafe(3));
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(rig.log.back().rpdo[i].cw, 0x0002) << i;
   // then the drives leave operation: quick stop → switch on disabled, torque stays 0
-  for (int k = 0; k < 40; ++k) (void)rig.cycle(ok);
+  for (int k = 0; k < 40; ++k) (void)rig.cycle(0.5);
   for (std::size_t i = 0; i < 3; ++i) {
     EXPECT_EQ(rig.drives[i]->driveState(), cia402::State::kSwitchOnDisabled) << i;
     EXPECT_EQ(rig.drives[i]->motorTorqueNm(), 0.0);
@@ -300,35 +322,55 @@ TEST(ExoDriver, NanCommandReachesTheSafeStateInTheSameCycle) {
 }
 
 TEST(ExoDriver, DeadlineMonitorRequestAndBusOff) {
-  Rig rig(2);
+  ExoRig rig(drives(2));
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
   rig.driver.requestSafeState(SafeReason::kRequested, rig.bus->now());
-  expectSafeFramesThisCycle(rig, {1.0, 1.0});
+  (void)rig.cycle(1.0);
+  EXPECT_TRUE(rig.log.back().allSafe(2));
+  EXPECT_EQ(rig.log.back().rpdo[0].cw, 0x0002);
   EXPECT_EQ(rig.driver.safeReason(), SafeReason::kRequested);
-  for (int k = 0; k < 40; ++k) (void)rig.cycle(std::vector<double>{0.0, 0.0});
+  for (int k = 0; k < 40; ++k) (void)rig.cycle(0.0);
   ASSERT_TRUE(rig.enableAll());
   // bus-off: the controller is off the bus; the driver latches it in receive()
   rig.master->forceBusOff();
-  (void)rig.cycle(std::vector<double>{0.5, 0.5});
+  (void)rig.cycle(0.5);
   EXPECT_EQ(rig.driver.safeReason(), SafeReason::kBusOff);
   EXPECT_NE(rig.driver.describeSafeState().find("bus-off"), std::string::npos);
   for (std::size_t i = 0; i < 2; ++i) EXPECT_EQ(rig.driver.joint(i).commanded_nm, 0.0);
+  EXPECT_FALSE(rig.driver.requestEnable(rig.now()).isOk()) << "enable accepted while bus-off";
 }
 
 TEST(ExoDriver, TorqueAndRateLimits) {
-  Rig rig(1);
+  ExoRig rig(drives(1));
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
-  const std::vector<double> big = {50.0};
-  (void)rig.cycle(big);
+  (void)rig.cycle(50.0);
   // 5000 N·m/s at 1 kHz: 5 N·m per cycle, then the 10 N·m limit
   EXPECT_NEAR(rig.driver.joint(0).commanded_nm, 5.0, 1e-9);
-  (void)rig.cycle(big);
-  (void)rig.cycle(big);
+  (void)rig.cycle(50.0);
+  (void)rig.cycle(50.0);
   EXPECT_NEAR(rig.driver.joint(0).commanded_nm, 10.0, 1e-9);
+}
+
+TEST(ExoDriver, MaxFeedbackAgeIsValidated) {
+  ExoDriverConfig c;
+  c.check_bus_load = false;
+  c.drives.resize(1);
+  c.max_feedback_age_periods = 0;
+  auto zero = ExoDriver::create(c);
+  ASSERT_FALSE(zero);
+  EXPECT_NE(zero.error().message.find("max_feedback_age_periods"), std::string::npos)
+      << zero.error().message;
+  c.max_feedback_age_periods = 100001;
+  EXPECT_FALSE(ExoDriver::create(c));
+  c.max_feedback_age_periods = 5;
+  c.cycle_hz = 500.0;
+  auto ok = ExoDriver::create(c);
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_EQ(ok->maxFeedbackAgeNs(), 10'000'000);  // 5 periods of 2 ms
 }
 
 TEST(ExoDriver, BootFailsClearlyWithoutDrivesAndOnBadConfig) {
@@ -382,25 +424,31 @@ TEST(ExoDriver, RefusesAConfigurationTheBusCannotCarry) {
 }
 
 // The cycle path allocates nothing: receive, send (limits, state machine, encode),
-// the safe state.
+// the requested safe state (the fault branches: exo_fault_matrix_test.cpp).
 TEST(ExoDriver, CycleDoesNotAllocate) {
-  Rig rig(4);
+  ExoRig rig;
+  rig.logging = false;
   rig.boot();
   if (HasFatalFailure()) return;
   ASSERT_TRUE(rig.enableAll());
   const std::vector<double> tau = {0.3, -0.3, 0.1, 0.0};
-  rig.seen_by_drives.reserve(1 << 16);
-  std::int64_t allocs = 0;
+  std::uint64_t allocs = 0, frees = 0;
   for (int k = 0; k < 1000; ++k) {
-    ::hc::test::AllocGuard guard;
-    rig.driver.receive(*rig.master, rig.bus->now());
-    (void)rig.driver.send(*rig.master, tau, rig.bus->now());
-    if (k == 900) rig.driver.requestSafeState(SafeReason::kRequested, rig.bus->now());
-    allocs += static_cast<std::int64_t>(guard.allocations());
+    {
+      ::hc::test::AllocGuard guard;
+      rig.driver.receive(*rig.master, rig.bus->now());
+      (void)rig.driver.send(*rig.master, tau, rig.bus->now());
+      if (k == 900) rig.driver.requestSafeState(SafeReason::kRequested, rig.bus->now());
+      allocs += guard.allocations();
+      frees += guard.frees();
+    }
+    rig.drainSniffer(nullptr);
     rig.bus->advance(kPeriod);
     rig.pump();
   }
-  EXPECT_EQ(allocs, 0);
+  EXPECT_EQ(allocs, 0u);
+  EXPECT_EQ(frees, 0u);
+  EXPECT_TRUE(rig.driver.inSafeState());
 }
 
 }  // namespace
