@@ -82,6 +82,10 @@ std::string usageText() {
          "  --no-bus-check             run: no load budget (a bus without a bit rate: vcan)\n"
          "  --heartbeat-ms M           run: the drives' heartbeat period (default 50)\n"
          "  --heartbeat-timeout-ms M   run: a drive silent this long is lost (default 200)\n"
+         "  --max-feedback-age-periods N\n"
+         "                             run: a drive whose TPDOs are missing for more than N\n"
+         "                             cycles stops the run (safe state stale_feedback;\n"
+         "                             default 3, 1..100000)\n"
          "  --listen-s S               scan: listen this long for heartbeats (default 0.5)\n"
          "  --sdo-timeout-ms M         per SDO response (default 200)\n"
          "  --force                    allow --torque-nm above 5 N*m\n"
@@ -164,6 +168,10 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
       ok = number(1.0, 10000.0, o.sdo_timeout_ms);
     } else if (a.name == "--bitrate") {
       ok = number(10000.0, 1e6, o.bitrate);
+    } else if (a.name == "--max-feedback-age-periods") {
+      auto v = app::parseInteger(a.name, *text, 1, 100000);
+      if (!v) return fail(v.error());
+      o.max_feedback_age_periods = static_cast<std::uint32_t>(*v);
     } else {
       return fail(app::usageError("unknown option '" + a.name + "'"));
     }

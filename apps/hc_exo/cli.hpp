@@ -28,12 +28,15 @@ struct Options {
   double rate_hz = 1000.0;              ///< run: --rate-hz, the SYNC/PDO cycle rate [Hz]
   double heartbeat_ms = 50.0;           ///< run: --heartbeat-ms, the drives' producer time [ms]
   double heartbeat_timeout_ms = 200.0;  ///< run: --heartbeat-timeout-ms [ms]
-  double listen_s = 0.5;                ///< scan: --listen-s, how long to listen for heartbeats [s]
-  double sdo_timeout_ms = 200.0;        ///< --sdo-timeout-ms, per SDO response [ms]
-  bool force = false;                   ///< --force: allow --torque-nm above kTorqueCapNm
-  double bitrate = 1e6;   ///< run: --bitrate, the bus's nominal rate for the budget [bit/s]
-  bool bus_check = true;  ///< run: --no-bus-check turns the budget off (vcan)
-  bool json = false;      ///< --json report
+  /// run: --max-feedback-age-periods, cycles a drive's TPDOs may be missing before
+  /// the safe state (ExoDriverConfig::max_feedback_age_periods) [periods]
+  std::uint32_t max_feedback_age_periods = 3;
+  double listen_s = 0.5;          ///< scan: --listen-s, how long to listen for heartbeats [s]
+  double sdo_timeout_ms = 200.0;  ///< --sdo-timeout-ms, per SDO response [ms]
+  bool force = false;             ///< --force: allow --torque-nm above kTorqueCapNm
+  double bitrate = 1e6;           ///< run: --bitrate, the bus's nominal rate for the budget [bit/s]
+  bool bus_check = true;          ///< run: --no-bus-check turns the budget off (vcan)
+  bool json = false;              ///< --json report
 };
 
 std::string usageText();

@@ -190,6 +190,8 @@ RunReport run(const Options& o, hal::CanTransport& bus, const std::atomic<bool>&
   c.check_bus_load = o.bus_check;
   c.heartbeat_producer_ms = static_cast<std::uint16_t>(o.heartbeat_ms);
   c.heartbeat_timeout_ms = o.heartbeat_timeout_ms;
+  c.max_feedback_age_periods = o.max_feedback_age_periods;
+  r.max_feedback_age_periods = o.max_feedback_age_periods;
   c.sdo_timeout_ns = static_cast<std::int64_t>(o.sdo_timeout_ms * 1e6);
   auto created = hal::ExoDriver::create(c);
   if (!created) {
@@ -198,6 +200,7 @@ RunReport run(const Options& o, hal::CanTransport& bus, const std::atomic<bool>&
     return r;
   }
   hal::ExoDriver& drv = *created;
+  r.max_feedback_age_ms = static_cast<double>(drv.maxFeedbackAgeNs()) * 1e-6;
   if (auto b = drv.boot(bus); !b) {
     r.ended = RunEnd::kBootFailed;
     r.message = b.error().message;
@@ -224,6 +227,10 @@ RunReport run(const Options& o, hal::CanTransport& bus, const std::atomic<bool>&
     for (std::size_t i = 0; i < n; ++i) {
       const hal::JointState& j = drv.joint(i);
       RunDrive& d = ranges[i];
+      if (torque_on && j.feedback_age_ns != hal::ExoDriver::kNoFeedback) {
+        d.feedback_age_max_ms =
+            std::max(d.feedback_age_max_ms, static_cast<double>(j.feedback_age_ns) * 1e-6);
+      }
       if (j.tpdos == 0) continue;
       if (!d.seen) {
         d.seen = true;

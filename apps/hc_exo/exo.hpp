@@ -63,6 +63,8 @@ struct RunDrive {
   double torque_max_nm = 0.0;  ///< largest |commanded torque|
   std::uint64_t tpdos = 0;
   std::uint64_t missed_pdos = 0;
+  /// The oldest its feedback got while the loop ran (ExoDriver::feedbackAgeNs) [ms].
+  double feedback_age_max_ms = 0.0;
   std::uint64_t emcys = 0;
   std::uint16_t last_emcy_code = 0;
   hal::DriveIdentity identity;
@@ -74,7 +76,9 @@ struct RunReport {
   double duration_s = 0.0;  ///< asked for
   double torque_nm = 0.0;
   double frequency_hz = 0.0;
-  double elapsed_s = 0.0;  ///< of the torque profile (from all drives enabled)
+  double elapsed_s = 0.0;                      ///< of the torque profile (from all drives enabled)
+  std::uint32_t max_feedback_age_periods = 0;  ///< the limit used [periods]
+  double max_feedback_age_ms = 0.0;            ///< … in time [ms]
   std::uint64_t cycles = 0;
   std::uint64_t late_cycles = 0;    ///< woke more than one period late
   std::uint64_t missed_cycles = 0;  ///< releases skipped after a stall

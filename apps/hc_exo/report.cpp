@@ -80,6 +80,9 @@ std::string reportText(const RunReport& r) {
                 runEndName(r.ended), r.message.empty() ? "" : ": ", r.message.c_str(), r.elapsed_s,
                 r.cycles, r.late_cycles, r.missed_cycles);
   s += line;
+  std::snprintf(line, sizeof line, "feedback age limit: %u periods (%.3g ms)\n",
+                r.max_feedback_age_periods, r.max_feedback_age_ms);
+  s += line;
   std::snprintf(line, sizeof line,
                 "bus: %s, %" PRIu64 " frames in, %" PRIu64 " out, %" PRIu64 " dropped, %" PRIu64
                 " refused, %" PRIu64 " errors\n",
@@ -87,14 +90,14 @@ std::string reportText(const RunReport& r) {
                 r.bus.tx_no_buffer, r.bus.tx_errors);
   s += line;
   s += "node  joint     state                 nmt          position [rad]         velocity "
-       "[rad/s]       |tau|max  tpdo     missed emcy\n";
+       "[rad/s]       |tau|max  tpdo     missed emcy  age max [ms]\n";
   for (const RunDrive& d : r.drives) {
     std::snprintf(line, sizeof line,
                   "%-5u %-9s %-21s %-12s %+9.4f .. %+9.4f  %+9.4f .. %+9.4f  %8.3f  %-8" PRIu64
-                  " %-6" PRIu64 " %" PRIu64 "\n",
+                  " %-6" PRIu64 " %-5" PRIu64 " %.3g\n",
                   d.node_id, d.joint.c_str(), d.state.c_str(), d.nmt.c_str(), d.position_min_rad,
                   d.position_max_rad, d.velocity_min_rad_s, d.velocity_max_rad_s, d.torque_max_nm,
-                  d.tpdos, d.missed_pdos, d.emcys);
+                  d.tpdos, d.missed_pdos, d.emcys, d.feedback_age_max_ms);
     s += line;
     for (const std::string& f : d.faults) s += "      fault: " + f + "\n";
   }
@@ -110,6 +113,8 @@ std::string reportJson(const RunReport& r) {
   j["torque_nm"] = r.torque_nm;
   j["frequency_hz"] = r.frequency_hz;
   j["elapsed_s"] = r.elapsed_s;
+  j["max_feedback_age_periods"] = r.max_feedback_age_periods;
+  j["max_feedback_age_ms"] = r.max_feedback_age_ms;
   j["cycles"] = r.cycles;
   j["late_cycles"] = r.late_cycles;
   j["missed_cycles"] = r.missed_cycles;
@@ -135,6 +140,7 @@ std::string reportJson(const RunReport& r) {
                         {"last_emcy_code", d.last_emcy_code},
                         {"tpdos", d.tpdos},
                         {"missed_pdos", d.missed_pdos},
+                        {"feedback_age_max_ms", d.feedback_age_max_ms},
                         {"torque_max_nm", d.torque_max_nm}};
     if (d.seen) {
       e["position_rad"] = {{"min", d.position_min_rad}, {"max", d.position_max_rad}};

@@ -34,6 +34,7 @@ TEST(HcExoCli, Defaults) {
   EXPECT_DOUBLE_EQ(o->torque_nm, 0.2);
   EXPECT_DOUBLE_EQ(o->rate_hz, 1000.0);
   EXPECT_DOUBLE_EQ(o->listen_s, 0.5);
+  EXPECT_EQ(o->max_feedback_age_periods, 3u);
   EXPECT_FALSE(o->json);
   EXPECT_FALSE(o->force);
 }
@@ -59,6 +60,8 @@ TEST(HcExoCli, EveryOption) {
                              "300",
                              "--listen-s",
                              "1",
+                             "--max-feedback-age-periods",
+                             "7",
                              "--json"});
   ASSERT_TRUE(o) << o.error().message;
   EXPECT_EQ(o->iface, "can1");
@@ -72,6 +75,7 @@ TEST(HcExoCli, EveryOption) {
   EXPECT_DOUBLE_EQ(o->heartbeat_timeout_ms, 400.0);
   EXPECT_DOUBLE_EQ(o->sdo_timeout_ms, 300.0);
   EXPECT_DOUBLE_EQ(o->listen_s, 1.0);
+  EXPECT_EQ(o->max_feedback_age_periods, 7u);
   EXPECT_TRUE(o->json);
   auto s = parseCommandLine({"scan", "--iface", "vcan0"});  // the command anywhere
   ASSERT_TRUE(s) << s.error().message;
@@ -113,6 +117,10 @@ TEST(HcExoCli, BadArgumentsNameTheOption) {
       {{"--iface", "vcan0", "run", "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "120"},
        "1.5 x"},
       {{"--iface", "vcan0", "run", "--duration-s"}, "--duration-s"},
+      {{"--iface", "vcan0", "run", "--max-feedback-age-periods", "0"},
+       "--max-feedback-age-periods"},
+      {{"--iface", "vcan0", "run", "--max-feedback-age-periods", "2.5"},
+       "--max-feedback-age-periods"},
       {{"--iface", "vcan0", "run", "--json=yes"}, "--json"},
       {{"--iface", "", "run"}, "--iface"},
       {{"--iface", "a-very-long-interface-name", "run"}, "15 characters"},
@@ -150,6 +158,8 @@ RunReport sampleRun() {
   r.torque_nm = 0.2;
   r.frequency_hz = 0.5;
   r.elapsed_s = 1.2;
+  r.max_feedback_age_periods = 3;
+  r.max_feedback_age_ms = 3.0;
   r.cycles = 1210;
   r.ended = RunEnd::kFault;
   r.reason = "emergency";
@@ -167,6 +177,7 @@ RunReport sampleRun() {
     d.velocity_max_rad_s = 0.7;
     d.tpdos = 1200;
     d.missed_pdos = 3;
+    d.feedback_age_max_ms = 2.0;
     d.identity.device_type = 0x00020192;
     d.identity.serial = id;
     if (id == 2) {
@@ -189,14 +200,15 @@ TEST(HcExoReport, RunJsonShape) {
   EXPECT_EQ(j["reason"], "emergency");
   EXPECT_EQ(j["cycles"], 1210);
   for (const char* k : {"rate_hz", "duration_s", "torque_nm", "frequency_hz", "elapsed_s",
-                        "late_cycles", "missed_cycles", "enabled_after_cycles", "message", "bus"}) {
+                        "late_cycles", "missed_cycles", "enabled_after_cycles", "message", "bus",
+                        "max_feedback_age_periods", "max_feedback_age_ms"}) {
     EXPECT_TRUE(j.contains(k)) << k;
   }
   ASSERT_EQ(j["drives"].size(), 2u);
   for (const json& d : j["drives"]) {
-    for (const char* k :
-         {"node_id", "joint", "state", "nmt", "faults", "emcys", "last_emcy_code", "tpdos",
-          "missed_pdos", "torque_max_nm", "position_rad", "velocity_rad_s", "identity"}) {
+    for (const char* k : {"node_id", "joint", "state", "nmt", "faults", "emcys", "last_emcy_code",
+                          "tpdos", "missed_pdos", "feedback_age_max_ms", "torque_max_nm",
+                          "position_rad", "velocity_rad_s", "identity"}) {
       EXPECT_TRUE(d.contains(k)) << k;
     }
     EXPECT_TRUE(d["faults"].is_array());
@@ -216,6 +228,10 @@ TEST(HcExoReport, RunJsonShape) {
   const std::string text = reportText(r);
   EXPECT_TRUE(contains(text, "ended: fault")) << text;
   EXPECT_TRUE(contains(text, "fault: EMCY 0x2310")) << text;
+  EXPECT_TRUE(contains(text, "feedback age limit: 3 periods (3 ms)")) << text;
+  EXPECT_EQ(j["max_feedback_age_periods"], 3);
+  EXPECT_DOUBLE_EQ(j["max_feedback_age_ms"].get<double>(), 3.0);
+  EXPECT_DOUBLE_EQ(j["drives"][0]["feedback_age_max_ms"].get<double>(), 2.0);
 
   RunReport ok = sampleRun();
   ok.ended = RunEnd::kCompleted;
