@@ -60,6 +60,7 @@ if(HC_WITH_SIM)
   add_subdirectory(sim)
   add_subdirectory(contact)
   add_subdirectory(control)
+  add_subdirectory(coupling)
 endif()
 
 if(HC_BUILD_APPS)

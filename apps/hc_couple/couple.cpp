@@ -9,9 +9,9 @@
 #include "hc/app/file.hpp"
 #include "hc/app/text.hpp"
 #include "hc/control/controller.hpp"
-#include "hc/hal/drive_bus.hpp"
+#include "hc/coupling/loop.hpp"
+#include "hc/coupling/simulated_exo.hpp"
 #include "hc/hal/exo_driver.hpp"
-#include "hc/hal/virtual_bus.hpp"
 #include "hc/rt/clock.hpp"
 #include "hc/rt/deadline_monitor.hpp"
 #include "hc/rt/executor.hpp"
@@ -41,8 +41,6 @@ Percentiles pct(const LatencyHistogram& h, double scale) {
           static_cast<double>(h.maxNs()) * scale};
 }
 
-enum Phase : std::size_t { kRead = 0, kControl = 1, kWrite = 2, kPlant = 3 };
-
 }  // namespace
 
 Expected<CoupleResult> runCouple(const CoupleOptions& o) {
@@ -57,104 +55,52 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   // the loop's clock: the real one, or (--virtual-time) a simulated one that
   // jumps to each release: deterministic, for tests on any build and load
   std::int64_t sim_t = 1'000'000'000;
-  auto clk = [&]() noexcept { return o.virtual_time ? sim_t : monotonicNs(); };
+  coupling::LoopClock clock;
+  if (o.virtual_time) {
+    clock.now = [](void* u) noexcept { return *static_cast<std::int64_t*>(u); };
+    clock.user = &sim_t;
+  }
+  auto advance = [](void* u, std::int64_t dt) { *static_cast<std::int64_t*>(u) += dt; };
   const sim::Model& m = *human;
-  const sim::Model& em = *exo_model;
-  const auto exo_hand = em.findFrame("exo_hand");
-  if (!exo_hand) return fail(StatusCode::kInvalidArgument, "hc-couple: exo4 has no exo_hand");
   sim::DynamicsConfig dc;
   dc.gravity = o.gravity;
   auto dyn = sim::DynamicsModel::create(m, dc);
   if (!dyn) return fail(dyn.error());
   control::ControllerConfig cc;
-  cc.dt_s = 1.0 / o.rate_hz;
-  cc.max_target_jump_m = 5.0;
   cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
   for (const char* f : {"pelvis", "l_foot", "r_foot"}) {
     cc.points.push_back(control::ControlPointConfig::diagonal(f, f, 3000, 300, 300, 30));
   }
   cc.points.push_back(control::ControlPointConfig::diagonal("l_hand", "l_hand", 100, 10, 5, 0.5));
-  auto cm = control::ControllerModel::create(m, cc);
-  if (!cm) return fail(cm.error());
-  auto cd = std::make_unique<control::ControllerData>(m, *dyn, *cm);
   sim::ConfigVector q = m.neutral();
   const std::size_t elbow = *m.findJoint("r_elbow");
   q[m.idx_q[elbow]] = 1.0;  // the manikin starts with its elbow bent as the operator's
-  sim::forwardKinematics(m, cd->kin, q);
-  std::vector<sim::Se3> start(cm->pointCount());
-  for (std::size_t i = 0; i < cm->pointCount(); ++i) {
-    start[i] = sim::framePlacement(m, cd->kin, cm->frame(i));
-    control::Target t;
-    t.pose = start[i];
-    if (!control::setTarget(*cm, *cd, i, t, 0).isOk()) {
-      return fail(StatusCode::kInternal, "hc-couple: initial target refused");
-    }
-  }
+
   // the simulated exoskeleton: 4 drives with a scripted operator on the virtual bus
-  auto bus = hal::VirtualBus::create({});
-  if (!bus) return fail(bus.error());
-  (*bus)->setTime(clk());
-  auto master = (*bus)->attach("master");
-  auto field = (*bus)->attach("drives");
-  if (!master || !field) return fail(StatusCode::kInternal, "hc-couple: virtual bus ports");
-  std::vector<hal::VirtualDriveConfig> vdc(kJoints);
-  hal::ExoDriverConfig ec;
-  ec.cycle_hz = o.rate_hz;
-  ec.check_bus_load = false;  // the in-process bus has no bit rate (a real one: see hc-busload)
-  for (std::size_t i = 0; i < kJoints; ++i) {
-    vdc[i].node_id = static_cast<std::uint8_t>(i + 1);
-    vdc[i].physics.inertia_kg_m2 = i == 3 ? 0.05 : 0.15;
-    // the exoskeleton starts where the operator's arm is at t = 0
-    vdc[i].physics.initial_position_rad = kScript[i].offset + kScript[i].amplitude *
-                                                                  o.operator_amplitude *
-                                                                  std::sin(kScript[i].phase);
-    vdc[i].operator_arm.stiffness_n_m_per_rad = 40.0;
-    vdc[i].operator_arm.damping_n_m_s_per_rad = 2.0;
-    vdc[i].operator_arm.offset_rad = kScript[i].offset;
-    vdc[i].operator_arm.amplitude_rad = kScript[i].amplitude * o.operator_amplitude;
-    vdc[i].operator_arm.frequency_hz = kScript[i].frequency_hz;
-    vdc[i].operator_arm.phase_rad = kScript[i].phase;
-    hal::DriveConfig d;
-    d.node_id = vdc[i].node_id;
-    for (std::size_t j = 1; j < em.njoints(); ++j) {
-      if (sim::jointNv(em.joint_type[j]) == 1 && em.idx_v[j] == static_cast<int>(i)) {
-        d.joint = em.joint_names[j];
-      }
-    }
-    d.torque_limit_nm = 8.0;
-    d.torque_rate_nm_s = 2000.0;
-    ec.drives.push_back(d);
+  coupling::SimulatedExoConfig xc;
+  for (const Script& s : kScript) {
+    xc.script.push_back({s.offset, s.amplitude * o.operator_amplitude, s.frequency_hz, s.phase});
   }
-  auto drives = hal::DriveBus::create(**field, vdc);
-  if (!drives) return fail(drives.error());
-  auto exo = hal::ExoDriver::create(ec);
-  if (!exo) return fail(exo.error());
-  hal::VirtualBus& vb = **bus;
-  auto pump = [&] {
-    if (o.virtual_time) sim_t += 100'000;
-    vb.setTime(clk());
-    drives->poll(vb.now());
-  };
-  if (auto b = exo->boot(**master, pump, clk); !b) return fail(b.error());
-  if (auto e = exo->requestEnable(clk()); !e.isOk()) {
-    return fail(StatusCode::kInternal, std::string("hc-couple: enable: ") + e.what());
-  }
-  // the monitor: 80 % of the period for the cycle, split over the phases
+  xc.inertia_kg_m2 = {0.15, 0.15, 0.15, 0.05};
+  xc.rate_hz = o.rate_hz;
+  auto exo = coupling::SimulatedExo::create(*exo_model, xc, clock,
+                                            o.virtual_time ? +advance : nullptr, &sim_t);
+  if (!exo) return fail(exo.error().withContext("hc-couple"));
+  coupling::SimulatedExo& sx = **exo;
+
+  coupling::CouplingConfig lc;
+  lc.rate_hz = o.rate_hz;
+  lc.feedback_gain = o.feedback_gain;
+  lc.clock = clock;
+  auto loop =
+      coupling::CouplingLoop::create(m, *dyn, cc, q, *exo_model, sx.driver(), sx.master(), lc);
+  if (!loop) return fail(loop.error().withContext("hc-couple"));
+  coupling::CouplingLoop& cl = **loop;
+
   const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz));
-  DeadlineMonitorConfig mc;
-  mc.cycle_budget_ns = period_ns * 8 / 10;
-  mc.hard_limit_ns = period_ns * 3;
-  mc.max_consecutive_overruns = 5;
-  mc.phases = {{"read", period_ns / 10},
-               {"control", period_ns * 4 / 10},
-               {"write", period_ns / 10},
-               {"plant", period_ns * 2 / 10}};
-  auto monitor = DeadlineMonitorModel::create(mc);
-  if (!monitor) return fail(monitor.error());
-  auto mdata = std::make_unique<DeadlineMonitorData>(*monitor);
-  ExecutorConfig xc;
-  xc.period_ns = period_ns;
-  xc.max_cycles = static_cast<std::uint64_t>(std::llround(o.duration_s * o.rate_hz));
+  ExecutorConfig xcfg;
+  xcfg.period_ns = period_ns;
+  xcfg.max_cycles = static_cast<std::uint64_t>(std::llround(o.duration_s * o.rate_hz));
   struct SimClock {
     std::int64_t* t;
     std::int64_t now() const noexcept { return *t; }
@@ -162,9 +108,9 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
       if (x > *t) *t = x;
     }
   };
-  auto exec = PeriodicExecutor<>::create(xc);
+  auto exec = PeriodicExecutor<>::create(xcfg);
   if (!exec) return fail(exec.error());
-  auto sim_exec = PeriodicExecutor<SimClock>::create(xc, SimClock{&sim_t});
+  auto sim_exec = PeriodicExecutor<SimClock>::create(xcfg, SimClock{&sim_t});
   if (!sim_exec) return fail(sim_exec.error());
   // the real-time set-up of this thread (best effort unless asked)
   RtConfig rc;
@@ -184,90 +130,48 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
     }
   }
   // cycle workspace, all sized here
-  sim::Data ed(em);
-  sim::ConfigVector qe = em.neutral();
-  for (std::size_t i = 0; i < kJoints; ++i) {
-    qe[static_cast<Eigen::Index>(i)] = vdc[i].physics.initial_position_rad;
-  }
-  sim::forwardKinematics(em, ed, qe);
-  const sim::Se3 exo0 = sim::framePlacement(em, ed, *exo_hand);
-  const sim::ConfigVector qe0 = qe;
-  sim::Jacobian Je(6, em.nv);
-  sim::TangentVector qde = sim::TangentVector::Zero(em.nv);
-  std::array<double, kJoints> tau{};
   auto tracking = std::make_unique<LatencyHistogram>();
   auto force = std::make_unique<LatencyHistogram>();
+  auto plant = std::make_unique<LatencyHistogram>();
   double travel = 0.0;
+  bool origin_set = false;
+  sim::Vec3 exo0 = sim::Vec3::Zero();
   // the trace (--csv): one row every 10 ms, sized here
   struct Row {
     double t, target[3], hand[3], qe[4], f[3];
   };
   std::vector<Row> trace;
   if (!o.csv_path.empty()) trace.reserve(static_cast<std::size_t>(o.duration_s * 100.0) + 2);
-  const std::int64_t t_start = clk();
+  const std::int64_t t_start = clock();
   const auto trace_every = static_cast<std::uint64_t>(std::max(1.0, o.rate_hz / 100.0));
-  std::uint64_t monitor_requests = 0;
-  const double gain = o.feedback_gain;
+  std::uint64_t safe_cycles = 0;
 
-  // ---- the cycle (noexcept, no allocation) ----
+  // ---- the cycle (noexcept, no allocation): the loop, then the plant ----
   auto body = [&](const CycleInfo& c) noexcept {
-    const std::int64_t wake = c.wake_ns;
-    beginCycle(*monitor, *mdata, wake);
-    beginPhase(*monitor, *mdata, kRead, wake);
-    exo->receive(**master, wake);
-    (void)endPhase(*monitor, *mdata, kRead, clk());
-
-    beginPhase(*monitor, *mdata, kControl, clk());
-    bool measured = true;  // every joint has reported a TPDO since boot
-    for (std::size_t i = 0; i < kJoints; ++i) {
-      qe[static_cast<Eigen::Index>(i)] = exo->joint(i).position_rad;
-      qde[static_cast<Eigen::Index>(i)] = exo->joint(i).velocity_rad_s;
-      measured = measured && exo->joint(i).tpdos > 0;
+    const Status st = cl.cycle(c.wake_ns);
+    const std::int64_t p0 = clock();
+    sx.poll(p0);  // the simulated drives answer (on hardware: the drives themselves)
+    plant->record(clock() - p0);
+    if (!st.isOk()) ++safe_cycles;  // the safe command went out in this cycle's write
+    const coupling::CouplingState& s = cl.state();
+    tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));  // µm
+    force->record(static_cast<std::int64_t>(s.force_n.norm() * 1e3));       // mN
+    if (!origin_set && s.operator_hand.p.norm() > 0.0) {
+      exo0 = s.operator_hand.p;
+      origin_set = true;
     }
-    if (!measured) qe = qe0;
-    sim::forwardKinematics(em, ed, qe);
-    const sim::Se3 xe = sim::framePlacement(em, ed, *exo_hand);
-    sim::computeFrameJacobian(em, ed, *exo_hand, Je);
-    control::Target t;
-    t.pose.p = start[0].p + (xe.p - exo0.p);
-    t.pose.R = xe.R * exo0.R.transpose() * start[0].R;
-    t.twist.noalias() = Je * qde;  // the operator's hand velocity, fed forward (eq. 9's v_d)
-    (void)control::setTarget(*cm, *cd, 0, t, wake);  // a refused jump holds the last target
-    (void)control::controllerStep(m, *dyn, *cm, *cd, q, wake);
-    (void)endPhase(*monitor, *mdata, kControl, clk());
-
-    beginPhase(*monitor, *mdata, kWrite, clk());
-    const sim::Vec3 f = cd->wrench[0].head<3>();  // on the manikin, towards the target
-    for (std::size_t i = 0; i < kJoints; ++i) {
-      tau[i] = -gain * Je.col(static_cast<Eigen::Index>(i)).head<3>().dot(f);
-    }
-    (void)exo->send(**master, tau, clk());
-    (void)endPhase(*monitor, *mdata, kWrite, clk());
-
-    beginPhase(*monitor, *mdata, kPlant, clk());
-    vb.setTime(clk());
-    drives->poll(vb.now());
-    (void)endPhase(*monitor, *mdata, kPlant, clk());
-
-    tracking->record(static_cast<std::int64_t>(cd->error[0].head<3>().norm() * 1e3 * 1e3));  // µm
-    force->record(static_cast<std::int64_t>(f.norm() * 1e3));                                // mN
-    travel = std::max(travel, (xe.p - exo0.p).norm());
+    if (origin_set) travel = std::max(travel, (s.operator_hand.p - exo0).norm());
     if (!o.csv_path.empty() && c.index % trace_every == 0 && trace.size() < trace.capacity()) {
       Row row{};
-      row.t = static_cast<double>(wake - t_start) * 1e-9;
-      const sim::Vec3 hand = t.pose.p - cd->error[0].head<3>();
+      row.t = static_cast<double>(c.wake_ns - t_start) * 1e-9;
+      const sim::Vec3 hand = s.hand_target.pose.p - cl.controller().error[0].head<3>();
       for (int k = 0; k < 3; ++k) {
-        row.target[k] = t.pose.p[k];
+        row.target[k] = s.hand_target.pose.p[k];
         row.hand[k] = hand[k];
-        row.f[k] = f[k];
+        row.f[k] = s.force_n[k];
       }
-      for (std::size_t k = 0; k < kJoints; ++k) row.qe[k] = qe[static_cast<Eigen::Index>(k)];
+      for (std::size_t k = 0; k < kJoints; ++k) row.qe[k] = sx.driver().joint(k).position_rad;
       trace.push_back(row);  // within the reserved capacity: no allocation
-    }
-    const CycleVerdict v = endCycle(*monitor, *mdata, clk());
-    if (v.safe_state_request && !exo->inSafeState()) {
-      exo->requestSafeState(hal::SafeReason::kRequested, clk());
-      ++monitor_requests;
     }
     return CycleAction::kContinue;
   };
@@ -279,27 +183,36 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
 
   // ---- report (setup side) ----
   const ExecutorStats& xs = o.virtual_time ? sim_exec->stats() : exec->stats();
+  const DeadlineMonitorData& md = cl.monitor();
+  const control::ControllerData& cd = cl.controller();
+  hal::ExoDriver& drv = sx.driver();
   res.cycles = xs.cycles;
   res.overruns = xs.overruns;
   res.missed = xs.missed_cycles;
   res.wake_us = pct(xs.wake_latency, 1e-3);
-  res.cycle_us = pct(mdata->cycle_hist, 1e-3);
-  res.read_us = pct(mdata->phase_hist[kRead], 1e-3);
-  res.control_us = pct(mdata->phase_hist[kControl], 1e-3);
-  res.write_us = pct(mdata->phase_hist[kWrite], 1e-3);
-  res.plant_us = pct(mdata->phase_hist[kPlant], 1e-3);
+  res.cycle_us = pct(md.cycle_hist, 1e-3);
+  res.read_us = pct(md.phase_hist[coupling::kPhaseRead], 1e-3);
+  res.targets_us = pct(md.phase_hist[coupling::kPhaseTargets], 1e-3);
+  res.world_us = pct(md.phase_hist[coupling::kPhaseWorld], 1e-3);
+  res.haptic_us = pct(md.phase_hist[coupling::kPhaseHaptic], 1e-3);
+  res.write_us = pct(md.phase_hist[coupling::kPhaseWrite], 1e-3);
+  res.plant_us = pct(*plant, 1e-3);
   res.tracking_mm = pct(*tracking, 1e-3);
   res.force_n = pct(*force, 1e-3);
   res.hand_travel_mm = travel * 1e3;
-  res.external_min_j = cd->ledger.external.min_energy_j;
-  res.external_final_j = cd->ledger.external.energy_j;
-  res.initial_storage_j = cd->ledger.initial_storage_j;
-  res.dissipated_j = cd->ledger.dissipated_j;
-  res.exo_safe = exo->inSafeState();
-  res.exo_safe_reason = exo->inSafeState() ? exo->describeSafeState() : "";
-  for (std::size_t i = 0; i < kJoints; ++i) res.missed_pdos += exo->joint(i).missed_pdos;
-  res.monitor_safe_requests = monitor_requests;
-  res.budget_us = static_cast<double>(mc.cycle_budget_ns) * 1e-3;
+  res.external_min_j = cd.ledger.external.min_energy_j;
+  res.external_final_j = cd.ledger.external.energy_j;
+  res.initial_storage_j = cd.ledger.initial_storage_j;
+  res.dissipated_j = cd.ledger.dissipated_j;
+  res.exo_safe = drv.inSafeState();
+  res.exo_safe_reason = drv.inSafeState() ? drv.describeSafeState() : "";
+  res.loop_safe = cl.inSafeState();
+  res.loop_safe_reason = cl.inSafeState() ? cl.describeSafeState() : "";
+  for (std::size_t i = 0; i < kJoints; ++i) res.missed_pdos += drv.joint(i).missed_pdos;
+  res.monitor_safe_requests = cl.state().monitor_requests;
+  res.refused_targets = cl.state().refused_targets;
+  res.safe_cycles = safe_cycles;
+  res.budget_us = static_cast<double>(cl.monitorModel().cycleBudgetNs()) * 1e-3;
   if (!o.csv_path.empty()) {
     std::string csv =
         "t_s,target_x,target_y,target_z,hand_x,hand_y,hand_z,q1,q2,q3,q4,f_x,f_y,f_z\n";
@@ -325,7 +238,12 @@ bool goalMet(const CoupleResult& r, std::string* why) {
     return false;
   };
   if (r.cycles == 0) return no("no cycle ran");
+  if (r.loop_safe) return no("the loop went to its safe state: " + r.loop_safe_reason);
   if (r.exo_safe) return no("the exoskeleton went to its safe state: " + r.exo_safe_reason);
+  if (r.refused_targets > 0) {
+    return no(app::strPrintf("%llu operator targets were refused",
+                             static_cast<unsigned long long>(r.refused_targets)));
+  }
   if (r.monitor_safe_requests > 0) return no("the deadline monitor asked for the safe state");
   if (r.cycle_us.p99 > r.budget_us) {
     return no(app::strPrintf("p99 cycle %.1f us > budget %.1f us", r.cycle_us.p99, r.budget_us));
@@ -366,7 +284,9 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
           {"cycle_us", p(r.cycle_us)},
           {"phase_us",
            {{"read", p(r.read_us)},
-            {"control", p(r.control_us)},
+            {"targets", p(r.targets_us)},
+            {"world", p(r.world_us)},
+            {"haptic", p(r.haptic_us)},
             {"write", p(r.write_us)},
             {"plant", p(r.plant_us)}}},
           {"cycle_budget_us", r.budget_us},
@@ -380,6 +300,10 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
             {"dissipated", r.dissipated_j}}},
           {"exo_safe_state", r.exo_safe},
           {"exo_safe_reason", r.exo_safe_reason},
+          {"loop_safe_state", r.loop_safe},
+          {"loop_safe_reason", r.loop_safe_reason},
+          {"safe_cycles", r.safe_cycles},
+          {"refused_targets", r.refused_targets},
           {"missed_pdos", r.missed_pdos},
           {"rt_not_applied", r.rt_notes},
           {"goal_met", ok},
@@ -400,9 +324,11 @@ std::string report(const CoupleOptions& o, const CoupleResult& r) {
   row("wake-up latency", r.wake_us);
   row("cycle (all phases)", r.cycle_us);
   row("  read (exo driver)", r.read_us);
-  row("  control (manikin)", r.control_us);
+  row("  targets (exo FK)", r.targets_us);
+  row("  world (manikin)", r.world_us);
+  row("  haptic port", r.haptic_us);
   row("  write (exo driver)", r.write_us);
-  row("  plant (sim drives)", r.plant_us);
+  row("plant (sim drives)", r.plant_us);
   s += app::strPrintf(
       "hand tracking [mm]     %9.2f %9.2f %9.2f   (operator's hand travelled %.0f mm)\n",
       r.tracking_mm.p50, r.tracking_mm.p99, r.tracking_mm.max, r.hand_travel_mm);
@@ -413,7 +339,7 @@ std::string report(const CoupleOptions& o, const CoupleResult& r) {
       r.external_min_j, r.external_final_j, r.initial_storage_j);
   s += app::strPrintf(
       "exoskeleton: %s, missed PDOs %llu\n",
-      r.exo_safe ? ("SAFE STATE: " + r.exo_safe_reason).c_str() : "enabled throughout",
+      r.loop_safe ? ("SAFE STATE: " + r.loop_safe_reason).c_str() : "enabled throughout",
       static_cast<unsigned long long>(r.missed_pdos));
   std::string why;
   const bool ok = goalMet(r, &why);

@@ -1,18 +1,18 @@
 #pragma once
-/// `hc-couple`: the haptic coupling loop, end to end, on a simulated
-/// exoskeleton. At every period (1 kHz by default, SCHED_FIFO where allowed):
-///   read     ExoDriver::receive: the 4 exoskeleton joints from their TPDOs
-///   control  exo4 forward kinematics → the operator's hand pose → the target of
-///            the manikin's right-hand control point (by displacement from the
-///            start) → controllerStep of the humanoid (eq. 10, joint limits, Lie–Euler)
-///   write    the hand spring's force, reflected to the operator: τ = −g J_exoᵀ f
-///            (linear part), ExoDriver::send (limits, RPDOs, SYNC)
-///   plant    the simulated drives answer (on hardware: the drives themselves),
-///            their joints driven by a scripted operator arm through an impedance
-/// under the deadline monitor (a safe-state request puts the exoskeleton in its
-/// safe state). Reports wake-up latency, per-phase and cycle compute times,
-/// overruns, the manikin's tracking of the operator, the force fed back and the
-/// controller's energy through its ports. Setup only, except the cycle body.
+/// `hc-couple`: the haptic coupling loop (hc::coupling::CouplingLoop), end to
+/// end, on a simulated exoskeleton (hc::coupling::SimulatedExo: 4 CiA 402
+/// drives on an in-process CAN bus, their joints moved by a scripted operator
+/// arm through an impedance). At every period (1 kHz by default, SCHED_FIFO
+/// where allowed) the loop runs its phases — read (the exo driver), targets
+/// (exo4 kinematics → the target of the manikin's right hand, by displacement
+/// from the start), world (the humanoid's controller, eq. 10 with joint
+/// limits), haptic (τ = −g J_exoᵀ f), write (the safety gate, the RPDOs) —
+/// under the deadline monitor; then the simulated drives answer (the plant, on
+/// hardware the drives themselves). Any fault puts the exoskeleton in its safe
+/// state in the cycle that saw it. Reports wake-up latency, per-phase and cycle
+/// compute times, overruns, the manikin's tracking of the operator, the force
+/// fed back and the controller's energy through its ports. Setup only, except
+/// the cycle body.
 
 #include <cstdint>
 #include <optional>
@@ -46,7 +46,8 @@ struct Percentiles {
 
 struct CoupleResult {
   std::uint64_t cycles = 0, overruns = 0, missed = 0;
-  Percentiles wake_us, cycle_us, read_us, control_us, write_us, plant_us;
+  Percentiles wake_us, cycle_us, read_us, targets_us, world_us, haptic_us, write_us;
+  Percentiles plant_us;         ///< the simulated drives' answer, outside the loop's cycle
   Percentiles tracking_mm;      ///< |target − manikin hand| [mm]
   Percentiles force_n;          ///< |f| fed back [N]
   double hand_travel_mm = 0.0;  ///< how far the operator's hand went from its start (max) [mm]
@@ -58,6 +59,10 @@ struct CoupleResult {
   std::string exo_safe_reason;
   std::uint64_t missed_pdos = 0;
   std::uint64_t monitor_safe_requests = 0;
+  bool loop_safe = false;  ///< the coupling loop's safe state (any cause)
+  std::string loop_safe_reason;
+  std::uint64_t safe_cycles = 0;      ///< cycles that sent the safe command
+  std::uint64_t refused_targets = 0;  ///< operator targets refused (too fast, invalid)
   std::vector<std::string> rt_notes;  ///< what the RT set-up could not apply
   double budget_us = 0.0;
 };

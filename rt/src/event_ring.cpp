@@ -37,6 +37,8 @@ const char* eventCodeName(EventCode code) noexcept {
       return "hal_heartbeat_lost";
     case EventCode::kHalBusOff:
       return "hal_bus_off";
+    case EventCode::kLoopSafeState:
+      return "loop_safe_state";
   }
   return "unknown_event";
 }

@@ -44,6 +44,9 @@ TEST(HcCouple, LoopCouplesTheManikinToTheSimulatedExoskeleton) {
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_EQ(r->cycles, 1500u);
   EXPECT_FALSE(r->exo_safe) << r->exo_safe_reason;
+  EXPECT_FALSE(r->loop_safe) << r->loop_safe_reason;
+  EXPECT_EQ(r->refused_targets, 0u);
+  EXPECT_EQ(r->safe_cycles, 0u);
   EXPECT_GT(r->hand_travel_mm, 50.0);                      // the operator did move
   EXPECT_LT(r->tracking_mm.p50, 0.5 * r->hand_travel_mm);  // and the manikin followed
   EXPECT_GT(r->force_n.max, 0.1);                          // a force went back
@@ -54,10 +57,11 @@ TEST(HcCouple, LoopCouplesTheManikinToTheSimulatedExoskeleton) {
   EXPECT_NE(r->external_final_j, 0.0);  // energy did flow through the port
   const nlohmann::json j = toJson(o, *r);
   for (const char* k : {"cycles", "wake_latency_us", "cycle_us", "phase_us", "tracking_mm",
-                        "feedback_force_n", "energy_j", "exo_safe_state", "goal_met", "verdict"}) {
+                        "feedback_force_n", "energy_j", "exo_safe_state", "loop_safe_state",
+                        "loop_safe_reason", "refused_targets", "goal_met", "verdict"}) {
     EXPECT_TRUE(j.contains(k)) << k;
   }
-  for (const char* k : {"read", "control", "write", "plant"})
+  for (const char* k : {"read", "targets", "world", "haptic", "write", "plant"})
     EXPECT_TRUE(j["phase_us"].contains(k));
   // no feedback: the operator feels nothing
   o.feedback_gain = 0.0;

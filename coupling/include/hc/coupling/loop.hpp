@@ -1,0 +1,231 @@
+#pragma once
+/// The haptic coupling loop as library code. One cycle is a short driver that
+/// only calls named phases, each timed by the deadline monitor:
+///
+///   read     the exoskeleton's joints (ExoDriver::receive: TPDOs, heartbeats,
+///            EMCYs, bus state; the driver's own safe state)
+///   targets  the exoskeleton's forward kinematics → the operator's hand → the
+///            target of the manikin's hand control point (by displacement from
+///            where both started), checked against a maximum operator speed
+///   world    the manikin's controller step (eq. 10, joint limits)
+///   haptic   the haptic port: the hand spring's force reflected to the
+///            operator, τ = −g J_exoᵀ f (linear part)
+///   hook     the user's noexcept hook, between "state computed" and "command
+///            written": it sees the state and may change the command
+///   write    the safety gate, then ExoDriver::send (limits, RPDOs, SYNC)
+///
+/// The safety gate: any fault seen in this cycle — a phase the monitor closed
+/// with kSafeState (hard limit crossed, N overruns in a row), a target the loop
+/// or the controller refused, a controller step that was not OK, a non-finite
+/// command, the driver's own safe state — zeroes the command and puts the
+/// exoskeleton in its safe state *before* this cycle's write: the RPDOs of the
+/// cycle that saw the fault carry torque 0 + quick stop. A monitor request
+/// raised at endCycle (the N-th overrun) reaches the bus in the next cycle's
+/// write. The loop's reason is latched (first cause, its time) and pushed to the
+/// event ring; nothing leaves it but requestResume() after the cause is gone.
+///
+/// CouplingLoop::create() is setup (allocates, validates, may fail with a
+/// message); cycle(), requestSafeState() and requestResume() are RT-safe:
+/// noexcept, no allocation, bounded by the models.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "hc/control/controller.hpp"
+#include "hc/hal/can.hpp"
+#include "hc/hal/exo_driver.hpp"
+#include "hc/rt/deadline_monitor.hpp"
+#include "hc/rt/event_ring.hpp"
+#include "hc/rt/expected.hpp"
+#include "hc/sim/dynamics.hpp"
+#include "hc/sim/kinematics.hpp"
+#include "hc/sim/model.hpp"
+
+namespace hc::coupling {
+
+/// The loop's phases, in cycle order (deadline-monitor phase indices).
+enum LoopPhase : std::size_t {
+  kPhaseRead = 0,
+  kPhaseTargets = 1,
+  kPhaseWorld = 2,
+  kPhaseHaptic = 3,
+  kPhaseHook = 4,
+  kPhaseWrite = 5,
+  kPhaseCount = 6,
+};
+const char* loopPhaseName(std::size_t phase) noexcept;
+
+/// Why the loop put the exoskeleton in its safe state (bits of CouplingState::faults).
+enum class LoopFault : std::uint8_t {
+  kNone = 0,
+  kDeviceSafeState = 1,   ///< the exo driver entered its own (ExoDriver::describeSafeState)
+  kMonitor = 2,           ///< the deadline monitor asked (hard limit or N overruns in a row)
+  kTargetTooFast = 3,     ///< the operator's hand moved faster than max_operator_speed
+  kTargetRefused = 4,     ///< the controller refused the hand's target (its fault bits say why)
+  kWorldStepFailed = 5,   ///< controllerStep returned non-OK (its fault bits say why)
+  kNonFiniteCommand = 6,  ///< the torque command was NaN/Inf after the hook
+  kRequested = 7,         ///< requestSafeState()
+};
+const char* loopFaultName(LoopFault f) noexcept;
+
+/// The state a cycle computed, as the hook sees it (valid during the hook only).
+struct CycleView {
+  std::uint64_t index = 0;  ///< cycles since create()
+  std::int64_t wake_ns = 0;
+  const hal::ExoDriver* exo = nullptr;             ///< joint states, safe state
+  const sim::Se3* operator_hand = nullptr;         ///< exo hand pose (device frame = world) [m]
+  const control::Target* hand_target = nullptr;    ///< what the manikin's hand was given
+  const control::ControllerData* world = nullptr;  ///< the manikin's controller state
+  bool safe = false;  ///< a fault is latched: the command will be zeroed anyway
+};
+
+/// The command the write phase sends; the hook may change it.
+struct Command {
+  std::array<double, kMaxDrives> torque_nm{};  ///< per exo joint [N·m]
+  std::size_t joints = 0;
+};
+
+/// The user's hook (RT context: noexcept, no allocation, bounded).
+using CycleHook = void (*)(const CycleView& view, Command& command, void* user) noexcept;
+
+/// The loop's clock [ns] (the real monotonic clock when not set).
+struct LoopClock {
+  std::int64_t (*now)(void* user) noexcept = nullptr;
+  void* user = nullptr;
+  std::int64_t operator()() const noexcept;
+};
+
+struct CouplingConfig {
+  double rate_hz = 1000.0;                  ///< the cycle rate [Hz], 100..10000
+  std::string hand_point = "r_hand";        ///< the manikin's control point the hand drives
+  std::string exo_hand_frame = "exo_hand";  ///< the exoskeleton's frame at the operator's hand
+  double feedback_gain = 1.0;               ///< share of the hand force fed back, [0, 1]
+  /// The fastest hand motion the loop accepts [m/s] and [rad/s]: faster is a
+  /// sensor fault (a glitching encoder, a decoding error), not a person. The hand
+  /// target may move at most v·max(period, time since the last accepted target);
+  /// the controller's own jump bound is set to v·(hard limit) as a backstop.
+  double max_operator_speed_m_s = 2.0;
+  double max_operator_rate_rad_s = 20.0;
+  /// The deadline monitor: cycle budget (share of the period), the hard limit
+  /// [periods] and the overruns in a row that ask for the safe state.
+  double cycle_budget_fraction = 0.8;
+  double hard_limit_periods = 3.0;
+  std::uint32_t max_consecutive_overruns = 5;
+  CycleHook hook = nullptr;
+  void* hook_user = nullptr;
+  LoopClock clock;
+  EventRing* events = nullptr;  ///< loop, monitor, controller and driver events
+};
+
+/// What the loop latched and measured; all mutable state lives here.
+struct CouplingState {
+  std::uint64_t cycles = 0;
+  std::uint64_t safe_cycles = 0;       ///< cycles that wrote the safe command
+  LoopFault fault = LoopFault::kNone;  ///< the first cause since the last resume
+  std::int64_t fault_ns = 0;           ///< when it was seen (the cycle's time)
+  std::uint64_t fault_cycle = 0;       ///< in which cycle
+  std::uint64_t fault_detail = 0;      ///< controller fault bits / monitor reason
+  FaultLatch faults;                   ///< every cause, bit = LoopFault
+  std::uint64_t refused_targets = 0;
+  std::uint64_t monitor_requests = 0;
+  std::uint64_t hook_calls = 0;
+  std::uint64_t send_errors = 0;  ///< write phases whose frames were not all queued
+  // the last cycle
+  sim::Se3 operator_hand;                 ///< exo hand pose [m]
+  control::Target hand_target;            ///< the target given to the manikin's hand
+  Command command;                        ///< what the write phase sent (after the gate)
+  sim::Vec3 force_n = sim::Vec3::Zero();  ///< the hand spring's force on the manikin [N]
+  double tracking_error_m = 0.0;          ///< |hand target − manikin hand| [m]
+  std::int64_t last_target_ns = 0;        ///< time of the last accepted hand target
+};
+
+class CouplingLoop {
+ public:
+  /// Builds the loop over a booted exo driver on `bus`. `manikin` / `dyn` and
+  /// `exo_model` must outlive the loop; the controller is created here from
+  /// `controller` (its jump bound is derived from max_operator_speed; the hand
+  /// point must exist). `q0` is the manikin's start configuration; the hand
+  /// target starts where the manikin's hand is. Setup only.
+  static Expected<std::unique_ptr<CouplingLoop>> create(const sim::Model& manikin,
+                                                        const sim::DynamicsModel& dyn,
+                                                        control::ControllerConfig controller,
+                                                        const sim::ConfigVector& q0,
+                                                        const sim::Model& exo_model,
+                                                        hal::ExoDriver& exo, hal::CanTransport& bus,
+                                                        const CouplingConfig& config);
+
+  /// One cycle released at wake_ns (see the file comment). Returns the loop's
+  /// status: ok, or kUnavailable while in the safe state. RT-safe.
+  Status cycle(std::int64_t wake_ns) noexcept;
+
+  /// Safe state now (from the non-RT side's stop button, a watchdog, ...). RT-safe.
+  void requestSafeState(std::int64_t now_ns) noexcept;
+  /// Leaves the loop's safe state: refused while the driver refuses to enable
+  /// (its cause persists). Clears the monitor's request; the hand target
+  /// restarts from the manikin's hand (no jump). RT-safe.
+  Status requestResume(std::int64_t now_ns) noexcept;
+
+  bool inSafeState() const noexcept { return state_.fault != LoopFault::kNone; }
+  const CouplingState& state() const noexcept { return state_; }
+  /// "world step failed (controller: solve) at cycle 1234 (t = 1.234 s)" etc. Setup side.
+  std::string describeSafeState() const;
+
+  const control::ControllerModel& controllerModel() const noexcept { return *cm_; }
+  const control::ControllerData& controller() const noexcept { return *cd_; }
+  /// The manikin's configuration (tests may corrupt it to inject a fault).
+  sim::ConfigVector& manikinConfiguration() noexcept { return q_; }
+  const DeadlineMonitorModel& monitorModel() const noexcept { return monitor_; }
+  const DeadlineMonitorData& monitor() const noexcept { return *mdata_; }
+  double periodS() const noexcept { return period_s_; }
+
+ private:
+  CouplingLoop(const sim::Model& manikin, const sim::DynamicsModel& dyn,
+               const sim::Model& exo_model, hal::ExoDriver& exo, hal::CanTransport& bus,
+               const CouplingConfig& config, DeadlineMonitorModel monitor);
+
+  // the phases
+  void readDevice() noexcept;
+  void operatorTargets() noexcept;
+  void worldStep() noexcept;
+  void hapticPort() noexcept;
+  void userHook() noexcept;
+  void writeDevice() noexcept;
+
+  void fault(LoopFault f, std::uint64_t detail) noexcept;
+  std::int64_t now() const noexcept { return cfg_.clock(); }
+  friend class PhaseSpan;
+
+  const sim::Model& m_;
+  const sim::DynamicsModel& dyn_;
+  const sim::Model& em_;
+  hal::ExoDriver& exo_;
+  hal::CanTransport& bus_;
+  CouplingConfig cfg_;
+  DeadlineMonitorModel monitor_;
+  std::unique_ptr<DeadlineMonitorData> mdata_;
+  std::unique_ptr<control::ControllerModel> cm_;
+  std::unique_ptr<control::ControllerData> cd_;
+  sim::ConfigVector q_;
+  std::size_t hand_point_ = 0;
+  std::size_t exo_hand_ = 0;
+  std::size_t joints_ = 0;
+  double period_s_ = 1e-3;
+  std::int64_t period_ns_ = 1'000'000;
+  // exo kinematics workspace
+  sim::Data ed_;
+  sim::ConfigVector qe_;
+  sim::TangentVector qde_;
+  sim::Jacobian Je_;
+  sim::Se3 exo_origin_;   ///< exo hand at the start (or the last resume)
+  sim::Se3 hand_origin_;  ///< manikin hand at the start (or the last resume)
+  // this cycle
+  std::int64_t wake_ns_ = 0;
+  bool cycle_fault_ = false;  ///< a fault was seen in this cycle
+  bool anchored_ = false;     ///< the hand mapping has its origins (a first full reading)
+  CouplingState state_;
+};
+
+}  // namespace hc::coupling

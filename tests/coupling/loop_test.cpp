@@ -1,0 +1,400 @@
+// The coupling loop as code: every loop-level fault class reaches the bus as
+// torque 0 + quick stop within its bound, measured from the cycle the fault
+// happens in, on the frames the master sends (a sniffer on the in-process
+// bus), not on the loop's own latch; nothing re-enables the drives but an
+// explicit resume; the cycle allocates nothing, fault branches included.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <ostream>
+#include <vector>
+
+#include "alloc_guard.hpp"
+#include "hc/coupling/loop.hpp"
+#include "hc/coupling/simulated_exo.hpp"
+#include "hc/hal/canopen.hpp"
+#include "hc/hal/cia402.hpp"
+#include "hc/sim/models.hpp"
+
+namespace hc::coupling {
+namespace {
+
+constexpr std::int64_t kPeriod = 1'000'000;  // 1 kHz
+
+// what the sniffer decoded from one cycle's RPDO1s (node 1..4)
+struct CycleFrames {
+  std::array<std::uint16_t, 4> cw{};
+  std::array<std::int16_t, 4> torque{};  // per mille of the rated torque
+  std::array<bool, 4> seen{};
+  bool allSafe() const {
+    for (std::size_t i = 0; i < 4; ++i) {
+      const bool stop =
+          cw[i] == hal::cia402::kCwQuickStop || cw[i] == hal::cia402::kCwDisableVoltage;
+      if (!seen[i] || torque[i] != 0 || !stop) return false;
+    }
+    return true;
+  }
+  bool anyTorque() const {
+    for (std::size_t i = 0; i < 4; ++i) {
+      if (seen[i] && torque[i] != 0) return true;
+    }
+    return false;
+  }
+  bool anyEnable() const {
+    for (std::size_t i = 0; i < 4; ++i) {
+      if (seen[i] && (cw[i] & 0x0F) == hal::cia402::kCwEnableOperation) return true;
+    }
+    return false;
+  }
+};
+
+// test hook: stalls the (simulated) clock or poisons the command at chosen cycles
+struct HookPlan {
+  std::int64_t* clock = nullptr;
+  std::uint64_t stall_from = ~0ULL, stall_cycles = 0;
+  std::int64_t stall_ns = 0;
+  std::uint64_t nan_at = ~0ULL;
+};
+void testHook(const CycleView& v, Command& c, void* user) noexcept {
+  auto* p = static_cast<HookPlan*>(user);
+  if (v.index >= p->stall_from && v.index < p->stall_from + p->stall_cycles) {
+    *p->clock += p->stall_ns;  // this phase took stall_ns
+  }
+  if (v.index == p->nan_at) c.torque_nm[1] = std::numeric_limits<double>::quiet_NaN();
+}
+
+struct Rig {
+  std::int64_t t = 1'000'000'000;
+  HookPlan plan;
+  sim::Model human, exo_model;
+  std::unique_ptr<sim::DynamicsModel> dyn;
+  std::unique_ptr<SimulatedExo> sx;
+  hal::VirtualBusPort* sniffer = nullptr;
+  std::unique_ptr<CouplingLoop> loop;
+  std::vector<CycleFrames> frames;  // per loop cycle
+  std::vector<hal::CanFrame> sniffed;
+
+  Rig() {
+    human = sim::loadHumanoid().value();
+    exo_model = sim::loadExo4().value();
+    dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
+    LoopClock clock{[](void* u) noexcept { return *static_cast<std::int64_t*>(u); }, &t};
+    SimulatedExoConfig xc;
+    xc.script = {{0.35, 0.20, 0.21, 0.0},
+                 {0.50, 0.40, 0.17, 1.0},
+                 {0.0, 0.30, 0.29, 2.0},
+                 {1.00, 0.45, 0.23, 0.5}};
+    xc.inertia_kg_m2 = {0.15, 0.15, 0.15, 0.05};
+    auto advance = [](void* u, std::int64_t dt) { *static_cast<std::int64_t*>(u) += dt; };
+    auto x = SimulatedExo::create(exo_model, xc, clock, +advance, &t);
+    if (!x) {
+      ADD_FAILURE() << x.error().message;
+      return;
+    }
+    sx = std::move(*x);
+    sniffer = sx->bus().attach("sniffer").value();
+    control::ControllerConfig cc;
+    cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
+    cc.points.push_back(
+        control::ControlPointConfig::diagonal("pelvis", "pelvis", 3000, 300, 300, 30));
+    sim::ConfigVector q = human.neutral();
+    q[human.idx_q[*human.findJoint("r_elbow")]] = 1.0;
+    CouplingConfig lc;
+    lc.clock = clock;
+    plan.clock = &t;
+    lc.hook = &testHook;
+    lc.hook_user = &plan;
+    auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, sx->driver(), sx->master(), lc);
+    if (!l) {
+      ADD_FAILURE() << l.error().message;
+      return;
+    }
+    loop = std::move(*l);
+    frames.reserve(8192);
+    sniffed.resize(256);
+  }
+
+  // one loop cycle at the next release, then the drives answer
+  Status cycle() {
+    const Status s = loop->cycle(t);
+    CycleFrames f;
+    const std::size_t got = sniffer->receive(sniffed);
+    for (std::size_t k = 0; k < got; ++k) {
+      const hal::CanFrame& fr = sniffed[k];
+      for (std::uint8_t node = 1; node <= 4; ++node) {
+        if (fr.id == hal::canopen::defaultRpdo1(node).cob_id && fr.len >= 4) {
+          // RPDO1: controlword (16 bits), target torque (16 bits), little endian
+          f.cw[node - 1] = static_cast<std::uint16_t>(fr.data[0] | (fr.data[1] << 8));
+          f.torque[node - 1] = static_cast<std::int16_t>(fr.data[2] | (fr.data[3] << 8));
+          f.seen[node - 1] = true;
+        }
+      }
+    }
+    frames.push_back(f);
+    sx->poll(t);
+    // the next release (a stalled cycle is late: the executor skips to the grid)
+    t = ((t / kPeriod) + 1) * kPeriod;
+    return s;
+  }
+  void run(int n) {
+    for (int i = 0; i < n; ++i) (void)cycle();
+  }
+  void drainSniffer() {
+    while (sniffer->receive(sniffed) == sniffed.size()) {
+    }
+  }
+};
+
+enum class Inject {
+  kHardLimit,
+  kOverruns,
+  kSolveFailure,
+  kTargetJump,
+  kNanTorque,
+  kRequested,
+  kEmcy,
+  kBusOff
+};
+
+struct Case {
+  const char* name;
+  Inject inject;
+  LoopFault expected;
+  int bound;  // the safe frames go out in cycle k + bound at the latest
+};
+
+void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
+
+class LoopFaults : public ::testing::TestWithParam<Case> {};
+
+TEST_P(LoopFaults, SafeFramesWithinBoundFromTheFault) {
+  const Case c = GetParam();
+  Rig rig;
+  ASSERT_TRUE(rig.loop) << "setup failed";
+  rig.drainSniffer();
+  rig.run(600);  // enabled, coupled, the operator moving
+  ASSERT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+  bool coupled = false;
+  for (std::size_t i = 500; i < 600; ++i)
+    coupled = coupled || (rig.frames[i].anyTorque() && rig.frames[i].anyEnable());
+  ASSERT_TRUE(coupled) << "no torque was being sent before the fault: the test proves nothing";
+  const auto k = static_cast<std::uint64_t>(rig.frames.size());  // the fault's cycle
+  int cycles_in_fault = 1;
+  switch (c.inject) {
+    case Inject::kHardLimit:  // the hook phase of cycle k takes 3.5 periods
+      rig.plan.stall_from = k;
+      rig.plan.stall_cycles = 1;
+      rig.plan.stall_ns = 3 * kPeriod + kPeriod / 2;
+      break;
+    case Inject::kOverruns:  // 5 cycles in a row over the 80 % budget, under the hard limit
+      rig.plan.stall_from = k;
+      rig.plan.stall_cycles = 5;
+      rig.plan.stall_ns = kPeriod * 85 / 100;
+      cycles_in_fault = 5;
+      break;
+    case Inject::kSolveFailure:  // the manikin's state is corrupted before cycle k
+      rig.loop->manikinConfiguration()[0] = std::numeric_limits<double>::quiet_NaN();
+      break;
+    case Inject::kTargetJump: {  // an encoder glitch: node 2 reports +0.5 rad once
+      hal::VirtualBusPort* forger = rig.sx->bus().port(2);  // the sniffer's bus slot is 2
+      ASSERT_NE(forger, nullptr);
+      hal::canopen::PdoMapping m = hal::canopen::defaultTpdo1(2);
+      hal::canopen::ProcessImage img;
+      ASSERT_TRUE(img.declare(hal::canopen::kStatusword, 0));
+      ASSERT_TRUE(img.declare(hal::canopen::kPositionActual, 0));
+      const hal::JointState& j = rig.sx->driver().joint(1);
+      const auto& sc = rig.sx->driver().drive(1).scaling;
+      img.setRaw(hal::canopen::kStatusword, 0, 0x0027);  // operation enabled
+      img.setRaw(hal::canopen::kPositionActual, 0,
+                 static_cast<std::uint32_t>(sc.positionCounts(j.position_rad + 0.5)));
+      const hal::CanFrame f = hal::canopen::encodePdo(m, img);
+      ASSERT_EQ(forger->send(std::span<const hal::CanFrame>(&f, 1)), 1u);
+      break;
+    }
+    case Inject::kNanTorque:
+      rig.plan.nan_at = k;
+      break;
+    case Inject::kRequested:
+      rig.loop->requestSafeState(rig.t);
+      break;
+    case Inject::kEmcy: {  // the drive's EMCY is on the bus before cycle k reads
+      FixedVector<hal::CanFrame, 8> out;
+      rig.sx->drives().drive(2).injectFault(0x4310, rig.t, out);
+      ASSERT_GT(out.size(), 0u);
+      ASSERT_EQ(rig.sx->drives().drive(2).nodeId(), 3);
+      hal::VirtualBusPort* field = rig.sx->bus().port(1);
+      ASSERT_EQ(field->send(std::span<const hal::CanFrame>(out.data(), out.size())), out.size());
+      break;
+    }
+    case Inject::kBusOff:
+      rig.sx->master().forceBusOff();
+      break;
+  }
+  rig.run(60);
+  // the first cycle from k on whose RPDOs all carry torque 0 + quick stop / disable
+  std::uint64_t first = ~0ULL;
+  for (std::uint64_t i = k; i < rig.frames.size(); ++i) {
+    if (rig.frames[i].allSafe()) {
+      first = i;
+      break;
+    }
+  }
+  const std::uint64_t bound = k + static_cast<std::uint64_t>(cycles_in_fault - 1 + c.bound);
+  if (c.inject == Inject::kBusOff) {
+    // a bus-off controller sends nothing: the bus carries no torque from cycle k on
+    for (std::uint64_t i = k; i < rig.frames.size(); ++i) {
+      EXPECT_FALSE(rig.frames[i].anyTorque()) << "cycle " << i;
+    }
+    rig.sx->master().recover();
+    rig.run(5);
+    first = ~0ULL;
+    for (std::uint64_t i = k; i < rig.frames.size(); ++i) {
+      if (rig.frames[i].allSafe()) {
+        first = i;
+        break;
+      }
+    }
+    EXPECT_NE(first, ~0ULL) << "after recovery the first frames must be the safe command";
+    for (std::uint64_t i = k; i < first && first != ~0ULL; ++i) {
+      EXPECT_FALSE(rig.frames[i].anyTorque());
+    }
+  } else {
+    ASSERT_NE(first, ~0ULL) << c.name << ": no safe frames at all";
+    EXPECT_LE(first, bound) << c.name << ": safe frames in cycle " << first - k
+                            << " after the fault";
+    std::printf(
+        "[ fault    ] %-14s fault in cycle k, torque 0 + quick stop on the bus in cycle k+%llu "
+        "(bound k+%llu)\n",
+        c.name, static_cast<unsigned long long>(first - k),
+        static_cast<unsigned long long>(bound - k));
+  }
+  EXPECT_TRUE(rig.loop->inSafeState());
+  EXPECT_EQ(rig.loop->state().fault, c.expected) << rig.loop->describeSafeState();
+  EXPECT_FALSE(rig.loop->describeSafeState().empty());
+  // nothing re-enables: no torque, no enable-operation controlword afterwards
+  for (std::uint64_t i = first; i < rig.frames.size() && first != ~0ULL; ++i) {
+    EXPECT_FALSE(rig.frames[i].anyTorque()) << "cycle " << i;
+    EXPECT_FALSE(rig.frames[i].anyEnable()) << "cycle " << i;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Classes, LoopFaults,
+    ::testing::Values(Case{"hard_limit", Inject::kHardLimit, LoopFault::kMonitor, 0},
+                      // the 5th overrun is known at its endCycle, after its write
+                      Case{"overruns", Inject::kOverruns, LoopFault::kMonitor, 1},
+                      Case{"solve_failure", Inject::kSolveFailure, LoopFault::kWorldStepFailed, 0},
+                      Case{"target_jump", Inject::kTargetJump, LoopFault::kTargetTooFast, 0},
+                      Case{"nan_torque", Inject::kNanTorque, LoopFault::kNonFiniteCommand, 0},
+                      Case{"requested", Inject::kRequested, LoopFault::kRequested, 0},
+                      Case{"emcy", Inject::kEmcy, LoopFault::kDeviceSafeState, 0},
+                      Case{"bus_off", Inject::kBusOff, LoopFault::kDeviceSafeState, 0}),
+    [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.name); });
+
+// The baseline for the gate: without a fault the same rig keeps coupling (so the
+// safe frames above come from the faults, not from the rig).
+TEST(CouplingLoop, NoFaultKeepsCoupling) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  rig.drainSniffer();
+  rig.run(2000);
+  EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+  std::size_t torque_cycles = 0;
+  for (std::size_t i = 100; i < rig.frames.size(); ++i) torque_cycles += rig.frames[i].anyTorque();
+  EXPECT_GT(torque_cycles, 1800u);
+  EXPECT_EQ(rig.loop->state().refused_targets, 0u);
+  EXPECT_LT(rig.loop->state().tracking_error_m, 0.03);
+  EXPECT_EQ(rig.loop->state().hook_calls, 2000u);
+  // energy flowed through the hand's port, and the controller stayed passive there
+  const auto& L = rig.loop->controller().ledger;
+  EXPECT_GT(L.external.energy_j, 0.1);
+  EXPECT_GE(L.external.min_energy_j, -1e-3);
+}
+
+TEST(CouplingLoop, ResumeOnlyOnRequestAndAfterTheCause) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  rig.drainSniffer();
+  rig.run(300);
+  rig.plan.nan_at = rig.frames.size();
+  rig.run(200);
+  ASSERT_TRUE(rig.loop->inSafeState());
+  for (std::size_t i = 301; i < rig.frames.size(); ++i) ASSERT_FALSE(rig.frames[i].anyTorque());
+  // the drives are disabled by now; resume: the driver walks them back on
+  ASSERT_TRUE(rig.loop->requestResume(rig.t).isOk());
+  rig.run(300);
+  EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+  bool torque = false;
+  for (std::size_t i = 700; i < rig.frames.size(); ++i)
+    torque = torque || rig.frames[i].anyTorque();
+  EXPECT_TRUE(torque) << "coupling did not come back after the resume";
+  EXPECT_EQ(rig.loop->state().refused_targets, 0u) << "the hand mapping re-anchors: no jump";
+}
+
+TEST(CouplingLoop, ResumeRefusedWhileTheDriveIsInFault) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  rig.run(300);
+  FixedVector<hal::CanFrame, 8> out;
+  rig.sx->drives().drive(0).injectFault(0x2310, rig.t, out);
+  ASSERT_EQ(rig.sx->bus().port(1)->send(std::span<const hal::CanFrame>(out.data(), out.size())),
+            out.size());
+  rig.run(50);
+  ASSERT_TRUE(rig.loop->inSafeState());
+  EXPECT_FALSE(rig.loop->requestResume(rig.t).isOk());
+  EXPECT_TRUE(rig.loop->inSafeState());
+}
+
+TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  rig.run(200);  // warm-up
+  std::uint64_t allocs = 0, frees = 0;
+  const std::uint64_t start = rig.frames.size();
+  rig.plan.nan_at = start + 1200;      // a fault inside the guarded run
+  rig.plan.stall_from = start + 2400;  // and a monitor hard limit
+  rig.plan.stall_cycles = 1;
+  rig.plan.stall_ns = 4 * kPeriod;
+  for (int i = 0; i < 3000; ++i) {
+    const test::AllocGuard g;
+    (void)rig.loop->cycle(rig.t);
+    rig.sx->poll(rig.t);
+    if (i == 1800) (void)rig.loop->requestResume(rig.t);
+    if (i == 2000) rig.loop->requestSafeState(rig.t);
+    if (i == 2200) (void)rig.loop->requestResume(rig.t);
+    allocs += g.allocations();
+    frees += g.frees();
+    rig.t += kPeriod;
+  }
+  EXPECT_EQ(allocs, 0u);
+  EXPECT_EQ(frees, 0u);
+  EXPECT_TRUE(
+      rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kNonFiniteCommand)) > 0);
+  EXPECT_TRUE(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kMonitor)) > 0);
+}
+
+TEST(CouplingLoop, SetupErrorsNameTheField) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  CouplingConfig bad;
+  bad.hand_point = "nope";
+  control::ControllerConfig cc;
+  cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
+  auto l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model,
+                                rig.sx->driver(), rig.sx->master(), bad);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("'nope'"), std::string::npos) << l.error().message;
+  CouplingConfig nan_gain;
+  nan_gain.feedback_gain = std::numeric_limits<double>::quiet_NaN();
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model,
+                           rig.sx->driver(), rig.sx->master(), nan_gain);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("feedback_gain"), std::string::npos) << l.error().message;
+}
+
+}  // namespace
+}  // namespace hc::coupling
