@@ -143,6 +143,11 @@ Expected<LcpModel> LcpModel::create(const LcpConfig& c) {
     return fail(StatusCode::kInvalidArgument,
                 "lcp: sor (relaxation) must be in (0, 2), got " + std::to_string(c.sor));
   }
+  if (!(c.accept_residual >= c.tolerance) || !std::isfinite(c.accept_residual)) {
+    return fail(StatusCode::kInvalidArgument,
+                "lcp: accept_residual must be finite and >= tolerance (" +
+                    std::to_string(c.tolerance) + "), got " + std::to_string(c.accept_residual));
+  }
   if (c.max_pivots < 0) {
     return fail(StatusCode::kInvalidArgument,
                 "lcp: max_pivots must be >= 1, or 0 for min(1000, 50 n), got " +
@@ -153,7 +158,23 @@ Expected<LcpModel> LcpModel::create(const LcpConfig& c) {
   m.tolerance_ = c.tolerance;
   m.sor_ = c.sor;
   m.max_pivots_ = c.max_pivots;
+  m.accept_residual_ = c.accept_residual;
   return m;
+}
+
+bool LcpModel::accepts(const LcpResult& r) const noexcept {
+  return r.status != LcpStatus::kInvalidInput && r.residual <= accept_residual_;
+}
+
+double pgsWorstCaseNs(const LcpModel& model, int n) noexcept {
+  const double rows = std::max(0, n);
+  return model.maxIterations() * (kPgsSweepBaseNs + kPgsSweepNsPerCell * rows * rows);
+}
+
+double lemkeWorstCaseNs(const LcpModel& model, int n) noexcept {
+  const double rows = std::max(0, n);
+  return model.maxPivots(n) *
+         (kLemkePivotBaseNs + kLemkePivotNsPerCell * rows * (2.0 * rows + 2.0));
 }
 
 int LcpModel::maxPivots(int n) const noexcept {

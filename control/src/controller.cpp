@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 #include <utility>
 
 namespace hc::control {
@@ -30,9 +32,93 @@ const char* internalSafeguardName(InternalSafeguard s) noexcept {
   return "?";
 }
 
+const char* controllerFaultName(std::size_t bit) noexcept {
+  switch (bit) {
+    case kFaultNonFiniteTarget:
+      return "non_finite_target";
+    case kFaultTargetJump:
+      return "target_jump";
+    case kFaultSolve:
+      return "solve";
+    case kFaultNonFiniteState:
+      return "non_finite_state";
+    case kFaultNonFiniteWrench:
+      return "non_finite_wrench";
+    case kFaultTargetNotRotation:
+      return "target_not_rotation";
+    case kFaultTargetTwist:
+      return "target_twist";
+    case kFaultFirstTargetFar:
+      return "first_target_far";
+    case kFaultLcpNotConverged:
+      return "lcp_not_converged";
+    case kFaultLcpFailed:
+      return "lcp_failed";
+    default:
+      return "unknown";
+  }
+}
+
 namespace {
 
 bool finiteNonNegative(double x) { return std::isfinite(x) && x >= 0.0; }
+bool finitePositive(double x) { return std::isfinite(x) && x > 0.0; }
+
+std::string microseconds(double ns) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f us", ns * 1e-3);
+  return buf;
+}
+
+// The worst case of the constraint solve against its share of the cycle (the
+// rule in contact/lcp.hpp): PGS at its cap, then Lemke at its cap, for the most
+// rows the model's limits can give. kAutoPivots becomes the most pivots that fit.
+Expected<void> budgetConstraintSolve(const ControllerConfig& c, int rows, contact::LcpModel& lcp,
+                                     double& worst_ns) {
+  worst_ns = 0.0;
+  if (rows == 0) return {};
+  const double budget_ns = c.lcp_budget_fraction * c.dt_s * 1e9;
+  const double pgs_ns = contact::pgsWorstCaseNs(lcp, rows);
+  const std::string where =
+      "controller: the constraint solve of up to " + std::to_string(rows) +
+      " rows (joint limits) must fit lcp_budget_fraction x dt_s = " + microseconds(budget_ns) +
+      "; ";
+  const double sweep_ns = pgs_ns / lcp.maxIterations();
+  if (pgs_ns > budget_ns) {
+    return fail(StatusCode::kInvalidArgument,
+                where + "lcp.max_iterations = " + std::to_string(lcp.maxIterations()) +
+                    " PGS sweeps may take " + microseconds(pgs_ns) + ": at most " +
+                    std::to_string(static_cast<long>(budget_ns / sweep_ns)) +
+                    " fit (or raise lcp_budget_fraction, or use a longer dt_s)");
+  }
+  contact::LcpConfig one = c.lcp;
+  one.max_pivots = 1;
+  const double pivot_ns = contact::lemkeWorstCaseNs(contact::LcpModel::create(one).value(), rows);
+  const auto fit = static_cast<long>((budget_ns - pgs_ns) / pivot_ns);
+  if (c.lcp.max_pivots == contact::kAutoPivots) {
+    const long cap = std::min<long>(fit, lcp.maxPivots(rows));
+    if (cap < rows + 1) {
+      return fail(StatusCode::kInvalidArgument,
+                  where + "after " + std::to_string(lcp.maxIterations()) + " PGS sweeps (" +
+                      microseconds(pgs_ns) + ") only " + std::to_string(std::max(0L, fit)) +
+                      " Lemke pivots fit, the fallback needs at least " + std::to_string(rows + 1) +
+                      ": lower lcp.max_iterations, raise lcp_budget_fraction, or use a "
+                      "longer dt_s");
+    }
+    contact::LcpConfig resolved = c.lcp;
+    resolved.max_pivots = static_cast<int>(cap);
+    lcp = contact::LcpModel::create(resolved).value();
+  } else if (lcp.maxPivots(rows) > fit) {
+    return fail(
+        StatusCode::kInvalidArgument,
+        where + "lcp.max_pivots = " + std::to_string(c.lcp.max_pivots) + " Lemke pivots after " +
+            std::to_string(lcp.maxIterations()) + " PGS sweeps may take " +
+            microseconds(pgs_ns + contact::lemkeWorstCaseNs(lcp, rows)) + ": at most " +
+            std::to_string(std::max(0L, fit)) + " pivots fit (or lower lcp.max_iterations)");
+  }
+  worst_ns = pgs_ns + contact::lemkeWorstCaseNs(lcp, rows);
+  return {};
+}
 
 Expected<void> resolveInternal(const sim::Model& model, const ControllerConfig& c,
                                const std::vector<std::string>& names, sim::ConfigVector& rest_q,
@@ -118,11 +204,37 @@ Expected<ControllerModel> ControllerModel::create(const sim::Model& model,
     return fail(StatusCode::kInvalidArgument,
                 "controller: max_target_jump_m and max_target_jump_rad must be > 0");
   }
+  if (!(c.rotation_tolerance > 0.0 && c.rotation_tolerance <= 1e-2)) {
+    return fail(StatusCode::kInvalidArgument,
+                "controller: rotation_tolerance = " + std::to_string(c.rotation_tolerance) +
+                    " must be in (0, 0.01] (|R^T R - I| of a target's rotation)");
+  }
+  if (!finitePositive(c.max_target_speed_m_s) || !finitePositive(c.max_target_rate_rad_s)) {
+    return fail(
+        StatusCode::kInvalidArgument,
+        "controller: max_target_speed_m_s and max_target_rate_rad_s must be finite and > 0");
+  }
+  if (!finitePositive(c.max_first_target_distance_m) ||
+      !finitePositive(c.max_first_target_distance_rad)) {
+    return fail(StatusCode::kInvalidArgument,
+                "controller: max_first_target_distance_m and max_first_target_distance_rad must "
+                "be finite and > 0");
+  }
+  if (!(c.lcp_budget_fraction > 0.0 && c.lcp_budget_fraction <= 1.0)) {
+    return fail(StatusCode::kInvalidArgument,
+                "controller: lcp_budget_fraction = " + std::to_string(c.lcp_budget_fraction) +
+                    " must be in (0, 1] (a share of dt_s)");
+  }
   ControllerModel cm;
   cm.integrator_ = c.integrator;
   cm.dt_ = c.dt_s;
   cm.max_jump_m_ = c.max_target_jump_m;
   cm.max_jump_rad_ = c.max_target_jump_rad;
+  cm.rotation_tolerance_ = c.rotation_tolerance;
+  cm.max_speed_m_s_ = c.max_target_speed_m_s;
+  cm.max_rate_rad_s_ = c.max_target_rate_rad_s;
+  cm.max_first_m_ = c.max_first_target_distance_m;
+  cm.max_first_rad_ = c.max_first_target_distance_rad;
   cm.joint_limits_ = c.joint_limits;
   if (!(c.limit_margin >= 0.0) || !std::isfinite(c.limit_margin)) {
     return fail(StatusCode::kInvalidArgument, "controller: limit_margin must be finite and >= 0");
@@ -131,6 +243,10 @@ Expected<ControllerModel> ControllerModel::create(const sim::Model& model,
   auto lcp = contact::LcpModel::create(c.lcp);
   if (!lcp) return fail(lcp.error().withContext("controller: lcp"));
   cm.lcp_ = *lcp;
+  cm.max_rows_ = c.joint_limits ? maxJointLimitRows(model, c.limit_margin) : 0;
+  if (auto b = budgetConstraintSolve(c, cm.max_rows_, cm.lcp_, cm.lcp_worst_ns_); !b) {
+    return fail(b.error());
+  }
   for (std::size_t i = 0; i < c.points.size(); ++i) {
     const ControlPointConfig& p = c.points[i];
     if (p.name.empty()) {
@@ -236,6 +352,8 @@ ControllerData::ControllerData(const sim::Model& model, const sim::DynamicsModel
   tau_int.setZero(model.nv);
   qdot_saved.setZero(model.nv);
   lambda.resize(0);
+  lambda_prev.resize(0);
+  lambda_rows = 0;
   rhs.setZero(model.nv);
   qdot.setZero(model.nv);
   Ba_inv = dyn.ldlt_damping.solve(sim::TangentMatrix::Identity(model.nv, model.nv));
@@ -253,24 +371,46 @@ ControllerData::ControllerData(const sim::Model& model, const sim::DynamicsModel
   y.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints));
 }
 
+namespace {
+
+Status refuse(ControllerData& cd, ControllerFault bit, std::int64_t now_ns,
+              const char* why) noexcept {
+  cd.faults.raise(bit, now_ns);
+  ++cd.refused_targets;
+  return {StatusCode::kInvalidArgument, why};
+}
+
+}  // namespace
+
+// Every bound is tested as !(x <= bound): a NaN that slipped through fails it.
 Status setTarget(const ControllerModel& cm, ControllerData& cd, std::size_t point, const Target& t,
                  std::int64_t now_ns) noexcept {
   if (point >= cm.pointCount()) return {StatusCode::kOutOfRange, "no such control point"};
   if (!t.pose.R.allFinite() || !t.pose.p.allFinite() || !t.twist.allFinite()) {
-    cd.faults.raise(kFaultNonFiniteTarget, now_ns);
-    ++cd.refused_targets;
-    return {StatusCode::kInvalidArgument, "target is not finite: the last valid one is held"};
+    return refuse(cd, kFaultNonFiniteTarget, now_ns,
+                  "target is not finite: the last valid one is held");
+  }
+  // a zero or scaled matrix has no log (NaN error) or pulls with a wrong one
+  const double orthonormality = (t.pose.R.transpose() * t.pose.R - sim::Mat3::Identity()).norm();
+  if (!(orthonormality <= cm.rotationTolerance()) || !(t.pose.R.determinant() > 0.0)) {
+    return refuse(cd, kFaultTargetNotRotation, now_ns,
+                  "target rotation is not orthonormal with det +1: the last valid one is held");
+  }
+  if (!(t.twist.head<3>().norm() <= cm.maxTargetSpeed()) ||
+      !(t.twist.tail<3>().norm() <= cm.maxTargetRate())) {
+    return refuse(cd, kFaultTargetTwist, now_ns,
+                  "target twist is faster than the configured bound: the last valid one is held");
   }
   if (cd.has_target[point]) {
     const Target& last = cd.target[point];
     const double jump_m = (t.pose.p - last.pose.p).norm();
     const double jump_rad = sim::logSo3(t.pose.R * last.pose.R.transpose()).norm();
-    if (jump_m > cm.maxJumpM() || jump_rad > cm.maxJumpRad()) {
-      cd.faults.raise(kFaultTargetJump, now_ns);
-      ++cd.refused_targets;
-      return {StatusCode::kInvalidArgument,
-              "target jumps beyond the configured bound: the last valid one is held"};
+    if (!(jump_m <= cm.maxJumpM()) || !(jump_rad <= cm.maxJumpRad())) {
+      return refuse(cd, kFaultTargetJump, now_ns,
+                    "target jumps beyond the configured bound: the last valid one is held");
     }
+  } else {
+    cd.first_pending[point] = true;  // checked against the frame at the next step
   }
   cd.target[point] = t;
   cd.has_target[point] = true;
@@ -278,7 +418,10 @@ Status setTarget(const ControllerModel& cm, ControllerData& cd, std::size_t poin
 }
 
 void clearTarget(ControllerData& cd, std::size_t point) noexcept {
-  if (point < kMaxControlPoints) cd.has_target[point] = false;
+  if (point < kMaxControlPoints) {
+    cd.has_target[point] = false;
+    cd.first_pending[point] = false;
+  }
 }
 
 Status setPortWrench(const ControllerModel& cm, ControllerData& cd, std::size_t port,
@@ -294,9 +437,43 @@ Status setPortWrench(const ControllerModel& cm, ControllerData& cd, std::size_t 
   return Status::ok();
 }
 
-Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
-                       const ControllerModel& cm, ControllerData& cd,
-                       const sim::ConfigVector& q) noexcept {
+namespace {
+
+// What a step that fails outputs: no motion and no force.
+void zeroOutputs(const sim::Model& model, const ControllerModel& cm, ControllerData& cd) noexcept {
+  cd.qdot.setZero(model.nv);
+  for (std::size_t i = 0; i < cm.pointCount(); ++i) {
+    cd.wrench[i].setZero();
+    cd.velocity[i].setZero();
+  }
+  for (std::size_t k = 0; k < cm.wrenchPortCount(); ++k) cd.port_velocity[k].setZero();
+}
+
+// The first targets set since the last step, against the frames' poses at q (FK
+// done): one too far is dropped before it pulls. A frame that is not finite
+// (q is not) leaves the check for a step that can make it.
+void checkFirstTargets(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
+                       std::int64_t now_ns) noexcept {
+  for (std::size_t i = 0; i < cm.pointCount(); ++i) {
+    if (!cd.first_pending[i]) continue;
+    const Se3 x = sim::framePlacement(model, cd.kin, cm.frame(i));
+    if (!x.p.allFinite() || !x.R.allFinite()) continue;
+    cd.first_pending[i] = false;
+    if (!cd.has_target[i]) continue;
+    const Vec6 e = poseError(x, cd.target[i].pose);
+    if (!(e.head<3>().norm() <= cm.maxFirstTargetM()) ||
+        !(e.tail<3>().norm() <= cm.maxFirstTargetRad())) {
+      cd.has_target[i] = false;
+      cd.faults.raise(kFaultFirstTargetFar, now_ns);
+      ++cd.refused_targets;
+    }
+  }
+}
+
+// Eq. 10 at q without latching: a failure zeroes the outputs and is returned.
+Status evaluateVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
+                        const ControllerModel& cm, ControllerData& cd, const sim::ConfigVector& q,
+                        std::int64_t now_ns) noexcept {
   cd.H = dyn.dampingMatrix();
   if (dyn.gravity()) {
     sim::computeGeneralizedGravity(model, cd.kin, q, cd.dyn.G);  // runs FK too
@@ -305,6 +482,7 @@ Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
     sim::forwardKinematics(model, cd.kin, q);
     cd.rhs.setZero(model.nv);
   }
+  checkFirstTargets(model, cm, cd, now_ns);
   cd.rhs += cd.tau_c;
   cd.rhs += cd.tau_int;
   for (std::size_t k = 0; k < cm.wrenchPortCount(); ++k) {
@@ -343,8 +521,7 @@ Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
   }
   const Status s = sim::solveSpd(cd.dyn, cd.H, cd.rhs, cd.qdot);
   if (!s.isOk()) {
-    cd.qdot.setZero(model.nv);
-    cd.faults.raise(kFaultSolve, 0);
+    zeroOutputs(model, cm, cd);
     return s;
   }
   for (std::size_t i = 0; i < cm.pointCount(); ++i) {
@@ -361,6 +538,22 @@ Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
     cd.port_velocity[k].noalias() = cd.Jw[k] * cd.qdot;
   }
   return Status::ok();
+}
+
+}  // namespace
+
+Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
+                       const ControllerModel& cm, ControllerData& cd, const sim::ConfigVector& q,
+                       std::int64_t now_ns) noexcept {
+  const Status s = evaluateVelocity(model, dyn, cm, cd, q, now_ns);
+  if (!s.isOk()) cd.faults.raise(kFaultSolve, now_ns);
+  return s;
+}
+
+Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
+                       const ControllerModel& cm, ControllerData& cd,
+                       const sim::ConfigVector& q) noexcept {
+  return computeVelocity(model, dyn, cm, cd, q, 0);
 }
 
 namespace {
@@ -437,16 +630,49 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
   cd.qdot += st.qdot;
 }
 
+// The warm start of this step's λ: each row takes the last step's λ of the row
+// with the same key (the same limit of the same joint), a new row starts at 0.
+// Keys are ascending on both sides (addJointLimitRows' order), so one merge
+// pass; rows out of order only lose their warm start, never take another's.
+void warmStart(ControllerData& cd, int m) noexcept {
+  const int p = cd.lambda_rows;
+  cd.lambda_prev = cd.lambda;
+  cd.lambda.setZero(m);
+  int j = 0;
+  for (int k = 0; k < m; ++k) {
+    const std::uint32_t key = cd.rows.key[static_cast<std::size_t>(k)];
+    while (j < p && cd.lambda_key[static_cast<std::size_t>(j)] < key) ++j;
+    if (j < p && cd.lambda_key[static_cast<std::size_t>(j)] == key)
+      cd.lambda[k] = cd.lambda_prev[j];
+  }
+}
+
+void rememberRows(ControllerData& cd, int m) noexcept {
+  for (int k = 0; k < m; ++k) {
+    cd.lambda_key[static_cast<std::size_t>(k)] = cd.rows.key[static_cast<std::size_t>(k)];
+  }
+  cd.lambda_rows = m;
+}
+
 // λ for this step: the LCP on the Delassus operator of the rows active at q, with
 // the velocity computed so far (held torques included); adds H⁻¹J_cᵀλ to q̇.
+// PGS first; if it stops at its cap above accept_residual, Lemke from scratch
+// (counted, kFaultLcpNotConverged latched with PGS's residual in the data). If
+// that is still not accepted the step fails: a λ that far from a solution lets
+// a limit be crossed or pushes where no row asked, and the constraint torque
+// reaches the operator through q̇ and the point wrenches, so no force is safer
+// than a wrong one; the caller sees a non-OK step and holds, or goes to its
+// safe state. A fallback that is accepted is as good as a converged PGS: OK.
 Status solveConstraints(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
-                        const sim::ConfigVector& q) noexcept {
+                        const sim::ConfigVector& q, std::int64_t now_ns) noexcept {
   cd.rows.clear(model.nv);
   if (cm.jointLimits()) addJointLimitRows(model, q, cm.limitMargin(), cd.rows);
   const int m = cd.rows.rows;
   if (m == 0) {
     cd.lambda.resize(0);
+    cd.lambda_rows = 0;
     cd.lcp_result = {contact::LcpStatus::kConverged, 0, 0.0};
+    cd.lcp_pgs_result = cd.lcp_result;
     return Status::ok();
   }
   const auto Jc = cd.rows.J.topRows(m);
@@ -454,12 +680,32 @@ Status solveConstraints(const sim::Model& model, const ControllerModel& cm, Cont
   cd.W.noalias() = Jc * cd.X;
   cd.b.noalias() = Jc * cd.qdot;
   cd.b += cd.rows.gap.head(m) / cm.dt();
-  if (cd.lambda.size() != m) cd.lambda.setZero(m);  // warm start only on the same rows
-  cd.lcp_result = contact::solvePgs(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
+  warmStart(cd, m);
+  cd.lcp_pgs_result = contact::solvePgs(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
+  cd.lcp_result = cd.lcp_pgs_result;
+  rememberRows(cd, m);
   if (cd.lcp_result.status == contact::LcpStatus::kIterationCap) ++cd.lcp_iteration_caps;
   if (cd.lcp_result.status == contact::LcpStatus::kInvalidInput) {
     cd.lambda.setZero(m);
-    return {StatusCode::kInvalidArgument, "constraint LCP input is not finite"};
+    ++cd.lcp_failures;
+    cd.faults.raise(kFaultLcpFailed, now_ns);
+    return {StatusCode::kInvalidArgument, "constraint LCP input is not finite: step not taken"};
+  }
+  if (!cm.lcp().accepts(cd.lcp_result)) {
+    ++cd.lcp_fallbacks;
+    cd.lcp_fallback_residual = cd.lcp_result.residual;
+    cd.lcp_worst_fallback_residual =
+        std::max(cd.lcp_worst_fallback_residual, cd.lcp_result.residual);
+    cd.faults.raise(kFaultLcpNotConverged, now_ns);
+    cd.lambda_prev = cd.lambda;  // PGS's best: the next warm start if Lemke fails too
+    cd.lcp_result = contact::solveLemke(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
+    if (!cm.lcp().accepts(cd.lcp_result)) {
+      cd.lambda = cd.lambda_prev;
+      ++cd.lcp_failures;
+      cd.faults.raise(kFaultLcpFailed, now_ns);
+      return {StatusCode::kOutOfRange,
+              "constraint LCP not solved within accept_residual (PGS, then Lemke): step not taken"};
+    }
   }
   cd.tau_c.noalias() = Jc.transpose() * cd.lambda;
   cd.qdot.noalias() += cd.X * cd.lambda;
@@ -531,18 +777,23 @@ Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
   // 1. eq. 10 at q without the held torques: q̇₀, the point Jacobians, H factored
   cd.tau_c.setZero(model.nv);
   cd.tau_int.setZero(model.nv);
-  Status first = computeVelocity(model, dyn, cm, cd, q);
-  if (!first.isOk()) {  // q̇ = 0: hold still, say why
-    cd.faults.raise(kFaultSolve, now_ns);
-    return first;
+  if (const Status s = evaluateVelocity(model, dyn, cm, cd, q, now_ns); !s.isOk()) {
+    cd.faults.raise(kFaultSolve, now_ns);  // q̇ = 0, no force: hold still, say why
+    return s;
   }
   // 2. the internal task, then the constraints (which see its velocity)
   if (cm.internalEnabled()) solveInternal(model, cm, cd, q);
-  if (const Status s = solveConstraints(model, cm, cd, q); !s.isOk()) first = s;
+  if (const Status s = solveConstraints(model, cm, cd, q, now_ns); !s.isOk()) {
+    zeroOutputs(model, cm, cd);
+    return s;
+  }
   updatePointOutputs(cm, cd);
+  // booked before moving: the RKMK stages overwrite the kinematics and G it
+  // reads. A step that fails below has been booked with a q̇ it did not apply.
   bookEnergy(model, dyn, cm, cd);
   // 3. move
   sim::ConfigVector& next = cd.q_next;
+  Status stage = Status::ok();
   if (cm.integrator() == sim::IntegratorKind::kLieEuler) {
     sim::integrate(model, q, cd.qdot, cm.dt(), next);
   } else {
@@ -553,8 +804,8 @@ Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
     const std::array<Vec6, kMaxControlPoints> pv = cd.port_velocity;
     cd.qdot_saved = cd.qdot;
     auto field = [&](const sim::ConfigVector& x, sim::TangentVector& xdot) noexcept {
-      const Status s = computeVelocity(model, dyn, cm, cd, x);
-      if (!s.isOk() && first.isOk()) first = s;
+      const Status s = evaluateVelocity(model, dyn, cm, cd, x, now_ns);
+      if (!s.isOk() && stage.isOk()) stage = s;
       xdot = cd.qdot;
     };
     sim::integratorStep(model, cm.integrator(), cd.integ, field, q, cm.dt(), next);
@@ -565,17 +816,18 @@ Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
     cd.port_velocity = pv;
     cd.qdot = cd.qdot_saved;
   }
+  if (!stage.isOk()) {
+    cd.faults.raise(kFaultSolve, now_ns);
+    zeroOutputs(model, cm, cd);
+    return stage;
+  }
   if (!next.allFinite()) {
     cd.faults.raise(kFaultNonFiniteState, now_ns);
-    cd.qdot.setZero(model.nv);
+    zeroOutputs(model, cm, cd);
     return {StatusCode::kInvalidArgument, "the step gave a non-finite configuration: not taken"};
   }
   q = next;
   ++cd.steps;
-  if (!first.isOk()) {
-    cd.faults.raise(kFaultSolve, now_ns);
-    return first;
-  }
   return Status::ok();
 }
 

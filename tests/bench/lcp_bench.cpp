@@ -75,7 +75,11 @@ std::unique_ptr<ContactProblem> contactProblem(int n) {
     }
   }
   auto p = std::make_unique<ContactProblem>();
-  p->W = Jc * ldlt.solve(TangentMatrix(Jc.transpose()));
+  // H⁻¹ J_cᵀ is nv × n: n may exceed kMaxDof (a TangentMatrix would overflow)
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, static_cast<int>(hc::kMaxDof),
+                      static_cast<int>(hc::kMaxConstraintRows)>
+      X = ldlt.solve(Jc.transpose());
+  p->W = Jc * X;
   p->W.diagonal() *= 1.05;
   TangentVector v_free(m.nv);
   for (int k = 0; k < m.nv; ++k) v_free[k] = 0.2 * u(rng);
@@ -145,6 +149,66 @@ void BM_Lemke(benchmark::State& st) {
   st.counters["converged"] = r.status == LcpStatus::kConverged;
 }
 
+// The cost rule of lcp.hpp (pgsWorstCaseNs / lemkeWorstCaseNs): the time of one
+// PGS sweep (tolerance 0, so every solve runs its 20 sweeps) and of one Lemke
+// pivot, against n. Fitted by hand: sweep ≈ a + c·n², pivot ≈ a + c·n(2n + 2).
+void BM_PgsPerSweep(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0));
+  const auto p = contactProblem(n);
+  constexpr int kSweeps = 20;
+  const LcpModel model = LcpModel::create({.max_iterations = kSweeps, .tolerance = 0.0}).value();
+  LcpData data(n);
+  LcpVector lambda(n);
+  // every row pushed in (b < 0): all rows active and coupled, never solved in 20 sweeps
+  LcpVector b = p->b;
+  b.array() -= 1.0;
+  LcpResult r;
+  for (auto _ : st) {
+    lambda.setZero();
+    r = solvePgs(model, data, p->W, b, lambda);
+    benchmark::DoNotOptimize(lambda.data());
+  }
+  st.counters["sweeps"] = r.iterations;
+  st.counters["ns_per_sweep"] =
+      benchmark::Counter(static_cast<double>(st.iterations()) * r.iterations,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.counters["rule_ns_per_sweep"] =
+      pgsWorstCaseNs(LcpModel::create({.max_iterations = 1}).value(), n);
+}
+
+void BM_LemkePerPivot(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0));
+  const auto p = contactProblem(n);
+  const LcpModel model;
+  LcpData data(n);
+  LcpVector lambda(n);
+  LcpResult r;
+  for (auto _ : st) {
+    r = solveLemke(model, data, p->W, p->b, lambda);
+    benchmark::DoNotOptimize(lambda.data());
+  }
+  st.counters["pivots"] = r.iterations;
+  st.counters["ns_per_pivot"] =
+      benchmark::Counter(static_cast<double>(st.iterations()) * std::max(1, r.iterations),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.counters["rule_ns_per_pivot"] =
+      lemkeWorstCaseNs(LcpModel::create({.max_pivots = 1}).value(), n);
+}
+
+BENCHMARK(BM_PgsPerSweep)
+    ->Arg(8)
+    ->Arg(16)
+    ->Arg(32)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LemkePerPivot)
+    ->Arg(8)
+    ->Arg(16)
+    ->Arg(32)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_PgsCold)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_PgsWarm)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Lemke)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);

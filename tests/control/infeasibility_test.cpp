@@ -25,6 +25,8 @@ struct Retarget {
     ControllerConfig c;
     c.max_target_jump_m = 5.0;
     c.max_target_jump_rad = 3.2;
+    c.max_first_target_distance_m = 5.0;  // the giant's targets are far from the dwarf on purpose
+    c.max_first_target_distance_rad = 3.2;
     for (const char* f : {"l_hand", "r_hand"}) {
       c.points.push_back(ControlPointConfig::diagonal(f, f, 100.0, 20.0, 5.0, 1.0));
     }

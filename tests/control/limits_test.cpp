@@ -33,6 +33,9 @@ ElbowCase run(bool limits, sim::IntegratorKind kind) {
   c.joint_limits = limits;
   c.integrator = kind;
   c.max_target_jump_m = 5.0;
+  // the hand's target is 0.37 m away and turned 1.1 rad on purpose
+  c.max_first_target_distance_m = 1.0;
+  c.max_first_target_distance_rad = 3.2;
   c.points.push_back(ControlPointConfig::diagonal("r_hand", "r_hand", 800.0, 40.0, 20.0, 2.0));
   c.points.push_back(ControlPointConfig::diagonal("pelvis", "pelvis", 5000.0, 500.0, 500.0, 50.0));
   // the upper arm held where it is: only the elbow (and wrist) can bring the hand there

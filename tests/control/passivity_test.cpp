@@ -64,6 +64,8 @@ TEST(Passivity, NonPrioritisedControllerIsPassiveForRandomTargetsAndGains) {
     ControllerConfig c;
     c.dt_s = 2e-4;
     c.integrator = sim::IntegratorKind::kRkmk4;
+    c.max_first_target_distance_m = 1.0;  // the random targets start up to 0.6 m away
+    c.max_first_target_distance_rad = 3.2;
     for (const char* f : {"mid", "tip"}) {
       const double k = gain(rng), kr = gain(rng) / 50.0;
       c.points.push_back(ControlPointConfig::diagonal(f, f, k, k / 20.0, kr, kr / 20.0));

@@ -43,7 +43,13 @@ struct LcpConfig {
   double tolerance = 1e-9;       ///< PGS: stop when the residual <= this (units of b), >= 0
   double sor = 1.0;              ///< PGS: relaxation ω in (0, 2); 1 = plain Gauss–Seidel
   int max_pivots = kAutoPivots;  ///< Lemke: hard cap on pivots, >= 1, or kAutoPivots
+  /// A solve that stopped at its cap is still accepted when its residual is at
+  /// most this (units of b), >= tolerance; above it the caller must not use λ as
+  /// is (the controller then falls back to Lemke, see LcpModel::accepts).
+  double accept_residual = 1e-6;
 };
+
+struct LcpResult;
 
 /// Validated solver limits (immutable). Default-constructed = LcpConfig's defaults.
 class LcpModel {
@@ -55,14 +61,19 @@ class LcpModel {
   int maxIterations() const noexcept { return max_iterations_; }
   double tolerance() const noexcept { return tolerance_; }
   double sor() const noexcept { return sor_; }
+  double acceptResidual() const noexcept { return accept_residual_; }
   /// The pivot cap for an LCP of n rows (resolves kAutoPivots). RT-safe.
   int maxPivots(int n) const noexcept;
+  /// True if λ of `r` may be used: a valid input whose residual is at most
+  /// acceptResidual() (NaN fails), whether the solver converged or stopped at its cap. RT-safe.
+  bool accepts(const LcpResult& r) const noexcept;
 
  private:
   int max_iterations_ = LcpConfig{}.max_iterations;
   double tolerance_ = LcpConfig{}.tolerance;
   double sor_ = LcpConfig{}.sor;
   int max_pivots_ = LcpConfig{}.max_pivots;
+  double accept_residual_ = LcpConfig{}.accept_residual;
 };
 
 enum class LcpStatus : std::uint8_t {
@@ -138,6 +149,30 @@ LcpResult solvePgs(const LcpModel& model, LcpData& data, const LcpMatrix& W, con
 /// Cost: O(n²) per pivot (n × (2n + 2) tableau); no allocation. RT-safe.
 LcpResult solveLemke(const LcpModel& model, LcpData& data, const LcpMatrix& W, const LcpVector& b,
                      LcpVector& lambda) noexcept;
+
+/// Worst-case cost of the solvers, for budgeting a cycle. The rule: a solve of n
+/// rows that runs to its caps costs at most
+///   pgs(n)   = max_iterations · (kPgsSweepBaseNs + kPgsSweepNsPerCell · n²)
+///   lemke(n) = maxPivots(n) · (kLemkePivotBaseNs + kLemkePivotNsPerCell · n (2n + 2))
+/// and the caps are acceptable when pgs(n_max) (+ lemke(n_max) with a Lemke
+/// fallback) fits the share of the cycle budget given to the constraint solve
+/// (the controller checks this at create(): ControllerConfig::lcp_budget_fraction).
+/// The constants are twice the cost measured on the development machine (2-core
+/// x86-64 VM at 2.1 GHz, -O3, hot cache, CPU time) by
+/// `hc_contact_bench --benchmark_filter='PerSweep|PerPivot'`: one PGS sweep
+/// 71, 158, 475, 1502, 5648 ns and one Lemke pivot (the tableau's set-up shared
+/// out) 227, 337, 1218, 2063, 14928 ns at n = 8, 16, 32, 64, 128, which
+/// 130 + 0.35·n² and 250 + 0.45·n(2n + 2) ns bound; the factor 2 covers cold
+/// caches and a slower target. Re-measure on the RT host and raise them if it is slower.
+inline constexpr double kPgsSweepBaseNs = 260.0;
+inline constexpr double kPgsSweepNsPerCell = 0.7;
+inline constexpr double kLemkePivotBaseNs = 500.0;
+inline constexpr double kLemkePivotNsPerCell = 0.9;
+
+/// pgs(n) above [ns]. RT-safe.
+double pgsWorstCaseNs(const LcpModel& model, int n) noexcept;
+/// lemke(n) above [ns]. RT-safe.
+double lemkeWorstCaseNs(const LcpModel& model, int n) noexcept;
 
 /// ‖min(λ, Wλ + b)‖∞, writing w = Wλ + b; +inf if the sizes do not match. RT-safe.
 double lcpResidual(const LcpMatrix& W, const LcpVector& b, const LcpVector& lambda,

@@ -6,12 +6,29 @@
 /// velocity is q̇ = q̇_free + H⁻¹ J_cᵀ λ. Joint limits are the first source of
 /// rows; contacts will add theirs through the same ConstraintRows. RT-safe.
 
+#include <array>
+#include <cstddef>
 #include <cstdint>
 
 #include "hc/contact/lcp.hpp"
 #include "hc/sim/model.hpp"
 
 namespace hc::control {
+
+/// What a row constrains. With the joint (or, later, the contact pair) it names
+/// the row across cycles: the controller's warm start carries λ from one cycle
+/// to the next only between rows with the same key, never by position alone.
+enum class RowKind : std::uint8_t {
+  kLowerLimit = 0,  ///< q − lower ≥ 0 of a revolute/prismatic joint
+  kUpperLimit = 1,  ///< upper − q ≥ 0 of a revolute/prismatic joint
+  kConeLimit = 2,   ///< max_angle − |log R| ≥ 0 of a spherical joint
+};
+
+/// The key of a row: (joint index, kind), ascending in the order addJointLimitRows
+/// produces the rows. RT-safe.
+constexpr std::uint32_t constraintRowKey(RowKind kind, std::size_t joint) noexcept {
+  return (static_cast<std::uint32_t>(joint) << 2U) | static_cast<std::uint32_t>(kind);
+}
 
 /// Rows of the constraint Jacobian (m × nv) and their gaps. Bounded: never allocates.
 struct ConstraintRows {
@@ -20,6 +37,8 @@ struct ConstraintRows {
   Matrix J;                ///< row k < rows: j_k (kMaxConstraintRows × nv, rows used)
   contact::LcpVector gap;  ///< [rad] or [m] (≥ 0 when satisfied; < 0 when violated)
   std::array<std::uint16_t, kMaxConstraintRows> source{};  ///< joint index (limits)
+  std::array<RowKind, kMaxConstraintRows> kind{};          ///< what row k constrains
+  std::array<std::uint32_t, kMaxConstraintRows> key{};     ///< constraintRowKey of row k
   int rows = 0;
   std::uint64_t dropped = 0;  ///< rows that did not fit (counted, never silent)
 
@@ -32,6 +51,12 @@ struct ConstraintRows {
     }
   }
 };
+
+/// The most rows addJointLimitRows can produce at once for this model and margin
+/// (one per limited revolute/prismatic joint, two if its range is below 2·margin,
+/// one per spherical joint with a max_angle), at most kMaxConstraintRows. Setup
+/// and RT-safe.
+int maxJointLimitRows(const sim::Model& model, double margin) noexcept;
 
 /// Adds a row for every joint limit within `margin` of being reached at q:
 /// revolute/prismatic lower (q − lower ≥ 0) and upper (upper − q ≥ 0); spherical

@@ -11,9 +11,23 @@
 /// computeVelocity and controllerStep are RT-safe (noexcept, no allocation,
 /// bounded by the number of points and the model).
 ///
-/// Targets that are NaN/Inf, or that jump further than the configured bound from
-/// the last valid one, are refused: the last valid target is held, the fault is
-/// latched (bit, count, first time) and the call returns kInvalidArgument.
+/// Targets are checked before they can pull: setTarget refuses a target that is
+/// not finite, whose rotation is not one (RᵀR = I and det R = +1 within
+/// rotation_tolerance), whose twist is faster than max_target_speed_m_s /
+/// max_target_rate_rad_s, or that jumps further than max_target_jump_m/_rad from
+/// the last valid one; the last valid target is held, the fault is latched with
+/// its own bit (bit, count, first time), and the call returns kInvalidArgument.
+/// A point's *first* target (it had none, or it was cleared) is also checked
+/// against where its frame is: setTarget has no q, so that check runs at the
+/// next computeVelocity/controllerStep, at its q, before the target exerts any
+/// force; refused there (further than max_first_target_distance_m/_rad), the
+/// point stays without a target (its spring slack: there is no valid one to
+/// hold), kFaultFirstTargetFar is latched, and the step goes on with the others.
+///
+/// A step that returns a non-OK Status outputs no force: every control point's
+/// wrench (cd.wrench, which a coupling loop sends to the operator) and velocity
+/// is zero for that step, q̇ = 0, and controllerStep leaves q where it was. The
+/// fault is latched with the step's now_ns.
 
 #include <array>
 #include <cstdint>
@@ -102,22 +116,59 @@ struct ControllerConfig {
   std::vector<WrenchPortConfig> wrench_ports;  ///< at most kMaxControlPoints
   InternalConfig internal;
   sim::IntegratorKind integrator = sim::IntegratorKind::kLieEuler;
-  double dt_s = 1e-3;                ///< integration step [s]
-  double max_target_jump_m = 0.25;   ///< refuse a target further than this from the last [m]
-  double max_target_jump_rad = 1.0;  ///< ... or rotated further than this [rad]
-  bool joint_limits = true;          ///< enforce the model's joint limits (LCP rows)
-  double limit_margin = 0.05;        ///< rows for limits closer than this [rad] or [m]
-  contact::LcpConfig lcp;            ///< iteration cap and tolerance of the PGS solve
+  double dt_s = 1e-3;  ///< integration step [s]
+  /// Refuse a target further than this from the last valid one [m]. A coupling
+  /// loop derives it from the fastest the operator's hand moves: v_max · dt with
+  /// a margin for late cycles, a few cm per cycle (5 m/s at 1 kHz is 5 mm a
+  /// cycle; 2–3 cm lets a few missed releases through). Larger only lets a
+  /// glitch through as a force step of K · jump.
+  double max_target_jump_m = 0.25;
+  double max_target_jump_rad = 1.0;  ///< ... or rotated further than this [rad] (ω_max · dt)
+  /// ‖RᵀR − I‖ (Frobenius) accepted for a target's rotation, which must also have
+  /// det R > 0; in (0, 0.01]
+  double rotation_tolerance = 1e-6;
+  double max_target_speed_m_s = 5.0;    ///< refuse a twist whose |v_d| is above this [m/s]
+  double max_target_rate_rad_s = 20.0;  ///< ... or whose |ω_d| is above this [rad/s]
+  /// A point's first target is refused if further than this from the frame's
+  /// pose at the next step [m] (its spring would start at K · distance)
+  double max_first_target_distance_m = 0.25;
+  double max_first_target_distance_rad = 1.0;  ///< ... or rotated further than this [rad]
+  bool joint_limits = true;                    ///< enforce the model's joint limits (LCP rows)
+  double limit_margin = 0.05;                  ///< rows for limits closer than this [rad] or [m]
+  /// The constraint solve: PGS (iteration cap, tolerance; warm-started row by
+  /// row from the last step's λ of the same rows); when it ends at its cap above
+  /// lcp.accept_residual, Lemke (pivot-capped) from scratch.
+  contact::LcpConfig lcp;
+  /// Share of the cycle (dt_s) the constraint solve may take in the worst case,
+  /// in (0, 1]: create() refuses caps whose worst case (contact::pgsWorstCaseNs +
+  /// lemkeWorstCaseNs at the most rows the model's limits can give) exceeds it;
+  /// with lcp.max_pivots = kAutoPivots the Lemke cap is the most pivots that fit
+  /// (at most Drake's min(1000, 50 n)), and at least n + 1 must fit.
+  double lcp_budget_fraction = 0.25;
 };
 
-/// Fault bits latched in ControllerData::faults.
+/// Fault bits latched in ControllerData::faults (names: controllerFaultName).
 enum ControllerFault : std::size_t {
-  kFaultNonFiniteTarget = 0,
-  kFaultTargetJump = 1,
-  kFaultSolve = 2,            ///< the eq. 10 matrix was not SPD or not finite: q̇ = 0
-  kFaultNonFiniteState = 3,   ///< q became non-finite: the step was not taken
-  kFaultNonFiniteWrench = 4,  ///< a port wrench was not finite: refused (zero held)
+  kFaultNonFiniteTarget = 0,    ///< a target with NaN/Inf: refused (last valid one held)
+  kFaultTargetJump = 1,         ///< a target beyond max_target_jump_m/_rad: refused
+  kFaultSolve = 2,              ///< the eq. 10 matrix was not SPD or not finite: q̇ = 0
+  kFaultNonFiniteState = 3,     ///< q became non-finite: the step was not taken
+  kFaultNonFiniteWrench = 4,    ///< a port wrench was not finite: refused (zero held)
+  kFaultTargetNotRotation = 5,  ///< a target's R is not a rotation within rotation_tolerance
+  kFaultTargetTwist = 6,        ///< a target's twist beyond max_target_speed/rate: refused
+  kFaultFirstTargetFar = 7,     ///< a first target too far from the frame: refused at the step
+  /// the PGS solve ended at its cap with a residual above lcp.accept_residual
+  /// (ControllerData::lcp_fallback_residual): Lemke was tried
+  kFaultLcpNotConverged = 8,
+  /// neither PGS nor Lemke reached lcp.accept_residual (or the LCP input was not
+  /// finite): the step was not taken, no force output
+  kFaultLcpFailed = 9,
 };
+inline constexpr std::size_t kControllerFaultCount = 10;
+
+/// "non_finite_target", "target_jump", ... for a ControllerFault bit; "unknown"
+/// otherwise. RT-safe.
+const char* controllerFaultName(std::size_t bit) noexcept;
 
 class ControllerModel {
  public:
@@ -134,9 +185,19 @@ class ControllerModel {
   double dt() const noexcept { return dt_; }
   double maxJumpM() const noexcept { return max_jump_m_; }
   double maxJumpRad() const noexcept { return max_jump_rad_; }
+  double rotationTolerance() const noexcept { return rotation_tolerance_; }
+  double maxTargetSpeed() const noexcept { return max_speed_m_s_; }
+  double maxTargetRate() const noexcept { return max_rate_rad_s_; }
+  double maxFirstTargetM() const noexcept { return max_first_m_; }
+  double maxFirstTargetRad() const noexcept { return max_first_rad_; }
   bool jointLimits() const noexcept { return joint_limits_; }
   double limitMargin() const noexcept { return limit_margin_; }
+  /// The constraint solver's limits (the Lemke cap resolved against the budget).
   const contact::LcpModel& lcp() const noexcept { return lcp_; }
+  /// The most constraint rows a step can have (0 without joint limits).
+  int maxConstraintRows() const noexcept { return max_rows_; }
+  /// The constraint solve's worst case at maxConstraintRows(), PGS + Lemke [ns].
+  double lcpWorstCaseNs() const noexcept { return lcp_worst_ns_; }
 
   /// Columns (velocity coordinates) point i's Jacobian can be non-zero in: the
   /// joints on its frame's chain to the root, ascending.
@@ -165,9 +226,16 @@ class ControllerModel {
   double dt_ = 1e-3;
   double max_jump_m_ = 0.25;
   double max_jump_rad_ = 1.0;
+  double rotation_tolerance_ = 1e-6;
+  double max_speed_m_s_ = 5.0;
+  double max_rate_rad_s_ = 20.0;
+  double max_first_m_ = 0.25;
+  double max_first_rad_ = 1.0;
   bool joint_limits_ = true;
   double limit_margin_ = 0.05;
   contact::LcpModel lcp_;
+  int max_rows_ = 0;
+  double lcp_worst_ns_ = 0.0;
   std::array<FixedVector<int, kMaxDof>, kMaxControlPoints> chain_{};
   std::size_t wrench_count_ = 0;
   std::array<std::size_t, kMaxControlPoints> wrench_frame_{};
@@ -204,6 +272,8 @@ struct ControllerData {
 
   std::array<Target, kMaxControlPoints> target{};  ///< the last valid targets
   std::array<bool, kMaxControlPoints> has_target{};
+  /// a first target waiting for its distance check at the next step (see the top)
+  std::array<bool, kMaxControlPoints> first_pending{};
   std::array<sim::Jacobian, kMaxControlPoints> J;
   /// J restricted to the point's chain columns (6 × chain size), and B_c times it
   std::array<sim::Jacobian, kMaxControlPoints> Jg, BJ;
@@ -223,12 +293,22 @@ struct ControllerData {
   contact::LcpData lcp;
   contact::LcpMatrix W;          ///< J_c H⁻¹ J_cᵀ
   contact::LcpVector b, lambda;  ///< λ: the constraint multipliers of the last step
+  /// the rows λ belongs to (ConstraintRows::key), for the next step's warm start
+  std::array<std::uint32_t, kMaxConstraintRows> lambda_key{};
+  int lambda_rows = 0;
+  contact::LcpVector lambda_prev;  ///< warm start workspace
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, static_cast<int>(kMaxDof),
                 static_cast<int>(kMaxConstraintRows)>
       X;                                 ///< H⁻¹ J_cᵀ
   sim::TangentVector tau_c;              ///< J_cᵀ λ, held over the step [N·m, N]
-  contact::LcpResult lcp_result;         ///< of the last step
+  contact::LcpResult lcp_result;         ///< of the last step (the solve used: PGS or Lemke)
+  contact::LcpResult lcp_pgs_result;     ///< the last step's PGS solve, before any fallback
   std::uint64_t lcp_iteration_caps = 0;  ///< steps whose PGS hit its cap (normal, counted)
+  std::uint64_t lcp_fallbacks = 0;       ///< steps whose PGS ended above accept_residual: Lemke ran
+  std::uint64_t lcp_failures = 0;        ///< steps no solve reached accept_residual: not taken
+  /// PGS's residual at the last fallback, and the largest one seen (units of b)
+  double lcp_fallback_residual = 0.0;
+  double lcp_worst_fallback_residual = 0.0;
 
   // external wrench ports
   std::array<Vec6, kMaxControlPoints> port_wrench{};  ///< [N; N·m], world-aligned, at the frame
@@ -266,7 +346,8 @@ struct ControllerData {
   std::uint64_t steps = 0;
 };
 
-/// Sets the target of point i (refused as described above). RT-safe.
+/// Sets the target of point i (refused as described at the top: not finite, not
+/// a rotation, too fast, a jump; a first target is checked at the next step). RT-safe.
 Status setTarget(const ControllerModel& cm, ControllerData& cd, std::size_t point,
                  const Target& target, std::int64_t now_ns) noexcept;
 
@@ -280,7 +361,13 @@ Status setPortWrench(const ControllerModel& cm, ControllerData& cd, std::size_t 
                      const Vec6& wrench, std::int64_t now_ns) noexcept;
 
 /// q̇ of eq. 10 at q, into cd.qdot; also fills errors, energies, wrenches and
-/// point velocities. On a non-SPD system q̇ = 0 and kFaultSolve is latched. RT-safe.
+/// point velocities, and runs the pending first-target checks. On a non-SPD or
+/// non-finite system q̇ = 0, every wrench and velocity is zero, and kFaultSolve
+/// is latched at now_ns. RT-safe.
+Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
+                       const ControllerModel& cm, ControllerData& cd, const sim::ConfigVector& q,
+                       std::int64_t now_ns) noexcept;
+/// The same without a time: faults are latched with t = 0 (prefer the one above). RT-safe.
 Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
                        const ControllerModel& cm, ControllerData& cd,
                        const sim::ConfigVector& q) noexcept;
@@ -290,7 +377,8 @@ Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
 /// constraint LCP and the internal task with their torques held over the step,
 /// books the energy ledger, then moves q over dt with the model's integrator
 /// (Lie–Euler reuses the velocity already computed: one eq. 10 assembly per
-/// step; RKMK2/RKMK4 evaluate the field at their stages). RT-safe.
+/// step; RKMK2/RKMK4 evaluate the field at their stages). A non-OK return
+/// outputs no force (see the top): zero wrenches, q unchanged. RT-safe.
 Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
                       const ControllerModel& cm, ControllerData& cd, sim::ConfigVector& q,
                       std::int64_t now_ns) noexcept;
