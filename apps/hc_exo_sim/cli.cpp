@@ -72,6 +72,10 @@ std::string usageText() {
          "  --emcy-at S                    EMCY 0x2310 and fault S seconds after start\n"
          "  --silent-at S                  go silent (send and answer nothing) at S\n"
          "  --delay-pdo-us U               send every TPDO U microseconds late\n"
+         "  --delay-pdo-at S               ... from S seconds after start on (default: from "
+         "start)\n"
+         "  --drop-out-at S                leave operation enabled by itself at S (or when next\n"
+         "                                 enabled after it): to switch on disabled\n"
          "  --fault-drive I                inject the faults above into drive I only (0-based)\n"
          "  --json                         print the summary as JSON\n"
          "  --help                         this text\n";
@@ -139,6 +143,10 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
       ok = number(0.0, 1e7, o.emcy_at_s);
     } else if (a.name == "--silent-at") {
       ok = number(0.0, 1e7, o.silent_at_s);
+    } else if (a.name == "--delay-pdo-at") {
+      ok = number(0.0, 1e7, o.delay_pdo_at_s);
+    } else if (a.name == "--drop-out-at") {
+      ok = number(0.0, 1e7, o.drop_out_at_s);
     } else if (a.name == "--delay-pdo-us") {
       ok = number(0.0, 1e6, o.delay_pdo_us);
     } else if (a.name == "--fault-drive") {
@@ -217,6 +225,8 @@ Expected<std::vector<hal::VirtualDriveConfig>> driveConfigs(const Options& o) {
       c.faults.emcy_at_ns = ns(o.emcy_at_s);
       c.faults.silent_at_ns = ns(o.silent_at_s);
       c.faults.pdo_delay_ns = ns(o.delay_pdo_us * 1e-6);
+      c.faults.pdo_delay_at_ns = ns(o.delay_pdo_at_s);
+      c.faults.drop_out_at_ns = ns(o.drop_out_at_s);
     }
     if (const char* why = hal::validateDriveConfig(c); why != nullptr) {
       return fail(app::usageError("drive " + std::to_string(i) + ": " + why));

@@ -26,6 +26,8 @@ struct Options {
   double emcy_at_s = 0.0;               ///< --emcy-at
   double silent_at_s = 0.0;             ///< --silent-at
   double delay_pdo_us = 0.0;            ///< --delay-pdo-us
+  double delay_pdo_at_s = 0.0;          ///< --delay-pdo-at: the delay from then on (0: start)
+  double drop_out_at_s = 0.0;           ///< --drop-out-at: leave operation enabled by itself
   int fault_drive = -1;                 ///< --fault-drive i: faults on drive i only (-1: all)
   bool json = false;                    ///< --json summary
 };

@@ -22,6 +22,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -34,6 +35,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hc/app/file.hpp"
@@ -56,6 +58,10 @@ namespace {
 constexpr std::size_t kDrives = 4;
 constexpr std::int64_t kPeriodNs = 1'000'000;  // 1 kHz
 constexpr double kFaultAtS = 3.0;              // injected faults, from the sim's power-on [s]
+// generous, as the heartbeat timeout (600 ms): the VM's scheduling delays the
+// sim's answers; still shorter than the heartbeat timeout, so a silent drive
+// shows as stale feedback first
+constexpr std::uint32_t kFeedbackAgePeriods = 400;
 
 const char* kHowTo =
     "\nThese tests need a CAN interface with mtu 72 and can-utils: ip link add dev vcan0 type "
@@ -176,6 +182,27 @@ struct Group {
   std::array<Rpdo, kDrives> rpdo{};
 };
 
+/// A timeout's bound in the driver's cycles: the driver reads a frame stamped
+/// t_frame_ns in the first cycle whose receive() time is >= it (or, racing the
+/// socket, the next one): cycle r; the timeout expires in the first cycle c > r
+/// whose receive() time is more than limit_ns after cycle r's. Returns {k for r,
+/// k for r + 1} (-1: not within the recorded cycles).
+std::pair<long, long> timeoutBound(const std::vector<std::int64_t>& cycle_now,
+                                   std::int64_t t_frame_ns, std::int64_t limit_ns) {
+  auto expiry = [&](std::size_t r) -> long {
+    for (std::size_t c = r + 1; c < cycle_now.size(); ++c) {
+      if (cycle_now[c] - cycle_now[r] > limit_ns) return static_cast<long>(c);
+    }
+    return -1;
+  };
+  for (std::size_t r = 0; r < cycle_now.size(); ++r) {
+    if (cycle_now[r] >= t_frame_ns) {
+      return {expiry(r), r + 1 < cycle_now.size() ? expiry(r + 1) : -1};
+    }
+  }
+  return {-1, -1};
+}
+
 class ExoSocketCan : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -188,9 +215,12 @@ class ExoSocketCan : public ::testing::Test {
     auto bus = SocketCanTransport::open(c);
     ASSERT_TRUE(bus) << bus.error().message << kHowTo;
     bus_ = std::move(bus).value();
-    // the monitor: SYNC + EMCY of nodes 1..7 (0x080..0x087), RPDO1s (0x200..0x20F)
-    c.filters = {SocketCanFilter{.id = 0x080, .mask = 0x7F8},
-                 SocketCanFilter{.id = 0x200, .mask = 0x7F0}};
+    // the monitor: SYNC + EMCY of nodes 1..7 (0x080..0x087), RPDO1s (0x200..0x20F),
+    // TPDO1s, TPDO2s and heartbeats of nodes 1..15 (0x180.., 0x280.., 0x700..)
+    c.filters = {
+        SocketCanFilter{.id = 0x080, .mask = 0x7F8}, SocketCanFilter{.id = 0x200, .mask = 0x7F0},
+        SocketCanFilter{.id = 0x180, .mask = 0x7F0}, SocketCanFilter{.id = 0x280, .mask = 0x7F0},
+        SocketCanFilter{.id = 0x700, .mask = 0x7F0}};
     auto mon = SocketCanTransport::open(c);
     ASSERT_TRUE(mon) << mon.error().message << kHowTo;
     mon_ = std::move(mon).value();
@@ -262,6 +292,7 @@ class ExoSocketCan : public ::testing::Test {
     }
     c.heartbeat_producer_ms = 100;
     c.heartbeat_timeout_ms = 600.0;  // generous: the VM's scheduling
+    c.max_feedback_age_periods = kFeedbackAgePeriods;
     c.sdo_timeout_ns = 1'000'000'000;
     c.boot_timeout_ns = 5'000'000'000;
     auto d = ExoDriver::create(c);
@@ -292,6 +323,7 @@ class ExoSocketCan : public ::testing::Test {
   void cycle(std::span<const double> tau) {
     sleepUntilNs(next_ns_);
     const std::int64_t now = monotonicNs();
+    cycle_now_.push_back(now);  // index = the send() index of this cycle
     drv_->receive(*bus_, now);
     if (drv_->inSafeState() && safe_cycle_ < 0) safe_cycle_ = static_cast<long>(drv_->cycles());
     last_status_ = drv_->send(*bus_, tau, now);
@@ -326,6 +358,17 @@ class ExoSocketCan : public ::testing::Test {
           current_ = Group{};
         } else if (f.id > 0x080 && f.id < 0x088) {
           emcy_group_.push_back(static_cast<long>(groups_.size()));
+        } else if (f.id > 0x700 && f.id <= 0x700 + kDrives && f.len == 1) {
+          last_heartbeat_ns_[f.id - 0x701] = f.t_ns;
+        } else if (f.id > 0x180 && f.id <= 0x180 + kDrives && f.len == 6) {
+          const std::size_t i = f.id - 0x181;
+          last_tpdo1_ns_[i] = f.t_ns;
+          const auto sw = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
+          const bool on = cia402::decodeStatusword(sw) == cia402::State::kOperationEnabled;
+          if (on) seen_enabled_[i] = true;
+          if (!on && seen_enabled_[i] && first_off_ns_[i] == 0) first_off_ns_[i] = f.t_ns;
+        } else if (f.id > 0x280 && f.id <= 0x280 + kDrives && f.len == 6) {
+          last_tpdo2_ns_[f.id - 0x281] = f.t_ns;
         } else if (f.id > 0x200 && f.id <= 0x200 + kDrives && f.len == 4) {
           Rpdo& r = current_.rpdo[f.id - 0x201];
           r.seen = true;
@@ -424,6 +467,11 @@ class ExoSocketCan : public ::testing::Test {
   std::vector<Group> groups_;
   Group current_;
   std::vector<long> emcy_group_;
+  std::vector<std::int64_t> cycle_now_;  // receive() time of each cycle, by send() index
+  std::array<std::int64_t, kDrives> last_heartbeat_ns_{}, last_tpdo1_ns_{}, last_tpdo2_ns_{};
+  // the first TPDO1 saying "not operation enabled" after one that said it
+  std::array<bool, kDrives> seen_enabled_{};
+  std::array<std::int64_t, kDrives> first_off_ns_{};
 };
 
 std::string seconds(double s) {
@@ -626,7 +674,7 @@ TEST_F(ExoSocketCan, BootThousandCyclesPhysicsAndCandumpLog) {
 }
 
 // --stop-heartbeat-at: drive 2's heartbeats stop; the driver's timeout fires
-TEST_F(ExoSocketCan, HeartbeatLossReachesTheSafeStateWithinOneCycle) {
+TEST_F(ExoSocketCan, HeartbeatLossReachesTheSafeStateWhenItsTimeoutExpires) {
   startSim({"--stop-heartbeat-at", seconds(kFaultAtS), "--fault-drive", "2"});
   if (HasFatalFailure()) return;
   bootAndEnable();
@@ -639,6 +687,15 @@ TEST_F(ExoSocketCan, HeartbeatLossReachesTheSafeStateWithinOneCycle) {
   expectSafeOnTheBus(tau, SafeReason::kHeartbeatLost, 2);
   EXPECT_NE(drv_->describeSafeState().find("node 3"), std::string::npos)
       << drv_->describeSafeState();
+  // the bound: the timeout counted from the cycle that read the last heartbeat
+  // the monitor saw (by the cycles' own clock: the VM's are irregular)
+  ASSERT_NE(last_heartbeat_ns_[2], 0) << "the monitor saw no heartbeat of drive 2";
+  const auto [lo, hi] = timeoutBound(cycle_now_, last_heartbeat_ns_[2], 600'000'000);
+  std::printf("heartbeat: last one at %.3f s, safe in cycle %ld, bound [%ld, %ld]\n",
+              static_cast<double>(last_heartbeat_ns_[2] - sim_boot_ns_) * 1e-9, safe_cycle_, lo,
+              hi);
+  EXPECT_GE(safe_cycle_, lo);
+  EXPECT_LE(safe_cycle_, hi);
   EXPECT_FALSE(drv_->requestEnable(monotonicNs()).isOk()) << "re-enabled with a silent drive";
 }
 
@@ -663,7 +720,7 @@ TEST_F(ExoSocketCan, SimulatedEmcyReachesTheSafeStateWithinOneCycle) {
 }
 
 // --silent-at: drive 3 sends and answers nothing (heartbeats and TPDOs stop)
-TEST_F(ExoSocketCan, SilentDriveReachesTheSafeStateWithinOneCycle) {
+TEST_F(ExoSocketCan, SilentDriveReachesTheSafeStateAtTheFeedbackAgeLimit) {
   startSim({"--silent-at", seconds(kFaultAtS), "--fault-drive", "3"});
   if (HasFatalFailure()) return;
   bootAndEnable();
@@ -674,10 +731,82 @@ TEST_F(ExoSocketCan, SilentDriveReachesTheSafeStateWithinOneCycle) {
   const long k = runUntilSafe(tau, 8000);
   std::printf("safe after %ld torque cycles; drive 3 missed %llu TPDOs\n", k,
               static_cast<unsigned long long>(drv_->joint(3).missed_pdos));
-  expectSafeOnTheBus(tau, SafeReason::kHeartbeatLost, 3);
-  EXPECT_GT(drv_->joint(3).missed_pdos, 100u);  // its TPDOs stopped with it
+  // its TPDOs stop with it: the feedback-age limit trips before the heartbeat timeout
+  expectSafeOnTheBus(tau, SafeReason::kStaleFeedback, 3);
   EXPECT_NE(drv_->describeSafeState().find("node 4"), std::string::npos)
       << drv_->describeSafeState();
+  // the bound: the limit counted from the cycle that read the drive's last TPDO
+  // pair the monitor saw (the older of TPDO1 and TPDO2)
+  const std::int64_t last = std::min(last_tpdo1_ns_[3], last_tpdo2_ns_[3]);
+  ASSERT_NE(last, 0) << "the monitor saw no TPDO pair of drive 3";
+  const auto [lo, hi] =
+      timeoutBound(cycle_now_, last, static_cast<std::int64_t>(kFeedbackAgePeriods) * kPeriodNs);
+  std::printf("silent: last TPDO pair at %.3f s, safe in cycle %ld, bound [%ld, %ld]\n",
+              static_cast<double>(last - sim_boot_ns_) * 1e-9, safe_cycle_, lo, hi);
+  EXPECT_GE(safe_cycle_, lo);
+  EXPECT_LE(safe_cycle_, hi);
+}
+
+// --drop-out-at: drive 1 leaves operation enabled by itself (to switch on
+// disabled); the driver must not walk it back on: the safe state in the cycle
+// that reads the TPDO1 saying so, and no enable operation goes out after it
+TEST_F(ExoSocketCan, DropOutReachesTheSafeStateAndNothingReEnables) {
+  startSim({"--drop-out-at", seconds(kFaultAtS), "--fault-drive", "1"});
+  if (HasFatalFailure()) return;
+  bootAndEnable();
+  if (HasFatalFailure()) return;
+  expectEnabledBeforeFault();
+  if (HasFatalFailure()) return;
+  const std::vector<double> tau = {0.5, 0.5, 0.5, 0.5};
+  const long k = runUntilSafe(tau, 8000);
+  std::printf("safe after %ld torque cycles\n", k);
+  expectSafeOnTheBus(tau, SafeReason::kDriveDroppedOut, 1);
+  const std::string why = drv_->describeSafeState();
+  EXPECT_NE(why.find("node 2"), std::string::npos) << why;
+  EXPECT_NE(why.find("switch_on_disabled"), std::string::npos) << why;
+  ASSERT_NE(first_off_ns_[1], 0) << "the monitor saw no TPDO1 of the drop-out";
+  // read in the first cycle at or after its arrival, or the next (the socket race)
+  long r = -1;
+  for (std::size_t c = 0; c < cycle_now_.size() && r < 0; ++c) {
+    if (cycle_now_[c] >= first_off_ns_[1]) r = static_cast<long>(c);
+  }
+  std::printf("drop-out: TPDO1 at %.3f s, read in cycle %ld, safe in cycle %ld\n",
+              static_cast<double>(first_off_ns_[1] - sim_boot_ns_) * 1e-9, r, safe_cycle_);
+  EXPECT_GE(safe_cycle_, r);
+  EXPECT_LE(safe_cycle_, r + 1);
+  for (std::size_t g = static_cast<std::size_t>(safe_cycle_); g < groups_.size(); ++g) {
+    for (std::size_t i = 0; i < kDrives; ++i) {
+      EXPECT_NE(groups_[g].rpdo[i].cw, cia402::kCwEnableOperation) << "group " << g << " " << i;
+      EXPECT_NE(groups_[g].rpdo[i].cw, cia402::kCwShutdown) << "group " << g << " " << i;
+    }
+  }
+}
+
+// --delay-pdo-us from --delay-pdo-at: drive 0's TPDOs come 600 ms late (more
+// than the 400-period limit): stale feedback, bounded from its last TPDO in time
+TEST_F(ExoSocketCan, LateTpdosReachTheSafeStateAtTheFeedbackAgeLimit) {
+  startSim(
+      {"--delay-pdo-us", "600000", "--delay-pdo-at", seconds(kFaultAtS), "--fault-drive", "0"});
+  if (HasFatalFailure()) return;
+  bootAndEnable();
+  if (HasFatalFailure()) return;
+  expectEnabledBeforeFault();
+  if (HasFatalFailure()) return;
+  const std::vector<double> tau = {0.5, 0.5, 0.5, 0.5};
+  const long k = runUntilSafe(tau, 8000);
+  // before the late ones arrive (600 ms after the gap began)
+  const std::int64_t last = std::min(last_tpdo1_ns_[0], last_tpdo2_ns_[0]);
+  ASSERT_NE(last, 0) << "the monitor saw no TPDO pair of drive 0";
+  std::printf("safe after %ld torque cycles\n", k);
+  expectSafeOnTheBus(tau, SafeReason::kStaleFeedback, 0);
+  EXPECT_NE(drv_->describeSafeState().find("node 1"), std::string::npos)
+      << drv_->describeSafeState();
+  const auto [lo, hi] =
+      timeoutBound(cycle_now_, last, static_cast<std::int64_t>(kFeedbackAgePeriods) * kPeriodNs);
+  std::printf("late TPDOs: last in time at %.3f s, safe in cycle %ld, bound [%ld, %ld]\n",
+              static_cast<double>(last - sim_boot_ns_) * 1e-9, safe_cycle_, lo, hi);
+  EXPECT_GE(safe_cycle_, lo);
+  EXPECT_LE(safe_cycle_, hi);
 }
 
 // a NaN command: the safe state in the very send() that gets it
@@ -764,10 +893,11 @@ TEST_F(ExoSocketCan, HcExoScanThenRun) {
     EXPECT_EQ(d["serial"].get<std::uint32_t>(), i + 1);
     EXPECT_EQ(d["error"], "");
   }
-  const auto run = runHcExo({"run", "--no-bus-check", "--duration-s", "1", "--torque-nm", "1",
-                             "--frequency-hz", "0.5", "--heartbeat-ms", "100",
-                             "--heartbeat-timeout-ms", "600", "--sdo-timeout-ms", "1000", "--json"},
-                            tmp_->path(), code);
+  const auto run =
+      runHcExo({"run", "--no-bus-check", "--duration-s", "1", "--torque-nm", "1", "--frequency-hz",
+                "0.5", "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "600",
+                "--max-feedback-age-periods", "400", "--sdo-timeout-ms", "1000", "--json"},
+               tmp_->path(), code);
   EXPECT_EQ(code, 0) << run.dump(2);
   EXPECT_EQ(run["ended"], "completed") << run.dump(2);
   // the VM's wake-ups are late: hc-exo skips the missed releases (its grid stays), so
@@ -804,7 +934,8 @@ TEST_F(ExoSocketCan, HcExoRunEndsOnAFault) {
   if (HasFatalFailure()) return;
   int code = -1;
   const auto run = runHcExo({"run", "--no-bus-check", "--duration-s", "20", "--heartbeat-ms", "100",
-                             "--heartbeat-timeout-ms", "600", "--sdo-timeout-ms", "1000", "--json"},
+                             "--heartbeat-timeout-ms", "600", "--max-feedback-age-periods", "400",
+                             "--sdo-timeout-ms", "1000", "--json"},
                             tmp_->path(), code);
   EXPECT_EQ(code, 1) << run.dump(2);
   EXPECT_EQ(run["ended"], "fault");
@@ -824,10 +955,11 @@ TEST_F(ExoSocketCan, HcExoSigintDisablesTheDrives) {
   startSim({});
   if (HasFatalFailure()) return;
   std::string why;
-  auto exo = Child::spawn({HC_EXO_EXE, "--iface", iface(), "run", "--no-bus-check", "--duration-s",
-                           "60", "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "600",
-                           "--sdo-timeout-ms", "1000", "--json"},
-                          tmp_->file("exo.json"), tmp_->file("exo.err"), why);
+  auto exo =
+      Child::spawn({HC_EXO_EXE, "--iface", iface(), "run", "--no-bus-check", "--duration-s", "60",
+                    "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "600",
+                    "--max-feedback-age-periods", "400", "--sdo-timeout-ms", "1000", "--json"},
+                   tmp_->file("exo.json"), tmp_->file("exo.err"), why);
   ASSERT_TRUE(exo) << why;
   // until the drives are enabled: their TPDO1 statusword says operation enabled
   std::array<bool, kDrives> enabled{};
