@@ -274,7 +274,7 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
     joints_[i].commanded_nm = 0.0;
     joints_[i].fresh = false;
     joints_[i].feedback_age_ns = kNoFeedback;
-    have_feedback_[i] = false;
+    have_tpdo1_[i] = have_tpdo2_[i] = false;
   }
   booted_ = true;
   synced_once_ = false;
@@ -394,19 +394,22 @@ void ExoDriver::checkDrive(std::size_t i, std::int64_t now_ns) noexcept {
       enterSafe(SafeReason::kDriveDroppedOut, i, now_ns);
     }
   }
-  // feedback age: both TPDOs, stamped with the receive() that read them
-  if (got_tpdo1_[i] && got_tpdo2_[i]) have_feedback_[i] = true;
+  // feedback age: both TPDOs (each may come in its own receive()), stamped with
+  // the receive() that read them
+  have_tpdo1_[i] = have_tpdo1_[i] || got_tpdo1_[i];
+  have_tpdo2_[i] = have_tpdo2_[i] || got_tpdo2_[i];
+  const bool have = have_tpdo1_[i] && have_tpdo2_[i];
   j.fresh = got_tpdo1_[i] && got_tpdo2_[i];
   const std::int64_t last = std::min(j.last_tpdo_ns, j.last_tpdo2_ns);
-  j.feedback_age_ns = have_feedback_[i] ? now_ns - last : kNoFeedback;
+  j.feedback_age_ns = have ? now_ns - last : kNoFeedback;
   if (sync_started_) {
     // no TPDO is due before the first SYNC: age from it while nothing came since
-    const std::int64_t ref = have_feedback_[i] ? std::max(last, sync_start_ns_) : sync_start_ns_;
+    const std::int64_t ref = have ? std::max(last, sync_start_ns_) : sync_start_ns_;
     const std::int64_t age = now_ns - ref;
     if (age > max_age_ns_) {
       if (safe_ == SafeReason::kNone) {
         safe_age_ns_ = age;
-        safe_never_heard_ = !have_feedback_[i];
+        safe_never_heard_ = !have;
       }
       enterSafe(SafeReason::kStaleFeedback, i, now_ns);
     }
@@ -493,9 +496,10 @@ Status ExoDriver::requestEnable(std::int64_t now_ns) noexcept {
       return {StatusCode::kUnavailable, "a drive is still in quick stop active"};
     }
     if (sync_started_) {
+      const bool have = have_tpdo1_[i] && have_tpdo2_[i];
       const std::int64_t ref =
-          have_feedback_[i] ? std::max(std::min(j.last_tpdo_ns, j.last_tpdo2_ns), sync_start_ns_)
-                            : sync_start_ns_;
+          have ? std::max(std::min(j.last_tpdo_ns, j.last_tpdo2_ns), sync_start_ns_)
+               : sync_start_ns_;
       if (now_ns - ref > max_age_ns_) {
         return {StatusCode::kUnavailable,
                 "a drive's feedback is stale (no TPDO within max_feedback_age_periods)"};

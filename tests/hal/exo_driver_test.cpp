@@ -254,6 +254,41 @@ TEST(ExoDriver, ADriveThatNeverSendsTripsFromTheFirstSync) {
   EXPECT_NE(why.find("ever"), std::string::npos) << why;
 }
 
+// TPDO1 and TPDO2 need not come in the same receive(): hand-made TPDOs (the
+// simulated drive no longer pumped) with TPDO1 in even cycles and TPDO2 in odd
+// ones: never fresh (never both in one cycle), age 1 period, no safe state; a
+// drive that had never sent both would have tripped after 3 periods.
+TEST(ExoDriver, FeedbackAgeTakesTpdo1AndTpdo2FromDifferentCycles) {
+  ExoRig rig(drives(1));
+  VirtualBusPort* fake = rig.bus->attach("fake drive").value();
+  rig.boot();  // the simulated drive is not pumped from here on: it sends nothing
+  if (HasFatalFailure()) return;
+  auto tpdo = [&](std::uint32_t id) {
+    CanFrame f;
+    f.id = id;
+    f.len = 6;
+    const std::uint16_t sw = cia402::statuswordFor(cia402::State::kOperationEnabled);
+    if (id == 0x181) {
+      f.data[0] = static_cast<std::uint8_t>(sw & 0xFF);
+      f.data[1] = static_cast<std::uint8_t>(sw >> 8);
+    }
+    ASSERT_EQ(fake->send(std::span<const CanFrame>(&f, 1)), 1u);
+  };
+  const std::vector<double> zero = {0.0};
+  for (int k = 0; k < 40; ++k) {
+    rig.driver.receive(*rig.master, rig.now());
+    if (k >= 2) {  // both have come once
+      EXPECT_FALSE(rig.driver.joint(0).fresh) << k;
+      EXPECT_EQ(rig.driver.feedbackAgeNs(0), kPeriod) << k;
+    }
+    ASSERT_FALSE(rig.driver.inSafeState()) << k << ": " << rig.driver.describeSafeState();
+    (void)rig.driver.send(*rig.master, zero, rig.now());
+    rig.bus->advance(kPeriod / 2);
+    tpdo(k % 2 == 0 ? 0x181 : 0x281);
+    rig.bus->advance(kPeriod / 2);
+  }
+}
+
 // Leaving operation enabled is a drop-out only when unasked: requestDisable() and
 // the enable sequence are not; a second requestEnable() while enabled does not
 // hide a later drop-out; after one, nothing of the enable sequence (0x06, 0x07,

@@ -196,8 +196,8 @@ class ExoDriver {
   std::array<canopen::ProcessImage, kMaxDrives> image_{};
   std::array<std::uint16_t, kMaxDrives> cw_{};
   std::array<bool, kMaxDrives> tpdo_since_sync_{};
-  std::array<bool, kMaxDrives> got_tpdo1_{}, got_tpdo2_{};  // in this receive()
-  std::array<bool, kMaxDrives> have_feedback_{};            // both TPDOs ever since boot
+  std::array<bool, kMaxDrives> got_tpdo1_{}, got_tpdo2_{};    // in this receive()
+  std::array<bool, kMaxDrives> have_tpdo1_{}, have_tpdo2_{};  // ever since boot
   // operation enabled was reached under the present goal "enabled": leaving it now
   // is a drop-out, not a step of the enable sequence
   std::array<bool, kMaxDrives> reached_enabled_{};
