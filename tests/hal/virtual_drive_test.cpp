@@ -887,6 +887,80 @@ TEST(VirtualDrive, InjectedPdoDelay) {
   EXPECT_EQ(tpdo1_at, (std::vector<std::int64_t>{3 * kMs, 3 * kMs}));
 }
 
+// The delay starts at pdo_delay_at_ns: the TPDOs of the SYNCs before it leave
+// at the SYNC, the later ones 3 ms after theirs (a gap of 3 cycles at 1 kHz)
+TEST(VirtualDrive, InjectedPdoDelayFromATime) {
+  VirtualDriveConfig c = baseConfig();
+  c.faults.pdo_delay_ns = 3 * kMs;
+  c.faults.pdo_delay_at_ns = 10 * kMs;
+  c.heartbeat_ms = 0;
+  Rig rig(c);
+  rig.powerOn();
+  rig.nmt(NmtCommand::kStart);
+  std::vector<int> per_cycle;  // cycle i: its SYNC at i + 1 ms from power-on
+  for (int i = 0; i < 20; ++i) {
+    int n = 0;
+    for (const CanFrame& f : rig.cycle(0x00, 0)) n += f.id == 0x180u + kNode ? 1 : 0;
+    per_cycle.push_back(n);
+  }
+  EXPECT_EQ(per_cycle,
+            (std::vector<int>{1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1}));
+}
+
+// A drop-out: the drive leaves operation enabled by itself, once, and does not
+// act on the controlword it already holds (0x0F would switch it back on): only a
+// new command moves it.
+TEST(VirtualDrive, InjectedDropOutHoldsUntilANewCommand) {
+  for (const State to : {State::kSwitchOnDisabled, State::kQuickStopActive, State::kSwitchedOn}) {
+    VirtualDriveConfig c = baseConfig();
+    c.faults.drop_out_at_ns = 30 * kMs;
+    c.faults.drop_out_to = to;
+    c.quick_stop_ns = 1000 * kMs;  // quick stop active stays for this test
+    Rig rig(c);
+    rig.powerOn();
+    rig.enable();
+    for (int i = 0; i < 50; ++i) rig.cycle(cia402::kCwEnableOperation, 10);
+    EXPECT_EQ(rig.drive.driveState(), to) << cia402::stateName(to);
+    EXPECT_EQ(rig.drive.motorTorqueNm(), 0.0);
+    // a new command moves it on: disable voltage → switch on disabled; then the
+    // enable sequence works again and the drop-out does not repeat
+    rig.cycle(cia402::kCwDisableVoltage, 0);
+    EXPECT_EQ(rig.drive.driveState(), State::kSwitchOnDisabled) << cia402::stateName(to);
+    rig.cycle(cia402::kCwShutdown, 0);
+    rig.cycle(cia402::kCwSwitchOn, 0);
+    rig.cycle(cia402::kCwEnableOperation, 0);
+    for (int i = 0; i < 20; ++i) rig.cycle(cia402::kCwEnableOperation, 10);
+    EXPECT_EQ(rig.drive.driveState(), State::kOperationEnabled) << cia402::stateName(to);
+  }
+  VirtualDriveConfig bad = baseConfig();
+  bad.faults.drop_out_to = State::kFault;
+  EXPECT_NE(validateDriveConfig(bad), nullptr);
+}
+
+// setFaults() at run time: heartbeats stop, then resume when the schedule is cleared
+TEST(VirtualDrive, SetFaultsStartsAndEndsAFault) {
+  VirtualDriveConfig c = baseConfig();
+  c.heartbeat_ms = 10;
+  Rig rig(c);
+  rig.powerOn();
+  auto heartbeats = [&](int ms) {
+    int n = 0;
+    for (int i = 0; i < ms; ++i) {
+      rig.tick(kMs);
+      n += static_cast<int>(rig.takeId(0x700u + kNode).size());
+    }
+    return n;
+  };
+  EXPECT_EQ(heartbeats(100), 10);
+  FaultInjection f;
+  f.stop_heartbeat_at_ns = rig.now - rig.drive.powerOnNs();
+  rig.drive.setFaults(f);
+  EXPECT_EQ(heartbeats(100), 0);
+  rig.drive.setFaults({});
+  EXPECT_GE(heartbeats(100), 10);
+  EXPECT_EQ(rig.drive.powerOnNs(), kT0);
+}
+
 // ---- RT safety ----------------------------------------------------------------------------
 
 TEST(VirtualDrive, NoAllocationInHandleAndTick) {

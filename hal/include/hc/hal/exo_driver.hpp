@@ -22,13 +22,16 @@
 /// requestEnable(), refused while the cause persists.
 ///
 /// Feedback age: a TPDO is stamped with the `now_ns` of the receive() that reads
-/// it. A drive's feedback age is now_ns minus the older of its latest TPDO1 and
-/// TPDO2 stamps; the limit applies from the first SYNC send() queues after boot
-/// (before that no TPDO is due), counting that SYNC's time as the reference while
-/// a drive has sent nothing since. So boot and the first cycle never trip it, a
-/// drive that never answers trips it max_feedback_age_periods + 1 cycles after the
-/// first SYNC, and a late cycle alone does not (its receive() reads the TPDOs that
-/// waited). The loop above can refuse a reading: JointState::fresh, feedbackAgeNs().
+/// it (one clock, the caller's; not the frame's receive stamp). A drive's feedback
+/// age is now_ns minus the older of its latest TPDO1 and TPDO2 stamps; the limit
+/// applies from the first SYNC send() queues after boot (before that no TPDO is
+/// due), with that SYNC's time as the reference until both TPDOs have come. So
+/// boot and the first cycle never trip it, a drive that never answers trips it
+/// max_feedback_age_periods + 1 cycles after the first SYNC, and a late cycle
+/// alone does not (its receive() reads the TPDOs that waited). A TPDO carries no
+/// time of its own: a constant latency shorter than the limit is not seen, only
+/// the gap it opens when it starts. The loop above can refuse a reading:
+/// JointState::fresh, feedbackAgeNs().
 
 #include <array>
 #include <cstdint>
