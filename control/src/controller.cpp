@@ -774,6 +774,12 @@ void bookEnergy(const sim::Model& model, const sim::DynamicsModel& dyn, const Co
 Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
                       const ControllerModel& cm, ControllerData& cd, sim::ConfigVector& q,
                       std::int64_t now_ns) noexcept {
+  // a NaN in a quaternion would read as the identity rotation: refuse it here
+  if (!q.allFinite()) {
+    cd.faults.raise(kFaultNonFiniteState, now_ns);
+    zeroOutputs(model, cm, cd);
+    return {StatusCode::kInvalidArgument, "q is not finite: the step was not taken"};
+  }
   // 1. eq. 10 at q without the held torques: q̇₀, the point Jacobians, H factored
   cd.tau_c.setZero(model.nv);
   cd.tau_int.setZero(model.nv);

@@ -107,7 +107,45 @@ TEST(LcpModel, CreateValidatesEveryField) {
     EXPECT_NE(message({.sor = sor}).find("sor"), std::string::npos) << sor;
   }
   EXPECT_NE(message({.max_pivots = -1}).find("max_pivots"), std::string::npos);
+  for (double a : {1e-10, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    EXPECT_NE(message({.tolerance = 1e-9, .accept_residual = a}).find("accept_residual"),
+              std::string::npos)
+        << a;
+  }
   EXPECT_EQ(LcpModel::create({}).value().maxIterations(), LcpConfig{}.max_iterations);
+  EXPECT_EQ(makeModel({.tolerance = 1e-9, .accept_residual = 1e-9}).acceptResidual(), 1e-9);
+}
+
+// A capped solve is usable when its residual is small enough; nothing else is.
+TEST(LcpModel, AcceptsByResidualWhateverTheSolverSays) {
+  const LcpModel m = makeModel({.accept_residual = 1e-6});
+  EXPECT_TRUE(m.accepts({LcpStatus::kConverged, 3, 1e-10}));
+  EXPECT_TRUE(m.accepts({LcpStatus::kIterationCap, 100, 1e-6}));
+  EXPECT_FALSE(m.accepts({LcpStatus::kIterationCap, 100, 2e-6}));
+  EXPECT_FALSE(m.accepts({LcpStatus::kPivotCap, 10, 0.3}));
+  EXPECT_TRUE(m.accepts({LcpStatus::kPivotCap, 10, 0.0}));
+  EXPECT_FALSE(m.accepts({LcpStatus::kIterationCap, 1, std::nan("")}));
+  EXPECT_FALSE(m.accepts({LcpStatus::kInvalidInput, 0, 0.0}));
+  EXPECT_FALSE(m.accepts({LcpStatus::kRayTermination, 4, std::numeric_limits<double>::infinity()}));
+}
+
+// The cost rule of lcp.hpp: caps times the per-sweep / per-pivot bound.
+TEST(LcpModel, WorstCaseCostFollowsTheDocumentedRule) {
+  const LcpModel pgs = makeModel({.max_iterations = 10});
+  EXPECT_DOUBLE_EQ(pgsWorstCaseNs(pgs, 20),
+                   10 * (kPgsSweepBaseNs + kPgsSweepNsPerCell * 20.0 * 20.0));
+  const LcpModel lemke = makeModel({.max_pivots = 7});
+  EXPECT_DOUBLE_EQ(lemkeWorstCaseNs(lemke, 20),
+                   7 * (kLemkePivotBaseNs + kLemkePivotNsPerCell * 20.0 * 42.0));
+  EXPECT_DOUBLE_EQ(lemkeWorstCaseNs(LcpModel{}, 12),
+                   600 * (kLemkePivotBaseNs + kLemkePivotNsPerCell * 12.0 * 26.0));  // auto cap
+  double last = 0.0;
+  for (int n = 0; n <= static_cast<int>(kMaxConstraintRows); n += 8) {
+    const double c = pgsWorstCaseNs(pgs, n);
+    EXPECT_GT(c, last) << n;
+    last = c;
+  }
+  EXPECT_DOUBLE_EQ(pgsWorstCaseNs(pgs, -3), pgsWorstCaseNs(pgs, 0));
 }
 
 TEST(LcpModel, DefaultPivotCapIsDrakes) {

@@ -138,6 +138,61 @@ TEST(JointLimits, RowsForRevoluteAndSphericalLimits) {
   EXPECT_EQ(guard.frees(), 0u);
 }
 
+// Each row says what it constrains (joint, lower/upper/cone), in ascending key
+// order; the most rows at once is what maxJointLimitRows says.
+TEST(JointLimits, RowsAreKeyedAndTheirMostIsKnown) {
+  const Model m = sim::loadHumanoid().value();
+  // every joint at a limit: revolute ones alternately at lower and upper, spherical at max
+  ConfigVector q = m.neutral();
+  int expected = 0;
+  for (std::size_t j = 1; j < m.nbodies; ++j) {
+    const sim::JointLimits& lim = m.limits[j];
+    if (m.joint_type[j] == sim::JointType::kRevolute && lim.has_position) {
+      q[m.idx_q[j]] = j % 2 == 0 ? lim.lower : lim.upper;
+      ++expected;
+    } else if (m.joint_type[j] == sim::JointType::kSpherical && lim.max_angle_rad > 0.0) {
+      const Eigen::Quaterniond r(sim::expSo3(sim::Vec3(lim.max_angle_rad, 0, 0)));
+      q.segment<4>(m.idx_q[j]) << r.x(), r.y(), r.z(), r.w();
+      ++expected;
+    }
+  }
+  ConstraintRows rows;
+  rows.clear(m.nv);
+  addJointLimitRows(m, q, 0.05, rows);
+  EXPECT_EQ(rows.rows, expected);
+  EXPECT_EQ(maxJointLimitRows(m, 0.05), expected);
+  for (int k = 0; k < rows.rows; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    const std::size_t j = rows.source[i];
+    const RowKind kind = m.joint_type[j] == sim::JointType::kSpherical
+                             ? RowKind::kConeLimit
+                             : (j % 2 == 0 ? RowKind::kLowerLimit : RowKind::kUpperLimit);
+    EXPECT_EQ(rows.kind[i], kind) << m.joint_names[j];
+    EXPECT_EQ(rows.key[i], constraintRowKey(kind, j));
+    if (k > 0) {
+      EXPECT_LT(rows.key[i - 1], rows.key[i]);
+    }
+  }
+  // a joint whose range is narrower than twice the margin can have both rows
+  sim::ModelBuilder b("narrow");
+  sim::JointLimits lim;
+  lim.has_position = true;
+  lim.lower = 0.0;
+  lim.upper = 0.06;
+  (void)b.addJoint("j", sim::JointType::kRevolute, 0, sim::Se3::identity(), sim::Vec3::UnitZ(), "l",
+                   lim);
+  const Model narrow = std::move(b).build().value();
+  EXPECT_EQ(maxJointLimitRows(narrow, 0.05), 2);
+  EXPECT_EQ(maxJointLimitRows(narrow, 0.02), 1);
+  ConfigVector qn(1);
+  qn << 0.03;
+  rows.clear(1);
+  addJointLimitRows(narrow, qn, 0.05, rows);
+  ASSERT_EQ(rows.rows, 2);
+  EXPECT_EQ(rows.key[0], constraintRowKey(RowKind::kLowerLimit, 1));
+  EXPECT_EQ(rows.key[1], constraintRowKey(RowKind::kUpperLimit, 1));
+}
+
 TEST(JointLimits, ConstrainedCycleDoesNotAllocate) {
   const Model m = sim::loadHumanoid().value();
   const auto dyn = sim::DynamicsModel::create(m, {}).value();

@@ -137,8 +137,10 @@ struct ControllerConfig {
   double limit_margin = 0.05;                  ///< rows for limits closer than this [rad] or [m]
   /// The constraint solve: PGS (iteration cap, tolerance; warm-started row by
   /// row from the last step's λ of the same rows); when it ends at its cap above
-  /// lcp.accept_residual, Lemke (pivot-capped) from scratch.
-  contact::LcpConfig lcp;
+  /// lcp.accept_residual, Lemke (pivot-capped) from scratch. 50 sweeps: the
+  /// humanoid's limit rows took at most 10 in 5000 steps of the benchmark's rig
+  /// with moving hands, and 50 leave room for the fallback at 4 kHz.
+  contact::LcpConfig lcp{.max_iterations = 50};
   /// Share of the cycle (dt_s) the constraint solve may take in the worst case,
   /// in (0, 1]: create() refuses caps whose worst case (contact::pgsWorstCaseNs +
   /// lemkeWorstCaseNs at the most rows the model's limits can give) exceeds it;
@@ -152,7 +154,7 @@ enum ControllerFault : std::size_t {
   kFaultNonFiniteTarget = 0,    ///< a target with NaN/Inf: refused (last valid one held)
   kFaultTargetJump = 1,         ///< a target beyond max_target_jump_m/_rad: refused
   kFaultSolve = 2,              ///< the eq. 10 matrix was not SPD or not finite: q̇ = 0
-  kFaultNonFiniteState = 3,     ///< q became non-finite: the step was not taken
+  kFaultNonFiniteState = 3,     ///< q was or became non-finite: the step was not taken
   kFaultNonFiniteWrench = 4,    ///< a port wrench was not finite: refused (zero held)
   kFaultTargetNotRotation = 5,  ///< a target's R is not a rotation within rotation_tolerance
   kFaultTargetTwist = 6,        ///< a target's twist beyond max_target_speed/rate: refused
