@@ -274,6 +274,7 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
     joints_[i].commanded_nm = 0.0;
     joints_[i].fresh = false;
     joints_[i].feedback_age_ns = kNoFeedback;
+    joints_[i].last_emcy_code = 0;  // booted afresh: a fault that stays shows in the statusword
     have_tpdo1_[i] = have_tpdo2_[i] = false;
   }
   booted_ = true;

@@ -155,6 +155,43 @@ TEST(ExoDriver, EmergencyReachesTheSafeStateInTheCycleItArrives) {
   EXPECT_FALSE(rig.driver.inSafeState());
 }
 
+// An EMCY whose drive does not fault (here from another node on the bus, as a
+// cansend would): the safe state, and requestEnable() refused until that node's
+// EMCY 0x0000 (error reset), or a new boot.
+TEST(ExoDriver, AnEmcyBlocksEnableUntilItsErrorReset) {
+  ExoRig rig(drives(2));
+  VirtualBusPort* peer = rig.bus->attach("peer").value();
+  rig.boot();
+  if (HasFatalFailure()) return;
+  ASSERT_TRUE(rig.enableAll());
+  auto emcy = [&](std::uint16_t code) {
+    canopen::Emergency e;
+    e.node = 2;
+    e.error_code = code;
+    const CanFrame f = canopen::emcyFrame(e);
+    ASSERT_EQ(peer->send(std::span<const CanFrame>(&f, 1)), 1u);
+  };
+  emcy(0x2310);
+  (void)rig.cycle(0.5);
+  EXPECT_EQ(rig.driver.safeReason(), SafeReason::kEmergency);
+  EXPECT_TRUE(rig.log.back().allSafe(2));
+  for (int k = 0; k < 30; ++k) (void)rig.cycle(0.0);
+  EXPECT_EQ(rig.driver.joint(1).state, cia402::State::kSwitchOnDisabled) << "not in fault";
+  const Status refused = rig.driver.requestEnable(rig.now());
+  EXPECT_FALSE(refused.isOk());
+  EXPECT_NE(std::string(refused.what()).find("EMCY"), std::string::npos) << refused.what();
+  emcy(0x0000);
+  (void)rig.cycle(0.0);
+  EXPECT_TRUE(rig.enableAll()) << "after the error reset";
+  // and a new boot clears it too
+  emcy(0x2310);
+  (void)rig.cycle(0.0);
+  EXPECT_FALSE(rig.driver.requestEnable(rig.now()).isOk());
+  rig.boot();
+  if (HasFatalFailure()) return;
+  EXPECT_TRUE(rig.enableAll()) << "after a new boot";
+}
+
 // A silent drive (no frame at all): its TPDOs stop first, so the feedback-age
 // limit (3 periods) trips long before the heartbeat timeout (200 ms).
 TEST(ExoDriver, SilentDriveReachesTheSafeStateAtTheFeedbackAgeLimit) {
