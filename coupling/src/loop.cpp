@@ -366,8 +366,7 @@ std::string CouplingLoop::describeSafeState() const {
       std::string bits;
       for (std::size_t b = 0; b < FaultLatch::kBits; ++b) {
         if ((state_.fault_detail >> b) & 1U) {
-          bits +=
-              (bits.empty() ? "" : ", ") + std::string("bit ") + std::to_string(b);  // TODO names
+          bits += (bits.empty() ? "" : ", ") + std::string(control::controllerFaultName(b));
         }
       }
       return s + ": controller faults: " + (bits.empty() ? "none latched" : bits);

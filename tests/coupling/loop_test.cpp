@@ -275,6 +275,10 @@ TEST_P(LoopFaults, SafeFramesWithinBoundFromTheFault) {
   EXPECT_TRUE(rig.loop->inSafeState());
   EXPECT_EQ(rig.loop->state().fault, c.expected) << rig.loop->describeSafeState();
   EXPECT_FALSE(rig.loop->describeSafeState().empty());
+  if (c.expected == LoopFault::kWorldStepFailed) {  // the controller's own reason is named
+    EXPECT_NE(rig.loop->describeSafeState().find("non_finite_state"), std::string::npos)
+        << rig.loop->describeSafeState();
+  }
   // nothing re-enables: no torque, no enable-operation controlword afterwards
   for (std::uint64_t i = first; i < rig.frames.size() && first != ~0ULL; ++i) {
     EXPECT_FALSE(rig.frames[i].anyTorque()) << "cycle " << i;
