@@ -5,8 +5,7 @@
 #include <cstdio>
 #include <map>
 
-#include "hc/app/file.hpp"
-#include "hc/app/process.hpp"
+#include "hc/app/gnuplot.hpp"
 #include "hc/app/text.hpp"
 
 namespace hc::bench {
@@ -32,32 +31,6 @@ PlotBin binOf(long index) {
           kLinearLimitUs * std::pow(10.0, (j + 1.0) / kLogBinsPerDecade), 0};
 }
 
-// A gnuplot string in double quotes ("\n" stays a line break).
-std::string quoted(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (c == '\n') {
-      out += "\\n";
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
-// A file name in single quotes (no escapes in gnuplot's single-quoted strings but '').
-std::string pathQuoted(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) {
-    out += c;
-    if (c == '\'') out += '\'';
-  }
-  return out + "'";
-}
-
 // Two gnuplot data sets: the outline of the bins (a blank line breaks it at empty
 // bins), then the bins' centres.
 std::string plotData(const std::vector<PlotBin>& bins) {
@@ -76,11 +49,6 @@ std::string plotData(const std::vector<PlotBin>& bins) {
                           static_cast<unsigned long long>(b.count));
   }
   return out;
-}
-
-bool isPng(const std::string& path) {
-  auto data = app::readFile(path);
-  return data && data->size() > 8 && data->compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
 }
 
 }  // namespace
@@ -121,12 +89,13 @@ std::vector<PlotBin> plotBins(const CyclictestHistogram& h) {
   return regroupBins(fine);
 }
 
-std::string gnuplotScript(const PlotSpec& spec, const std::vector<std::string>& data_files) {
+Expected<std::string> gnuplotScript(const PlotSpec& spec,
+                                    const std::vector<std::string>& data_files) {
   static const char* const kColors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd"};
+  auto title = app::gnuplotString(spec.title, "the plot's title");
+  if (!title) return fail(title.error());
   std::string s;
-  s += "set terminal pngcairo size 1280,720 noenhanced font 'DejaVu Sans,11'\n";
-  s += "set output " + pathQuoted(spec.output_path) + "\n";
-  s += "set title " + quoted(spec.title) + "\n";
+  s += "set title " + *title + "\n";
   s += "set xlabel 'wake-up latency [us] (1 us bins below 1 ms, 20 log bins per decade above)'\n";
   s += "set ylabel 'cycles per bin'\n";
   s += "set logscale xy\n";
@@ -138,13 +107,16 @@ std::string gnuplotScript(const PlotSpec& spec, const std::vector<std::string>& 
   std::string plot;
   for (std::size_t i = 0; i < spec.series.size() && i < data_files.size(); ++i) {
     if (spec.series[i].bins.empty()) continue;
+    auto file = app::gnuplotString(data_files[i], "a data file name");
+    if (!file) return fail(file.error());
+    auto series_title = app::gnuplotString(spec.series[i].title, "a series title");
+    if (!series_title) return fail(series_title.error());
     plot += plot.empty() ? "plot " : ", \\\n     ";
     // index 0: the bins' outline (x, count); index 1: a marker at each bin's centre
-    const std::string file = pathQuoted(data_files[i]);
     const std::string color = std::string("lc rgb '") + kColors[i % 4] + "'";
-    plot += file + " index 0 using 1:2 with lines lw 2 " + color + " title " +
-            quoted(spec.series[i].title) + ", \\\n     " + file +
-            " index 1 using 1:2 with points pt 7 ps 0.6 " + color + " notitle";
+    plot += *file + " index 0 using 1:2 with lines lw 2 " + color + " title " + *series_title +
+            ", \\\n     " + *file + " index 1 using 1:2 with points pt 7 ps 0.6 " + color +
+            " notitle";
   }
   if (plot.empty())
     plot = "set label 'no samples' at graph 0.5, graph 0.5 center\nplot NaN notitle";
@@ -153,38 +125,16 @@ std::string gnuplotScript(const PlotSpec& spec, const std::vector<std::string>& 
 }
 
 Expected<void> renderPlot(const PlotSpec& spec) {
-  if (!app::findExecutable("gnuplot")) {
-    return fail(StatusCode::kUnavailable,
-                "gnuplot is not installed (not found in PATH): install it, e.g. "
-                "'apt-get install gnuplot-nox'");
-  }
-  auto tmp = app::TempDir::create("hc-bench-plot-");
-  if (!tmp) return fail(tmp.error());
-
+  app::GnuplotPlot p;
   std::vector<std::string> files;
   for (std::size_t i = 0; i < spec.series.size(); ++i) {
-    files.push_back(tmp->file("series" + std::to_string(i) + ".dat"));
-    if (auto w = app::writeFile(files.back(), plotData(spec.series[i].bins)); !w) {
-      return fail(w.error());
-    }
+    files.push_back("series" + std::to_string(i) + ".dat");
+    p.data.push_back({files.back(), plotData(spec.series[i].bins)});
   }
-  const std::string script_path = tmp->file("plot.gp");
-  if (auto w = app::writeFile(script_path, gnuplotScript(spec, files)); !w) return fail(w.error());
-
-  const std::string log_path = tmp->file("gnuplot.log");
-  app::ProcessOptions opts;
-  opts.stdout_path = log_path;
-  opts.stderr_path = log_path;
-  std::remove(spec.output_path.c_str());  // so that a stale PNG cannot pass for a new one
-  auto r = app::runProcess({"gnuplot", script_path}, opts);
-  if (!r) return fail(r.error().withContext("gnuplot"));
-  if (!r->success() || !isPng(spec.output_path)) {
-    auto log = app::readFile(log_path);
-    return fail(StatusCode::kUnavailable,
-                "gnuplot failed (" + r->describe() + ") to write the PNG '" + spec.output_path +
-                    "'\n--- its output ---\n" + (log ? *log : std::string()));
-  }
-  return {};
+  auto commands = gnuplotScript(spec, files);
+  if (!commands) return fail(commands.error());
+  p.commands = std::move(*commands);
+  return app::renderPng(p, spec.output_path);
 }
 
 }  // namespace hc::bench

@@ -1,9 +1,10 @@
 #pragma once
 /// The wake-up latency histogram(s) of hc-bench as a PNG, drawn by gnuplot run
-/// as a child process on a generated script and data files in a temporary
-/// directory. Latency in µs on a log x axis, count per bin on a log y axis. The
-/// fine buckets are regrouped into 1 µs bins below 1 ms and 20 log-width bins per
-/// decade above, so that both curves are readable on the same axes. Setup only.
+/// as a child process on a generated script and data files in a private
+/// temporary directory (hc/app/gnuplot.hpp: the output path never reaches
+/// gnuplot's parser, the titles only as literal strings). Latency in µs on a log x axis, count per
+/// bin on a log y axis. The fine buckets are regrouped into 1 µs bins below 1 ms and 20 log-width
+/// bins per decade above, so that both curves are readable on the same axes. Setup only.
 
 #include <cstdint>
 #include <string>
@@ -40,10 +41,15 @@ struct PlotSpec {
   std::vector<PlotSeries> series;
 };
 
-/// The gnuplot script drawing `spec`, series i read from data_files[i]. Pure.
-std::string gnuplotScript(const PlotSpec& spec, const std::vector<std::string>& data_files);
+/// The gnuplot commands drawing `spec` (after the terminal and output lines that
+/// app::renderPng writes), series i read from the data file named data_files[i]
+/// in gnuplot's directory. Fails (kInvalidArgument) on a title that cannot be a
+/// literal gnuplot string. Pure.
+Expected<std::string> gnuplotScript(const PlotSpec& spec,
+                                    const std::vector<std::string>& data_files);
 
-/// Writes the PNG. Fails (kUnavailable) if gnuplot is not installed or fails.
+/// Writes the PNG to spec.output_path. Fails (kUnavailable) if gnuplot is not
+/// installed or fails, kIoError if the PNG cannot be written; errors name the file.
 Expected<void> renderPlot(const PlotSpec& spec);
 
 }  // namespace hc::bench

@@ -5,10 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
+#include <optional>
 
 #include "hc/app/args.hpp"
 #include "hc/app/file.hpp"
+#include "hc/app/gnuplot.hpp"
 #include "hc/app/process.hpp"
 #include "hc/app/text.hpp"
 
@@ -63,6 +64,7 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
       if (!n) return fail(n.error());
       c.name = *n;
     } else if (a.name == "--help" || a.name == "-h") {
+      if (auto f = rd.flag(a); !f) return fail(f.error());
       c.help = true;
     } else if (a.name == "--json") {
       if (auto f = rd.flag(a); !f) return fail(f.error());
@@ -80,7 +82,10 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
       } else if (a.name == "--duration") {
         auto d = parsePositive("--duration", *v);
         if (!d) return fail(d.error());
-        if (*d > 3600.0) return fail(app::usageError("--duration: at most 3600 s, got " + *v));
+        if (*d > kMaxSceneDurationS) {
+          return fail(app::usageError("--duration: at most " +
+                                      app::strPrintf("%g", kMaxSceneDurationS) + " s, got " + *v));
+        }
         c.duration_s = *d;
       } else {
         auto s = app::parseInteger("--seed", *v, 0, 0xffffffffLL);
@@ -173,17 +178,44 @@ namespace {
 bool isHand(const std::string& n) { return n.find("hand") != std::string::npos; }
 bool isFoot(const std::string& n) { return n.find("foot") != std::string::npos; }
 
+// What fails every scene verdict: a run that did nothing, a target the controller
+// refused (the point then chased an older one), an error that is not a number.
+std::optional<Verdict> runFailure(const char* what, const RunResult& r) {
+  const std::string no = std::string(what) + " NOT SHOWN: ";
+  if (r.step.steps == 0) return Verdict{false, no + "no step ran"};
+  if (r.refused_targets > 0) {
+    return Verdict{false, no + "the controller refused " + std::to_string(r.refused_targets) +
+                              " target" + (r.refused_targets == 1 ? "" : "s") +
+                              (r.first_refusal.empty() ? "" : " (first: " + r.first_refusal + ")")};
+  }
+  for (const PointResult& p : r.points) {
+    if (!std::isfinite(p.pos_err_m) || !std::isfinite(p.rot_err_rad)) {
+      return Verdict{false, no + p.name + "'s error is not finite: the run diverged"};
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 Verdict verdictReach(const RunResult& r) {
+  if (auto f = runFailure("REACH", r)) return *f;
   for (const PointResult& p : r.points) {
     if (!p.feasible) return {false, "REACH NOT SHOWN: " + p.name + " is flagged infeasible"};
+    if (p.pos_err_m > r.position_tolerance_m || p.rot_err_rad > r.rotation_tolerance_rad) {
+      return {false, "REACH NOT SHOWN: " + p.name +
+                         app::strPrintf(" ends %.4g m, %.4g rad from its target (tolerance %g m, "
+                                        "%g rad)",
+                                        p.pos_err_m, p.rot_err_rad, r.position_tolerance_m,
+                                        r.rotation_tolerance_rad)};
+    }
   }
   return {true, "reached: every control point is feasible (" + std::to_string(r.points.size()) +
                     " points)"};
 }
 
 Verdict verdictRetarget(const RunResult& r) {
+  if (auto f = runFailure("RETARGET", r)) return *f;
   int hands = 0, feet = 0;
   for (const PointResult& p : r.points) {
     if (isHand(p.name)) {
@@ -228,45 +260,31 @@ Verdict verdictPassivity(const PassivityResult& r) {
 
 namespace {
 
+// gnuplot runs in a private directory on a generated data file and writes a PNG of
+// a generated name there (hc/app/gnuplot.hpp): the output path never reaches its
+// parser, and the titles (control point names, validated when the scene loads)
+// only as literal strings.
 Expected<void> plot(const Series& s, const std::vector<std::size_t>& cols, const std::string& title,
                     const std::string& ylabel, const std::string& png) {
-  if (!app::findExecutable("gnuplot")) {
-    return fail(StatusCode::kUnavailable,
-                "--plot: gnuplot is not installed (apt-get install gnuplot-nox)");
-  }
-  auto tmp = app::TempDir::create("hc-scenario-plot-");
-  if (!tmp) return fail(tmp.error());
-  const std::string data = tmp->file("series.csv");
-  if (auto w = app::writeFile(data, toCsv(s)); !w) return fail(w.error());
-  std::string gp = "set terminal pngcairo size 1280,720 noenhanced font 'DejaVu Sans,11'\n";
-  gp += "set output '" + png + "'\nset datafile separator ','\nset key outside right\n";
-  gp += "set title '" + title + "'\nset xlabel 't [s]'\nset ylabel '" + ylabel + "'\nset grid\n";
+  app::GnuplotPlot p;
+  p.data.push_back({"series.csv", toCsv(s)});
+  auto t = app::gnuplotString(title, "--plot: the title");
+  if (!t) return fail(t.error());
+  auto y = app::gnuplotString(ylabel, "--plot: the y label");
+  if (!y) return fail(y.error());
+  std::string& gp = p.commands;
+  gp = "set datafile separator ','\nset key outside right\n";
+  gp += "set title " + *t + "\nset xlabel 't [s]'\nset ylabel " + *y + "\nset grid\n";
   gp += "plot ";
   for (std::size_t k = 0; k < cols.size(); ++k) {
-    std::string t = s.columns[cols[k]];
-    gp += (k ? ", " : "") + app::strPrintf("'%s' using 1:%zu skip 1 with lines lw 2 title '%s'",
-                                           data.c_str(), cols[k] + 1, t.c_str());
+    auto name = app::gnuplotString(s.columns[cols[k]], "--plot: a series title");
+    if (!name) return fail(name.error());
+    gp += (k ? ", " : "") +
+          app::strPrintf("'series.csv' using 1:%zu skip 1 with lines lw 2 title ", cols[k] + 1) +
+          *name;
   }
   gp += "\n";
-  const std::string script = tmp->file("plot.gp");
-  if (auto w = app::writeFile(script, gp); !w) return fail(w.error());
-  app::ProcessOptions po;
-  po.stdout_path = tmp->file("gnuplot.log");
-  po.stderr_path = po.stdout_path;
-  auto r = app::runProcess({"gnuplot", script}, po);
-  if (!r) return fail(r.error());
-  if (!r->success()) {
-    auto log = app::readFile(po.stdout_path);
-    // pngcairo may be missing from gnuplot-nox: fall back to the plain png terminal
-    if (log && log->find("pngcairo") != std::string::npos) {
-      gp.replace(0, gp.find('\n'), "set terminal png size 1000,600");
-      if (auto w = app::writeFile(script, gp); !w) return fail(w.error());
-      r = app::runProcess({"gnuplot", script}, po);
-      if (r && r->success()) return {};
-    }
-    return fail(StatusCode::kInternal, "--plot: gnuplot failed (" + r->describe() + ")" +
-                                           (log ? ": " + *log : std::string()));
-  }
+  if (auto r = app::renderPng(p, png); !r) return fail(r.error().withContext("--plot"));
   return {};
 }
 
@@ -326,11 +344,16 @@ int run(const Command& cmd) {
       return app::kExitUsage;
     }
   }
+  if (!cmd.plot.empty() && !app::findExecutable("gnuplot")) {  // before the run, not after it
+    std::fprintf(stderr,
+                 "hc-scenario: --plot: gnuplot is not installed (apt-get install gnuplot-nox)\n");
+    return app::kExitFailure;
+  }
   if (cmd.name == "passivity") {
     auto r = runPassivity(cmd.duration_s, cmd.seed);
     if (!r) {
       std::fprintf(stderr, "hc-scenario: %s\n", r.error().message.c_str());
-      return app::kExitFailure;
+      return r.error().code == StatusCode::kInvalidArgument ? app::kExitUsage : app::kExitFailure;
     }
     const Verdict v = verdictPassivity(*r);
     if (cmd.json) {

@@ -6,6 +6,7 @@
 #include <optional>
 #include <random>
 
+#include "hc/app/text.hpp"
 #include "hc/control/infeasibility.hpp"
 #include "hc/control/passivity.hpp"
 #include "hc/rt/clock.hpp"
@@ -79,14 +80,20 @@ StepTimes stepTimes(const LatencyHistogram& h) {
 template <class TargetAt>
 Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
                             const std::string& scene_name, double duration_s,
+                            const std::string& duration_what, const std::string& dt_what,
                             TargetAt&& target_at) {
   if (auto v = control::validateInfeasibilityConfig(icfg); !v) return fail(v.error());
+  auto step_count = runSteps(duration_s, rig.cm.dt(), duration_what, dt_what);
+  if (!step_count) return fail(step_count.error());
+  const std::int64_t steps = *step_count;
   const ControllerModel& cm = rig.cm;
   ControllerData& cd = *rig.cd;
   const std::size_t n = cm.pointCount();
   RunResult res;
   res.scene = scene_name;
   res.duration_s = duration_s;
+  res.position_tolerance_m = icfg.position_tolerance_m;
+  res.rotation_tolerance_rad = icfg.rotation_tolerance_rad;
   res.points.resize(n);
   res.series.columns = {"t_s"};
   for (std::size_t i = 0; i < n; ++i) {
@@ -99,13 +106,17 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
   auto hist = std::make_unique<LatencyHistogram>();
   control::ConstraintRows rows;
   const double dt = cm.dt();
-  const auto steps = static_cast<std::int64_t>(std::llround(duration_s / dt));
   const auto sample_every = std::max<std::int64_t>(1, std::llround(kSampleEvery_s / dt));
   for (std::int64_t k = 0; k < steps; ++k) {
     const double t = static_cast<double>(k) * dt;
     for (std::size_t i = 0; i < n; ++i) {
       if (const std::optional<Target> tg = target_at(i, t)) {
-        (void)control::setTarget(cm, cd, i, *tg, k);  // refusals are counted in cd
+        // refusals are counted in cd (and fail the verdicts); the first is named
+        const Status st = control::setTarget(cm, cd, i, *tg, k);
+        if (!st.isOk() && res.first_refusal.empty()) {
+          res.first_refusal = app::strPrintf("%s at t = %.4g s: %s", cm.name(i).c_str(), t,
+                                             std::string(st.what()).c_str());
+        }
       }
     }
     const std::int64_t t0 = monotonicNs();
@@ -151,6 +162,16 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
 
 }  // namespace
 
+namespace {
+
+// Where the run's duration comes from, and the step, for runSteps' messages.
+std::string durationWhat(const Scene& scene, double duration_s) {
+  return duration_s > 0.0 ? std::string("--duration") : scene.source + ": duration";
+}
+const char* const kDtWhat = "controller.dt";
+
+}  // namespace
+
 Expected<RunResult> runScene(const Scene& scene, double duration_s) {
   const double duration = duration_s > 0.0 ? duration_s : scene.duration_s;
   auto model = loadModel(scene.model_file, scene.model_scale, scene.free_floating);
@@ -167,8 +188,8 @@ Expected<RunResult> runScene(const Scene& scene, double duration_s) {
   for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
     initial.push_back(sim::framePlacement(r.model, r.cd->kin, r.cm.frame(i)));
   }
-  return runLoop(r, scene.infeasibility, scene.name, duration,
-                 [&](std::size_t i, double t) -> std::optional<Target> {
+  return runLoop(r, scene.infeasibility, scene.name, duration, durationWhat(scene, duration_s),
+                 kDtWhat, [&](std::size_t i, double t) -> std::optional<Target> {
                    const TargetSpec& spec = scene.targets[i];
                    if (t < spec.start_s) return std::nullopt;
                    return evaluateTarget(spec, initial[i], t);
@@ -233,8 +254,8 @@ Expected<RunResult> runRetarget(const Scene& scene, double duration_s, double gi
   for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
     dwarf0.push_back(sim::framePlacement(r.model, r.cd->kin, r.cm.frame(i)));
   }
-  return runLoop(r, scene.infeasibility, scene.name, duration,
-                 [&](std::size_t i, double t) -> std::optional<Target> {
+  return runLoop(r, scene.infeasibility, scene.name, duration, durationWhat(scene, duration_s),
+                 kDtWhat, [&](std::size_t i, double t) -> std::optional<Target> {
                    if (t != cached_t) {  // once per step: the recording at t and t + dt
                      giantPoses(t, now);
                      giantPoses(t + dt, next);
@@ -283,11 +304,23 @@ double passiveTolerance(double flow_j) { return 1e-3 * std::max(1.0, flow_j); }
 
 Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
   if (!(duration_s > 0.0)) duration_s = 10.0;
+  const double dt = 1e-3;
+  auto step_count = runSteps(duration_s, dt, "--duration", "the passivity step");
+  if (!step_count) return fail(step_count.error());
+  const std::int64_t steps = *step_count;
+  // the cases need a few steps: the adversaries start after the first, and the
+  // series samples every 10 ms
+  constexpr std::int64_t kMinPassivitySteps = 10;
+  if (steps < kMinPassivitySteps) {
+    return fail(StatusCode::kInvalidArgument,
+                app::strPrintf("--duration = %g s: the passivity cases need at least %lld steps "
+                               "of %g s (%g s)",
+                               duration_s, static_cast<long long>(kMinPassivitySteps), dt,
+                               static_cast<double>(kMinPassivitySteps) * dt));
+  }
   auto loaded = sim::loadHumanoid();
   if (!loaded) return fail(loaded.error());
   const Model& m = *loaded;
-  const double dt = 1e-3;
-  const auto steps = static_cast<std::int64_t>(std::llround(duration_s / dt));
   const auto sample_every = static_cast<std::int64_t>(std::llround(kSampleEvery_s / dt));
   PassivityResult res;
   res.duration_s = duration_s;

@@ -53,12 +53,17 @@ struct RunResult {
   std::vector<PointResult> points;
   StepTimes step;
   std::uint64_t lcp_iteration_caps = 0;
-  std::uint64_t refused_targets = 0;
+  std::uint64_t refused_targets = 0;  ///< ControllerData::refused_targets at the end
+  std::string first_refusal;          ///< the first refused target: point, time, why (empty: none)
+  double position_tolerance_m = 0.0;  ///< the infeasibility monitor's, for the verdicts
+  double rotation_tolerance_rad = 0.0;
   double max_limit_violation_rad = 0.0;  ///< the worst any joint passed its limit [rad] or [m]
   Series series;  ///< t_s, then per point pos_err_m, rot_err_rad, infeasible (0/1)
 };
 
-/// Runs a scene for `duration_s` (< 0: the scene's own duration). Setup only.
+/// Runs a scene for `duration_s` (< 0: the scene's own duration; > 0: hc-scenario's
+/// --duration). A run that would have no step, or more than kMaxSteps, is refused
+/// (kInvalidArgument naming the duration and controller.dt). Setup only.
 Expected<RunResult> runScene(const Scene& scene, double duration_s);
 
 /// `retarget`: the giant's recording played on the scene's manikin (scale from
@@ -84,7 +89,9 @@ struct PassivityResult {
 };
 
 /// `passivity`: the four cases on the shipped humanoid (gravity off: the weight
-/// is conservative and only shifts the storage). Setup only.
+/// is conservative and only shifts the storage), at dt = 1 ms; `duration_s` <= 0:
+/// 10 s. Fewer than 10 steps, or more than kMaxSteps, are refused
+/// (kInvalidArgument). Setup only.
 Expected<PassivityResult> runPassivity(double duration_s, unsigned seed = 1);
 
 }  // namespace hc::scenario

@@ -1,7 +1,10 @@
 #include "scene.hpp"
 
+#include <yaml-cpp/depthguard.h>
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -12,6 +15,7 @@
 #include <limits>
 #include <numbers>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -23,6 +27,7 @@
 #include "hc/rt/capacities.hpp"
 #include "hc/sim/integrator.hpp"
 #include "hc/sim/models.hpp"
+#include "hc/sim/urdf.hpp"
 
 namespace hc::scenario {
 namespace {
@@ -52,12 +57,35 @@ int lineOf(const YAML::Node& n, int fallback) {
 
 std::string num(double v) { return app::strPrintf("%g", v); }
 
+// yaml-cpp's tags: "?" a plain scalar without a tag, "!" a quoted one, else the
+// explicit tag ("!!str" resolves to "tag:yaml.org,2002:str").
+constexpr std::string_view kCoreTagPrefix = "tag:yaml.org,2002:";
+
+bool isUntaggedPlain(const YAML::Node& n) { return n.Tag() == "?"; }
+
+bool hasCoreTag(const YAML::Node& n, std::string_view type) {
+  const std::string& t = n.Tag();
+  return t.size() == kCoreTagPrefix.size() + type.size() && t.starts_with(kCoreTagPrefix) &&
+         std::string_view(t).substr(kCoreTagPrefix.size()) == type;
+}
+
+// "!!str", "!custom": an explicit tag as it was written (empty: none)
+std::string explicitTag(const YAML::Node& n) {
+  const std::string& t = n.Tag();
+  if (t.empty() || t == "?" || t == "!") return {};
+  if (t.starts_with(kCoreTagPrefix)) return "!!" + t.substr(kCoreTagPrefix.size());
+  return t;
+}
+
 std::string describe(const YAML::Node& n) {
   switch (n.Type()) {
     case YAML::NodeType::Undefined:
     case YAML::NodeType::Null:
       return "nothing (null)";
     case YAML::NodeType::Scalar:
+      if (const std::string tag = explicitTag(n); !tag.empty()) {
+        return "'" + n.Scalar() + "' tagged " + tag + " (an explicit tag is respected)";
+      }
       return n.Tag() == "!" ? "the quoted string \"" + n.Scalar() + "\"" : "'" + n.Scalar() + "'";
     case YAML::NodeType::Sequence:
       return "a list";
@@ -178,10 +206,17 @@ std::vector<At> items(const Parser& p, const At& at) {
 
 // ---- scalars ----
 
-bool isPlainScalar(const YAML::Node& n) { return n.IsScalar() && n.Tag() != "!"; }
+// A scalar of type `core` ("float", "int", "bool", "str"): plain without a tag, or
+// tagged with that type (or, for a float, !!int). A quoted number or a number
+// tagged !!str is a string, never a number.
+bool isScalarOf(const YAML::Node& n, std::string_view core) {
+  if (!n.IsScalar()) return false;
+  if (isUntaggedPlain(n)) return true;
+  return hasCoreTag(n, core) || (core == "float" && hasCoreTag(n, "int"));
+}
 
 double number(const Parser& p, const At& at) {
-  if (!isPlainScalar(at.node)) p.fail(at, "expected a number, got " + describe(at.node));
+  if (!isScalarOf(at.node, "float")) p.fail(at, "expected a number, got " + describe(at.node));
   double v = 0.0;
   if (!YAML::convert<double>::decode(at.node, v)) {
     p.fail(at, "expected a number, got '" + at.node.Scalar() + "'");
@@ -215,27 +250,33 @@ double numberIn(const Parser& p, const At& at, const Range& r) {
   return v;
 }
 
-int integerAtLeast(const Parser& p, const At& at, int lo) {
-  if (!isPlainScalar(at.node)) p.fail(at, "expected an integer, got " + describe(at.node));
-  int v = 0;
-  if (!YAML::convert<int>::decode(at.node, v)) {
+int integerIn(const Parser& p, const At& at, std::int64_t lo, std::int64_t hi) {
+  if (!isScalarOf(at.node, "int")) p.fail(at, "expected an integer, got " + describe(at.node));
+  long long v = 0;
+  if (!YAML::convert<long long>::decode(at.node, v)) {
     p.fail(at, "expected an integer, got '" + at.node.Scalar() + "'");
   }
-  if (v < lo) p.fail(at, "must be >= " + std::to_string(lo) + ", got " + at.node.Scalar());
-  return v;
+  if (v < lo || v > hi) {
+    p.fail(at, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+                   at.node.Scalar());
+  }
+  return static_cast<int>(v);
 }
 
 bool boolean(const Parser& p, const At& at) {
   bool v = false;
-  if (!isPlainScalar(at.node) || !YAML::convert<bool>::decode(at.node, v)) {
+  if (!isScalarOf(at.node, "bool") || !YAML::convert<bool>::decode(at.node, v)) {
     p.fail(at, "expected true or false, got " + describe(at.node));
   }
   return v;
 }
 
 std::string text(const Parser& p, const At& at) {
-  if (!at.node.IsScalar()) p.fail(at, "expected a string, got " + describe(at.node));
-  return at.node.Scalar();
+  const YAML::Node& n = at.node;
+  if (!n.IsScalar() || !(isUntaggedPlain(n) || n.Tag() == "!" || hasCoreTag(n, "str"))) {
+    p.fail(at, "expected a string, got " + describe(n));
+  }
+  return n.Scalar();
 }
 
 std::string nonEmptyText(const Parser& p, const At& at) {
@@ -244,11 +285,39 @@ std::string nonEmptyText(const Parser& p, const At& at) {
   return s;
 }
 
+// `s` for a message: printable ASCII as it is, anything else as \xNN (a name may
+// hold a line break or a terminal escape)
+std::string printable(std::string_view s) {
+  std::string out;
+  for (const char c : s.substr(0, 80)) {
+    const auto u = static_cast<unsigned char>(c);
+    out += (u >= 0x20 && u < 0x7f) ? std::string(1, c) : app::strPrintf("\\x%02x", u);
+  }
+  return s.size() > 80 ? out + "..." : out;
+}
+
+/// A control point's or a wrench port's name (isSafeName).
+std::string safeName(const Parser& p, const At& at) {
+  std::string s = nonEmptyText(p, at);
+  if (s.size() > kMaxNameLength) {
+    p.fail(at, "a name has at most " + std::to_string(kMaxNameLength) + " characters, got " +
+                   std::to_string(s.size()));
+  }
+  if (!isSafeName(s)) {
+    p.fail(at, "'" + printable(s) +
+                   "' is not a name: use letters, digits, '_', '-' and '.' only (names go into "
+                   "plots and reports)");
+  }
+  return s;
+}
+
 template <class E>
 E choice(const Parser& p, const At& at, std::initializer_list<std::pair<const char*, E>> options) {
   std::string list;
   for (const auto& o : options) list += (list.empty() ? "" : ", ") + std::string(o.first);
-  if (!isPlainScalar(at.node)) p.fail(at, "expected one of " + list + ", got " + describe(at.node));
+  if (!isScalarOf(at.node, "str") || at.node.Tag() == "!") {
+    p.fail(at, "expected one of " + list + ", got " + describe(at.node));
+  }
   for (const auto& o : options) {
     if (at.node.Scalar() == o.first) return o.second;
   }
@@ -275,6 +344,21 @@ sim::Vec3 vec3(const Parser& p, const At& at, const char* layout) {
   return {v[0], v[1], v[2]};
 }
 
+/// 3 numbers in m, each within ±kMaxPositionM (further than any manikin reaches; a
+/// larger one overflows the springs' forces).
+sim::Vec3 position3(const Parser& p, const At& at) {
+  const sim::Vec3 v = vec3(p, at, "[x, y, z] in m");
+  const std::vector<At> list = items(p, at);
+  for (int k = 0; k < 3; ++k) {
+    if (!(std::abs(v[k]) <= kMaxPositionM)) {
+      p.fail(list[static_cast<std::size_t>(k)],
+             "must be in [-" + num(kMaxPositionM) + ", " + num(kMaxPositionM) + "] m, got " +
+                 list[static_cast<std::size_t>(k)].node.Scalar());
+    }
+  }
+  return v;
+}
+
 /// A joint value: one number, or a list of numbers (the count is checked against
 /// the model later, by initialConfiguration or the controller).
 std::vector<double> jointValue(const Parser& p, const At& at) {
@@ -293,6 +377,8 @@ std::vector<double> jointValue(const Parser& p, const At& at) {
 /// Stiffness or damping: {linear, angular}, {diagonal: [6]} or a full 6 x 6
 /// matrix; checked symmetric positive definite.
 sim::Mat6 gains(const Parser& p, const At& at, const std::string& point, bool stiffness) {
+  // beyond kMaxGain the solve's matrix B_a + Σ JᵀB_cJ is past what its LDLT resolves
+  constexpr Range kGain{0.0, true, kMaxGain, false};
   sim::Mat6 m = sim::Mat6::Zero();
   if (at.node.IsMap()) {
     const MapView g(p, at, {"linear", "angular", "diagonal"});
@@ -306,10 +392,10 @@ sim::Mat6 gains(const Parser& p, const At& at, const std::string& point, bool st
                                              : describe(d->node)));
       }
       const std::vector<At> v = items(p, *d);
-      for (int i = 0; i < 6; ++i) m(i, i) = numberIn(p, v[static_cast<std::size_t>(i)], kPositive);
+      for (int i = 0; i < 6; ++i) m(i, i) = numberIn(p, v[static_cast<std::size_t>(i)], kGain);
     } else {
-      const double lin = numberIn(p, g.require("linear"), kPositive);
-      const double ang = numberIn(p, g.require("angular"), kPositive);
+      const double lin = numberIn(p, g.require("linear"), kGain);
+      const double ang = numberIn(p, g.require("angular"), kGain);
       m.diagonal() << lin, lin, lin, ang, ang, ang;
     }
   } else if (at.node.IsSequence()) {
@@ -325,8 +411,15 @@ sim::Mat6 gains(const Parser& p, const At& at, const std::string& point, bool st
                         (row.node.IsSequence() ? std::to_string(row.node.size()) + " numbers"
                                                : describe(row.node)));
       }
-      const std::vector<double> v = numbers(p, row);
-      for (int c = 0; c < 6; ++c) m(r, c) = v[static_cast<std::size_t>(c)];
+      const std::vector<At> v = items(p, row);
+      for (int c = 0; c < 6; ++c) {
+        const At& e = v[static_cast<std::size_t>(c)];
+        m(r, c) = number(p, e);
+        if (!(std::abs(m(r, c)) <= kMaxGain)) {
+          p.fail(e, "must be in [-" + num(kMaxGain) + ", " + num(kMaxGain) + "], got " +
+                        e.node.Scalar());
+        }
+      }
     }
   } else {
     p.fail(at,
@@ -344,7 +437,7 @@ sim::Mat6 gains(const Parser& p, const At& at, const std::string& point, bool st
 
 Waypoint poseOf(const Parser& p, const MapView& m) {
   Waypoint w;
-  w.position_m = vec3(p, m.require("position"), "[x, y, z] in m");
+  w.position_m = position3(p, m.require("position"));
   if (auto r = m.get("rpy")) {
     w.has_rpy = true;
     w.rpy_rad = vec3(p, *r, "[roll, pitch, yaw] in rad");
@@ -352,7 +445,7 @@ Waypoint poseOf(const Parser& p, const MapView& m) {
   return w;
 }
 
-TargetSpec target(const Parser& p, const At& at) {
+TargetSpec target(const Parser& p, const At& at, double dt_s) {
   const MapView m(p, at, {"relative", "start", "hold", "pose", "waypoints", "sine"});
   TargetSpec t;
   if (auto a = m.get("relative")) t.relative = boolean(p, *a);
@@ -401,10 +494,19 @@ TargetSpec target(const Parser& p, const At& at) {
   } else {
     const MapView sm(p, *kind, {"amplitude", "frequency_hz", "phase", "offset"});
     t.kind = TargetSpec::Kind::kSine;
-    t.amplitude_m = vec3(p, sm.require("amplitude"), "[x, y, z] in m");
-    t.frequency_hz = numberIn(p, sm.require("frequency_hz"), kPositive);
+    t.amplitude_m = position3(p, sm.require("amplitude"));
+    // sampled once per step: above half the step rate the samples are another sine
+    // (and at 1e308 Hz not a number at all)
+    const At f_at = sm.require("frequency_hz");
+    t.frequency_hz = numberIn(p, f_at, kPositive);
+    const double nyquist_hz = 0.5 / dt_s;
+    if (!(t.frequency_hz <= nyquist_hz)) {
+      p.fail(f_at, "must be <= " + num(nyquist_hz) +
+                       " Hz, half the step rate 1/controller.dt (dt = " + num(dt_s) + " s), got " +
+                       f_at.node.Scalar());
+    }
     if (auto a = sm.get("phase")) t.phase_rad = number(p, *a);
-    if (auto a = sm.get("offset")) t.offset_m = vec3(p, *a, "[x, y, z] in m");
+    if (auto a = sm.get("offset")) t.offset_m = position3(p, *a);
   }
   return t;
 }
@@ -414,27 +516,37 @@ sim::DynamicsConfig dynamics(const Parser& p, const At& at) {
       p, at,
       {"gravity", "revolute", "prismatic", "spherical", "free_linear", "free_angular", "joints"});
   sim::DynamicsConfig d;
+  // the solve's matrix is B_a + Σ JᵀB_cJ: a damping near 0 leaves it singular, a huge
+  // one beyond what its factorisation resolves
+  constexpr Range kDamping{kMinJointDamping, false, kMaxJointDamping, false};
   if (auto a = m.get("gravity")) d.gravity = boolean(p, *a);
-  if (auto a = m.get("revolute")) d.revolute_n_m_s_per_rad = numberIn(p, *a, kPositive);
-  if (auto a = m.get("prismatic")) d.prismatic_n_s_per_m = numberIn(p, *a, kPositive);
-  if (auto a = m.get("spherical")) d.spherical_n_m_s_per_rad = numberIn(p, *a, kPositive);
-  if (auto a = m.get("free_linear")) d.free_linear_n_s_per_m = numberIn(p, *a, kPositive);
-  if (auto a = m.get("free_angular")) d.free_angular_n_m_s_per_rad = numberIn(p, *a, kPositive);
+  if (auto a = m.get("revolute")) d.revolute_n_m_s_per_rad = numberIn(p, *a, kDamping);
+  if (auto a = m.get("prismatic")) d.prismatic_n_s_per_m = numberIn(p, *a, kDamping);
+  if (auto a = m.get("spherical")) d.spherical_n_m_s_per_rad = numberIn(p, *a, kDamping);
+  if (auto a = m.get("free_linear")) d.free_linear_n_s_per_m = numberIn(p, *a, kDamping);
+  if (auto a = m.get("free_angular")) d.free_angular_n_m_s_per_rad = numberIn(p, *a, kDamping);
   if (auto a = m.get("joints")) {
     for (const auto& [joint, value] : entries(p, *a)) {
       sim::JointDamping jd;
       jd.joint = joint;
       if (value.node.IsSequence()) {
-        jd.block = numbers(p, value);
-        const std::size_t n = jd.block.size();
+        const std::size_t n = value.node.size();
         if (n != 1 && n != 9 && n != 36) {
           p.fail(value,
                  "expected 1, 9 or 36 numbers (the joint's nv x nv block, row-major: nv = 1 "
                  "revolute/prismatic, 3 spherical, 6 free), got " +
                      std::to_string(n));
         }
+        for (const At& item : items(p, value)) {
+          const double v = number(p, item);
+          if (!(std::abs(v) <= kMaxJointDamping)) {
+            p.fail(item, "must be in [-" + num(kMaxJointDamping) + ", " + num(kMaxJointDamping) +
+                             "], got " + item.node.Scalar());
+          }
+          jd.block.push_back(v);
+        }
       } else {
-        jd.scalar = numberIn(p, value, kPositive);
+        jd.scalar = numberIn(p, value, kDamping);
       }
       d.overrides.push_back(std::move(jd));
     }
@@ -452,17 +564,17 @@ void controller(const Parser& p, const At& at, control::ControllerConfig& c) {
                                                 {"rkmk2", sim::IntegratorKind::kRkmk2},
                                                 {"rkmk4", sim::IntegratorKind::kRkmk4}});
   }
-  if (auto a = m.get("dt")) c.dt_s = numberIn(p, *a, Range{0.0, true, 0.1, false});
+  if (auto a = m.get("dt")) c.dt_s = numberIn(p, *a, Range{kMinStepS, false, kMaxStepS, false});
   if (auto a = m.get("joint_limits")) c.joint_limits = boolean(p, *a);
   if (auto a = m.get("limit_margin")) c.limit_margin = numberIn(p, *a, kNonNegative);
   if (auto a = m.get("max_target_jump_m")) c.max_target_jump_m = numberIn(p, *a, kPositive);
   if (auto a = m.get("max_target_jump_rad")) c.max_target_jump_rad = numberIn(p, *a, kPositive);
   if (auto a = m.get("lcp")) {
     const MapView l(p, *a, {"max_iterations", "tolerance", "sor", "max_pivots"});
-    if (auto b = l.get("max_iterations")) c.lcp.max_iterations = integerAtLeast(p, *b, 1);
+    if (auto b = l.get("max_iterations")) c.lcp.max_iterations = integerIn(p, *b, 1, kMaxLcpCap);
     if (auto b = l.get("tolerance")) c.lcp.tolerance = numberIn(p, *b, kNonNegative);
     if (auto b = l.get("sor")) c.lcp.sor = numberIn(p, *b, Range{0.0, true, 2.0, true});
-    if (auto b = l.get("max_pivots")) c.lcp.max_pivots = integerAtLeast(p, *b, 0);
+    if (auto b = l.get("max_pivots")) c.lcp.max_pivots = integerIn(p, *b, 0, kMaxLcpCap);
   }
 }
 
@@ -478,7 +590,7 @@ void controlPoints(const Parser& p, const At& at, control::ControllerConfig& c,
     const MapView m(p, list[i], {"name", "frame", "stiffness", "damping", "target"});
     control::ControlPointConfig cp;
     const At name_at = m.require("name");
-    cp.name = nonEmptyText(p, name_at);
+    cp.name = safeName(p, name_at);
     for (std::size_t j = 0; j < i; ++j) {
       if (c.points[j].name == cp.name) {
         p.fail(name_at, "'" + cp.name + "' is already the name of control_points[" +
@@ -486,10 +598,24 @@ void controlPoints(const Parser& p, const At& at, control::ControllerConfig& c,
       }
     }
     cp.frame = nonEmptyText(p, m.require("frame"));
-    cp.stiffness = gains(p, m.require("stiffness"), cp.name, true);
+    const At k_at = m.require("stiffness");
+    cp.stiffness = gains(p, k_at, cp.name, true);
     cp.damping = gains(p, m.require("damping"), cp.name, false);
+    // The point's own rate: λ_max of B_c⁻¹K [1/s] bounds the rate of the whole
+    // system (B_a + ΣJᵀB_cJ only adds damping: a Rayleigh quotient), so one step
+    // of dt stays far from the explicit integrators' divergence when λ_max dt <= 1.
+    const Eigen::GeneralizedSelfAdjointEigenSolver<sim::Mat6> ge(cp.stiffness, cp.damping,
+                                                                 Eigen::EigenvaluesOnly);
+    const double rate = ge.info() == Eigen::Success ? ge.eigenvalues().maxCoeff() : kInf;
+    if (!(rate * c.dt_s <= 1.0)) {
+      p.fail(k_at, "with this damping the spring's time constant (the least B_c/K) is " +
+                       num(1.0 / rate) +
+                       " s, shorter than one step (controller.dt = " + num(c.dt_s) +
+                       " s): the run would diverge; lower the stiffness, raise the damping or "
+                       "shorten controller.dt");
+    }
     TargetSpec t;
-    if (auto a = m.get("target")) t = target(p, *a);
+    if (auto a = m.get("target")) t = target(p, *a, c.dt_s);
     c.points.push_back(std::move(cp));
     targets.push_back(std::move(t));
   }
@@ -505,7 +631,7 @@ void wrenchPorts(const Parser& p, const At& at, control::ControllerConfig& c) {
     const MapView m(p, list[i], {"name", "frame"});
     control::WrenchPortConfig w;
     const At name_at = m.require("name");
-    w.name = nonEmptyText(p, name_at);
+    w.name = safeName(p, name_at);
     for (std::size_t j = 0; j < i; ++j) {
       if (c.wrench_ports[j].name == w.name) {
         p.fail(name_at,
@@ -658,18 +784,29 @@ Scene parseScene(const Parser& p, const YAML::Node& root, const fs::path& base_d
     if (s.name.empty()) s.name = "scene";
   }
   if (auto a = m.get("description")) s.description = text(p, *a);
-  if (auto a = m.get("duration")) s.duration_s = numberIn(p, *a, kPositive);
+  const std::optional<At> duration_at = m.get("duration");
+  if (duration_at) {
+    s.duration_s = numberIn(p, *duration_at, Range{0.0, true, kMaxSceneDurationS, false});
+  }
 
   {
     const MapView mm(p, m.require("model"), {"file", "scale", "free_floating"});
     const At file_at = mm.require("file");
     const std::string file = nonEmptyText(p, file_at);
-    if (auto a = mm.get("scale")) s.model_scale = numberIn(p, *a, kPositive);
+    if (auto a = mm.get("scale")) {
+      s.model_scale = numberIn(p, *a, Range{sim::kUrdfMinScale, false, sim::kUrdfMaxScale, false});
+    }
     if (auto a = mm.get("free_floating")) s.free_floating = boolean(p, *a);
     s.model_file = resolveModel(p, file_at, file, base_dir, base_what);
   }
   if (auto a = m.get("dynamics")) s.dynamics = dynamics(p, *a);
-  if (auto a = m.get("controller")) controller(p, *a, s.controller);
+  const std::optional<At> controller_at = m.get("controller");
+  if (controller_at) controller(p, *controller_at, s.controller);
+  // the run does the work it claims: at least one step, and not more than kMaxSteps
+  if (auto n = runSteps(s.duration_s, s.controller.dt_s, "duration", "controller.dt"); !n) {
+    p.fail(duration_at ? *duration_at : (controller_at ? *controller_at : m.self()),
+           n.error().message);
+  }
   controlPoints(p, m.require("control_points"), s.controller, s.targets);
   if (auto a = m.get("wrench_ports")) wrenchPorts(p, *a, s.controller);
   if (auto a = m.get("internal")) internal(p, *a, s.controller);
@@ -682,12 +819,102 @@ std::string markPrefix(const std::string& source, const YAML::Mark& mark) {
   return mark.line >= 0 ? source + ":" + std::to_string(mark.line + 1) : source;
 }
 
+/// A pass over the parser's events before the document is built: the nesting
+/// depth (an alias is one event, not its expansion: alias bombs stay inert) and
+/// the documents. yaml-cpp's own guard says only "bad file", and YAML::Load
+/// silently drops every document after the first.
+class Shape : public YAML::EventHandler {
+ public:
+  void OnDocumentStart(const YAML::Mark&) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {
+    open(mark);
+  }
+  void OnSequenceEnd() override { --depth_; }
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {
+    open(mark);
+  }
+  void OnMapEnd() override { --depth_; }
+
+  bool tooDeep() const noexcept { return too_deep_; }
+  const YAML::Mark& deepMark() const noexcept { return deep_mark_; }
+
+ private:
+  void open(const YAML::Mark& mark) {
+    if (++depth_ > kMaxSceneDepth && !too_deep_) {
+      too_deep_ = true;
+      deep_mark_ = mark;
+    }
+  }
+  int depth_ = 0;
+  bool too_deep_ = false;
+  YAML::Mark deep_mark_;
+};
+
+std::string tooDeepMessage(const std::string& source, const YAML::Mark& mark) {
+  return markPrefix(source, mark) + ": nested deeper than " + std::to_string(kMaxSceneDepth) +
+         " levels of maps and lists (a scene needs about 6)";
+}
+
+// Fails (SceneError) on a second document or nesting beyond kMaxSceneDepth.
+void checkShape(const std::string& yaml, const std::string& source) {
+  std::istringstream in(yaml);
+  YAML::Parser parser(in);
+  Shape shape;
+  try {
+    if (!parser.HandleNextDocument(shape)) return;  // empty: parseScene says so
+  } catch (const YAML::DeepRecursion& e) {
+    // yaml-cpp's own guard is deeper than ours: name where ours was passed
+    throw SceneError(tooDeepMessage(source, shape.tooDeep() ? shape.deepMark() : e.mark));
+  }
+  if (shape.tooDeep()) throw SceneError(tooDeepMessage(source, shape.deepMark()));
+  // a second document: its first event's line
+  class First : public YAML::EventHandler {
+   public:
+    void OnDocumentStart(const YAML::Mark& m) override { mark = m; }
+    void OnDocumentEnd() override {}
+    void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+    void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+    void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  const std::string&) override {}
+    void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                         YAML::EmitterStyle::value) override {}
+    void OnSequenceEnd() override {}
+    void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                    YAML::EmitterStyle::value) override {}
+    void OnMapEnd() override {}
+    YAML::Mark mark = YAML::Mark::null_mark();
+  } second;
+  bool more = false;
+  try {
+    more = parser.HandleNextDocument(second);
+  } catch (const YAML::Exception& e) {
+    more = true;  // something follows the first document, and it is not even valid
+    second.mark = e.mark;
+  }
+  if (more) {
+    throw SceneError(markPrefix(source, second.mark) +
+                     ": a second YAML document: a scene file holds one (remove the '---' "
+                     "and what follows, or split the file)");
+  }
+}
+
 Expected<Scene> parse(std::string_view yaml, const std::string& source, const fs::path& base_dir,
                       const char* base_what) {
   try {
     YAML::Node root;
     try {
-      root = YAML::Load(std::string(yaml));
+      const std::string text(yaml);
+      checkShape(text, source);
+      root = YAML::Load(text);
+    } catch (const YAML::DeepRecursion& e) {
+      return fail(StatusCode::kInvalidArgument, tooDeepMessage(source, e.mark));
     } catch (const YAML::ParserException& e) {
       const std::string column =
           e.mark.column >= 0 ? " at column " + std::to_string(e.mark.column + 1) : "";
@@ -719,6 +946,38 @@ sim::Se3 waypointPose(const TargetSpec& spec, const Waypoint& w, const sim::Se3&
 }
 
 }  // namespace
+
+bool isSafeName(std::string_view name) noexcept {
+  if (name.empty() || name.size() > kMaxNameLength) return false;
+  for (const char c : name) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '_' || c == '-' || c == '.';
+    if (!ok) return false;
+  }
+  return true;
+}
+
+Expected<std::int64_t> runSteps(double duration_s, double dt_s, const std::string& duration_what,
+                                const std::string& dt_what) {
+  const std::string both =
+      duration_what + " = " + num(duration_s) + " s at " + dt_what + " = " + num(dt_s) + " s";
+  if (!std::isfinite(duration_s) || !(duration_s > 0.0) || !std::isfinite(dt_s) || !(dt_s > 0.0)) {
+    return fail(StatusCode::kInvalidArgument, both + ": both must be finite and > 0");
+  }
+  // in double first: duration / dt may be far beyond what an int64 holds
+  const double n = std::round(duration_s / dt_s);
+  if (!(n >= 1.0)) {
+    return fail(StatusCode::kInvalidArgument,
+                both + ": less than one step; a run needs at least one (" + duration_what +
+                    " >= " + dt_what + ")");
+  }
+  if (!(n <= static_cast<double>(kMaxSteps))) {
+    return fail(StatusCode::kInvalidArgument,
+                both + " is " + num(n) + " steps, more than " + std::to_string(kMaxSteps) +
+                    " (kMaxSteps): shorten the run or lengthen the step");
+  }
+  return static_cast<std::int64_t>(n);
+}
 
 sim::Mat3 rpyMatrix(const sim::Vec3& rpy_rad) noexcept {
   return (Eigen::AngleAxisd(rpy_rad.z(), sim::Vec3::UnitZ()) *

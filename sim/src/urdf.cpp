@@ -1,12 +1,16 @@
 #include "hc/sim/urdf.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <tinyxml2.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <map>
@@ -199,6 +203,10 @@ class Loader {
 
   bool readNumbers(const XMLElement* e, const char* attr, double* out, int n, bool required,
                    const std::string& context, bool* present = nullptr);
+  /// readNumbers, then |each| <= max_abs [unit].
+  bool readBounded(const XMLElement* e, const char* attr, double* out, int n, bool required,
+                   double max_abs, const char* unit, const std::string& context,
+                   bool* present = nullptr);
   bool readPositive(const XMLElement* e, const char* attr, double& out, bool allow_zero,
                     const std::string& context);
   bool readOrigin(const XMLElement* parent, const std::string& context, Se3& out,
@@ -244,9 +252,27 @@ bool Loader::readNumbers(const XMLElement* e, const char* attr, double* out, int
   return true;
 }
 
+bool Loader::readBounded(const XMLElement* e, const char* attr, double* out, int n, bool required,
+                         double max_abs, const char* unit, const std::string& context,
+                         bool* present) {
+  bool here = false;
+  if (!readNumbers(e, attr, out, n, required, context, &here)) return false;
+  if (present) *present = here;
+  if (!here) return true;
+  for (int k = 0; k < n; ++k) {
+    if (!(std::abs(out[k]) <= max_abs)) {
+      return setError(lineOf(e, attr), context,
+                      "<" + std::string(e->Name()) + "> " + attr + "=" +
+                          quoted(e->Attribute(attr)) + ": " + num(out[k]) + " is beyond ±" +
+                          num(max_abs) + " " + unit + ", the most a URDF value may be here");
+    }
+  }
+  return true;
+}
+
 bool Loader::readPositive(const XMLElement* e, const char* attr, double& out, bool allow_zero,
                           const std::string& context) {
-  if (!readNumbers(e, attr, &out, 1, true, context)) return false;
+  if (!readBounded(e, attr, &out, 1, true, kUrdfMaxLengthM, "m", context)) return false;
   if (out > 0.0 || (allow_zero && out == 0.0)) return true;
   return setError(lineOf(e, attr), context,
                   "<" + std::string(e->Name()) + "> " + attr + "=" + quoted(e->Attribute(attr)) +
@@ -260,8 +286,8 @@ bool Loader::readOrigin(const XMLElement* parent, const std::string& context, Se
   const XMLElement* o = parent->FirstChildElement("origin");
   if (!o) return true;
   double v[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-  if (!readNumbers(o, "xyz", v, 3, false, context)) return false;
-  if (!readNumbers(o, "rpy", v + 3, 3, false, context)) return false;
+  if (!readBounded(o, "xyz", v, 3, false, kUrdfMaxLengthM, "m", context)) return false;
+  if (!readBounded(o, "rpy", v + 3, 3, false, kUrdfMaxAngleRad, "rad", context)) return false;
   out.p = s_ * Vec3(v[0], v[1], v[2]);
   out.R = rpyToMatrix(v + 3);
   if (raw) std::copy(v, v + 6, raw->begin());
@@ -274,7 +300,7 @@ bool Loader::parseInertial(const XMLElement* e, const std::string& context, Iner
   const XMLElement* mass = e->FirstChildElement("mass");
   if (!mass) return setError(e->GetLineNum(), context, "<inertial> has no <mass value=\"...\">");
   double m = 0.0;
-  if (!readNumbers(mass, "value", &m, 1, true, context)) return false;
+  if (!readBounded(mass, "value", &m, 1, true, kUrdfMaxMassKg, "kg", context)) return false;
   if (m < 0.0) {
     return setError(
         lineOf(mass, "value"), context,
@@ -289,7 +315,9 @@ bool Loader::parseInertial(const XMLElement* e, const std::string& context, Iner
   static constexpr std::array<const char*, 6> kNames = {"ixx", "ixy", "ixz", "iyy", "iyz", "izz"};
   std::array<double, 6> c{};
   for (std::size_t k = 0; k < kNames.size(); ++k) {
-    if (!readNumbers(in, kNames[k], &c[k], 1, true, context)) return false;
+    if (!readBounded(in, kNames[k], &c[k], 1, true, kUrdfMaxInertia, "kg·m²", context)) {
+      return false;
+    }
   }
   Mat3 I;
   I << c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5];
@@ -326,7 +354,7 @@ bool Loader::parseCollision(const XMLElement* e, const std::string& context, std
   if (kind == "box") {
     out.type = ShapeType::kBox;
     double size[3];
-    if (!readNumbers(g, "size", size, 3, true, context)) return false;
+    if (!readBounded(g, "size", size, 3, true, kUrdfMaxLengthM, "m", context)) return false;
     if (std::min({size[0], size[1], size[2]}) <= 0.0) {
       return setError(lineOf(g, "size"), context,
                       "<box size=" + quoted(g->Attribute("size")) + ">: sizes must be > 0 [m]");
@@ -440,14 +468,15 @@ bool Loader::parseJoint(const XMLElement* e) {
     double a[3] = {1.0, 0.0, 0.0};
     if (!readNumbers(axis, "xyz", a, 3, false, context)) return false;
     j.axis = Vec3(a[0], a[1], a[2]);
+    // stableNorm: "1e200 0 0" is a direction too (its squared norm is not finite)
     if ((j.type == JointType::kRevolute || j.type == JointType::kPrismatic) &&
-        !(j.axis.norm() >= kMinAxisNorm)) {
+        !(j.axis.stableNorm() >= kMinAxisNorm)) {
       return setError(axis->GetLineNum(), context,
                       "<axis xyz=" + quoted(axis->Attribute("xyz")) +
                           ">: the axis has zero length; give a direction such as \"0 0 1\"");
     }
   }
-  if (j.type == JointType::kRevolute || j.type == JointType::kPrismatic) j.axis.normalize();
+  if (j.type == JointType::kRevolute || j.type == JointType::kPrismatic) j.axis.stableNormalize();
 
   const XMLElement* limit = e->FirstChildElement("limit");
   double lower = 0.0;
@@ -455,10 +484,15 @@ bool Loader::parseJoint(const XMLElement* e) {
   bool has_lower = false;
   bool has_upper = false;
   if (limit) {
-    if (!readNumbers(limit, "lower", &lower, 1, false, context, &has_lower)) return false;
-    if (!readNumbers(limit, "upper", &upper, 1, false, context, &has_upper)) return false;
-    if (!readNumbers(limit, "velocity", &j.limits.velocity, 1, false, context)) return false;
-    if (!readNumbers(limit, "effort", &j.limits.effort, 1, false, context)) return false;
+    const char* unit = j.type == JointType::kPrismatic ? "m" : "rad";
+    if (!readBounded(limit, "lower", &lower, 1, false, kUrdfMaxLimit, unit, context, &has_lower) ||
+        !readBounded(limit, "upper", &upper, 1, false, kUrdfMaxLimit, unit, context, &has_upper) ||
+        !readBounded(limit, "velocity", &j.limits.velocity, 1, false, kUrdfMaxLimit,
+                     j.type == JointType::kPrismatic ? "m/s" : "rad/s", context) ||
+        !readBounded(limit, "effort", &j.limits.effort, 1, false, kUrdfMaxLimit,
+                     j.type == JointType::kPrismatic ? "N" : "N·m", context)) {
+      return false;
+    }
     for (const char* attr : {"velocity", "effort"}) {
       const double v = attr[0] == 'v' ? j.limits.velocity : j.limits.effort;
       if (v < 0.0) {
@@ -527,7 +561,9 @@ bool Loader::parseSpherical(const XMLElement* e) {
                         std::to_string(sph.joint_names.size()) +
                         " joints; it must name exactly three, parent first");
   }
-  if (!readNumbers(e, "max_angle", &sph.max_angle, 1, false, context)) return false;
+  if (!readBounded(e, "max_angle", &sph.max_angle, 1, false, kUrdfMaxAngleRad, "rad", context)) {
+    return false;
+  }
   if (sph.max_angle < 0.0) {
     return setError(
         lineOf(e, "max_angle"), context,
@@ -775,9 +811,10 @@ bool Loader::addShapes(ModelBuilder& b, const LinkInfo& link, std::size_t body) 
 }
 
 Expected<Model> Loader::load(const std::string& xml) {
-  if (!std::isfinite(s_) || !(s_ > 0.0)) {
-    return fail(StatusCode::kInvalidArgument,
-                source_ + ": UrdfOptions::scale = " + num(s_) + " must be finite and > 0");
+  if (!(s_ >= kUrdfMinScale && s_ <= kUrdfMaxScale)) {
+    return fail(StatusCode::kInvalidArgument, source_ + ": UrdfOptions::scale = " + num(s_) +
+                                                  " must be in [" + num(kUrdfMinScale) + ", " +
+                                                  num(kUrdfMaxScale) + "]");
   }
   tinyxml2::XMLDocument doc;
   if (doc.Parse(xml.data(), xml.size()) != tinyxml2::XML_SUCCESS) {
@@ -866,6 +903,73 @@ Expected<Model> Loader::load(const std::string& xml) {
   return model;
 }
 
+const char* fileKind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory (give the path of a .urdf file)";
+  if (S_ISFIFO(mode)) return "a FIFO (named pipe)";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
+// What is wrong with `st` as a URDF file, or empty.
+std::string checkFile(const struct stat& st) {
+  if (!S_ISREG(st.st_mode)) return std::string("it is ") + fileKind(st.st_mode);
+  if (st.st_size < 0 || static_cast<std::uintmax_t>(st.st_size) > kUrdfMaxFileBytes) {
+    return "it has " + std::to_string(st.st_size) + " bytes, more than the " +
+           std::to_string(kUrdfMaxFileBytes >> 20) + " MiB a URDF file may have";
+  }
+  return {};
+}
+
+/// The whole file: a regular file of at most kUrdfMaxFileBytes. stat() first (a
+/// FIFO blocks the open until a writer comes; /dev/zero never ends), then an
+/// O_NONBLOCK open (a FIFO swapped in between does not hang) and fstat() on
+/// what was opened.
+Expected<std::string> readUrdfFile(const std::string& path) {
+  const auto io = [&](const char* what, int err) {
+    return fail(err == ENOENT ? StatusCode::kUnavailable : StatusCode::kIoError,
+                path + ": " + what + " the URDF file: " + std::strerror(err));
+  };
+  const auto refuse = [&](const std::string& why) {
+    return fail(StatusCode::kInvalidArgument, path + ": cannot read the URDF file: " + why);
+  };
+  if (path.empty()) return refuse("the file name is empty");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return io("cannot open", errno);
+  if (std::string why = checkFile(st); !why.empty()) return refuse(why);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+  if (fd < 0) return io("cannot open", errno);
+  std::string xml;
+  std::string why;
+  int err = 0;
+  if (::fstat(fd, &st) != 0) {
+    err = errno;
+  } else if (why = checkFile(st); why.empty()) {
+    xml.reserve(static_cast<std::size_t>(st.st_size));
+    char buf[65536];
+    while (true) {
+      const ssize_t n = ::read(fd, buf, sizeof buf);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) {
+        err = errno;
+        break;
+      }
+      if (n == 0) break;
+      xml.append(buf, static_cast<std::size_t>(n));
+      if (xml.size() > kUrdfMaxFileBytes) {  // it grew while being read
+        why = "it grew beyond the " + std::to_string(kUrdfMaxFileBytes >> 20) +
+              " MiB a URDF file may have";
+        break;
+      }
+    }
+  }
+  ::close(fd);
+  if (err != 0) return io("cannot read", err);
+  if (!why.empty()) return refuse(why);
+  return xml;
+}
+
 }  // namespace
 
 Expected<Model> loadUrdfString(const std::string& xml, const std::string& source_name,
@@ -874,25 +978,9 @@ Expected<Model> loadUrdfString(const std::string& xml, const std::string& source
 }
 
 Expected<Model> loadUrdfFile(const std::string& path, const UrdfOptions& options) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) {
-    const int err = errno;
-    return fail(err == ENOENT ? StatusCode::kUnavailable : StatusCode::kIoError,
-                path + ": cannot open the URDF file: " + std::strerror(err));
-  }
-  std::string xml;
-  char buf[65536];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) xml.append(buf, n);
-  const bool failed = std::ferror(f) != 0;
-  const int err = errno;
-  std::fclose(f);
-  if (failed) {
-    return fail(StatusCode::kIoError,
-                path + ": cannot read the URDF file: " + std::strerror(err) +
-                    (err == EISDIR ? " (give the path of a .urdf file)" : ""));
-  }
-  return loadUrdfString(xml, path, options);
+  auto xml = readUrdfFile(path);
+  if (!xml) return fail(xml.error());
+  return loadUrdfString(*xml, path, options);
 }
 
 }  // namespace hc::sim

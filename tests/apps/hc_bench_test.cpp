@@ -17,6 +17,7 @@
 #include "cyclictest.hpp"
 #include "hc/app/args.hpp"
 #include "hc/app/file.hpp"
+#include "hc/app/gnuplot.hpp"
 #include "hc/app/process.hpp"
 #include "jitter.hpp"
 #include "plot.hpp"
@@ -404,18 +405,32 @@ TEST(HcBenchPlot, CyclictestBucketsKeepTheirWidthAndLeaveOverflowsOut) {
 
 TEST(HcBenchPlot, ScriptHasLogAxesAndQuotesNames) {
   PlotSpec spec;
-  spec.output_path = "it's.png";
-  spec.title = "line one\nline \"two\"";
+  spec.output_path = "it's\nsystem(\"touch x\").png";
+  spec.title = "line one\nline \"two\" `touch y`";
   spec.series.push_back({"ours", {{1.0, 2.0, 3}}});
-  spec.series.push_back({"cyclictest", {{2.0, 3.0, 4}}});
-  const std::string s = gnuplotScript(spec, {"a.dat", "b.dat"});
-  EXPECT_NE(s.find("set terminal png"), std::string::npos);
+  spec.series.push_back({"cyclictest's", {{2.0, 3.0, 4}}});
+  const auto script = gnuplotScript(spec, {"a.dat", "b.dat"});
+  ASSERT_TRUE(script) << script.error().message;
+  const std::string& s = *script;
   EXPECT_NE(s.find("set logscale xy"), std::string::npos);
-  EXPECT_NE(s.find("set output 'it''s.png'"), std::string::npos) << s;
-  EXPECT_NE(s.find(R"(set title "line one\nline \"two\"")"), std::string::npos) << s;
+  // the output path is not in the script at all: gnuplot writes a generated name
+  // and the PNG is copied to the user's path (hc/app/gnuplot.hpp)
+  EXPECT_EQ(s.find("it's"), std::string::npos) << s;
+  EXPECT_EQ(s.find("set output"), std::string::npos) << s;
+  // titles are single-quoted pieces (no backquote substitution inside them)
+  EXPECT_NE(s.find(R"(set title 'line one'."\n".'line "two" `touch y`')"), std::string::npos) << s;
+  EXPECT_EQ(s.find("\"line"), std::string::npos) << s;
   EXPECT_NE(s.find("'a.dat'"), std::string::npos);
   EXPECT_NE(s.find("'b.dat'"), std::string::npos);
-  EXPECT_NE(s.find("title \"cyclictest\""), std::string::npos);
+  EXPECT_NE(s.find("title 'cyclictest''s'"), std::string::npos) << s;
+  // a control character other than a line break cannot be made literal: refused
+  spec.title = "a\rb";
+  EXPECT_FALSE(gnuplotScript(spec, {"a.dat", "b.dat"}));
+  const std::string full = app::gnuplotScript(app::GnuplotPlot{1280, 720, s, {}});
+  EXPECT_EQ(full.rfind("set terminal pngcairo size 1280,720", 0), 0u) << full;
+  EXPECT_NE(full.find(std::string("set output '") + app::kGnuplotOutputName + "'\n"),
+            std::string::npos)
+      << full;
 }
 
 // ---- hc_app_common ----

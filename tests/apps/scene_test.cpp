@@ -439,8 +439,9 @@ TEST(SceneErrors, NegativeStiffnessNamesLineAndField) {
       "      linear: -3\n"                        // 9
       "      angular: 20\n"                       // 10
       "    damping: {linear: 40, angular: 2}\n";  // 11
-  expectError(yaml, 9, "control_points[0].stiffness.linear", "must be > 0, got -3");
-  EXPECT_EQ(errorOf(yaml), "test.yaml:9: control_points[0].stiffness.linear: must be > 0, got -3");
+  expectError(yaml, 9, "control_points[0].stiffness.linear", "must be in (0, 1e+09], got -3");
+  EXPECT_EQ(errorOf(yaml),
+            "test.yaml:9: control_points[0].stiffness.linear: must be in (0, 1e+09], got -3");
 }
 
 TEST(SceneErrors, Syntax) {
@@ -547,19 +548,19 @@ TEST(SceneErrors, WrongTypes) {
 TEST(SceneErrors, NonFiniteAndOutOfRange) {
   expectError(kMinimal + "duration: .inf\n", 8, "duration", "must be a finite number, got .inf");
   expectError(kMinimal + "duration: .nan\n", 8, "duration", "finite");
-  expectError(kMinimal + "duration: 0\n", 8, "duration", "must be > 0, got 0");
+  expectError(kMinimal + "duration: 0\n", 8, "duration", "must be in (0, 3600], got 0");
   expectError(kMinimal + "controller:\n  dt: 0.5\n", 9, "controller.dt",
-              "must be in (0, 0.1], got 0.5");
+              "must be in [1e-05, 0.1], got 0.5");
   expectError(kMinimal + "controller:\n  lcp: {sor: 2}\n", 9, "controller.lcp.sor",
               "must be in (0, 2), got 2");
   expectError(kMinimal + "controller:\n  lcp: {max_iterations: 0}\n", 9,
-              "controller.lcp.max_iterations", "must be >= 1, got 0");
+              "controller.lcp.max_iterations", "must be in [1, 100000], got 0");
   expectError(kMinimal + "controller:\n  limit_margin: -0.1\n", 9, "controller.limit_margin",
               "must be >= 0, got -0.1");
   expectError("model: {file: humanoid.urdf, scale: -1}\ncontrol_points: []\n", 1, "model.scale",
-              "must be > 0, got -1");
+              "must be in [0.001, 1000], got -1");
   expectError(kMinimal + "dynamics:\n  joints: {r_elbow: 0}\n", 9, "dynamics.joints.r_elbow",
-              "must be > 0, got 0");
+              "must be in [1e-06, 1e+09], got 0");
   expectError(kMinimal + "dynamics:\n  joints: {r_elbow: [1, 2]}\n", 9, "dynamics.joints.r_elbow",
               "expected 1, 9 or 36 numbers");
   expectError(kMinimal + "internal:\n  tank: {fill_fraction: 1.5}\n", 9,
@@ -921,6 +922,140 @@ TEST(InitialConfiguration, Errors) {
   EXPECT_TRUE(contains(msg, "initial.r_hand_joint: 'r_hand_joint' is a fixed joint")) << msg;
   msg = errorFor("r_elbow", {std::nan("")});
   EXPECT_TRUE(contains(msg, "initial.r_elbow: the values must be finite")) << msg;
+}
+
+// ---- hostile and careless scenes: refused at load, naming the line and the field ----
+
+TEST(SceneHostile, NamesAreLettersDigitsAndDashes) {
+  // a name reaches gnuplot's titles: one that could close a quote is refused
+  std::string yaml = kMinimal;
+  yaml.replace(yaml.find("name: r_hand"), 12, "name: \"x' ; system(\\\"touch F\\\") ; print '\"");
+  const std::string msg = errorOf(yaml);
+  EXPECT_TRUE(contains(msg, "test.yaml:4: control_points[0].name: ")) << msg;
+  EXPECT_TRUE(contains(msg, "letters, digits")) << msg;
+  yaml = kMinimal;
+  yaml.replace(yaml.find("name: r_hand"), 12, "name: \"a\\nb\"");
+  const std::string nl = errorOf(yaml);
+  EXPECT_TRUE(contains(nl, "'a\\x0ab'")) << nl;  // shown escaped, on one line
+  EXPECT_FALSE(contains(nl, "\n")) << nl;
+  expectError(kMinimal + "wrench_ports:\n  - {name: \"a b\", frame: head}\n", 9,
+              "wrench_ports[0].name", "is not a name");
+  expectError(kMinimal + "wrench_ports:\n  - {name: " + std::string(65, 'a') + ", frame: head}\n",
+              9, "wrench_ports[0].name", "at most 64 characters");
+  EXPECT_TRUE(isSafeName("r_hand.tip-2"));
+  EXPECT_FALSE(isSafeName(""));
+  EXPECT_FALSE(isSafeName("it's"));
+  EXPECT_FALSE(isSafeName("a`b`"));
+}
+
+TEST(SceneHostile, ExplicitTagsAreRespected) {
+  expectError(kMinimal + "duration: !!str 0.2\n", 8, "duration",
+              "expected a number, got '0.2' tagged !!str");
+  expectError(kMinimal + "controller:\n  joint_limits: !!str true\n", 9, "controller.joint_limits",
+              "expected true or false, got 'true' tagged !!str");
+  expectError(kMinimal + "controller:\n  lcp: {max_iterations: !!float 5}\n", 9,
+              "controller.lcp.max_iterations", "expected an integer");
+  expectError(kMinimal + "controller:\n  integrator: !custom lie_euler\n", 9,
+              "controller.integrator", "tagged !custom");
+  expectError(kMinimal + "description: !!int 5\n", 8, "description", "expected a string");
+  // the tag of the type itself is fine
+  auto ok = loadSceneString(kMinimal + "duration: !!float 0.5\ndescription: !!str x\n");
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_EQ(ok->duration_s, 0.5);
+}
+
+TEST(SceneHostile, OneDocumentPerFile) {
+  EXPECT_EQ(errorOf(kMinimal + "duration: 0.1\n---\nduration: 7\n"),
+            "test.yaml:9: a second YAML document: a scene file holds one (remove the '---' and "
+            "what follows, or split the file)");
+  EXPECT_TRUE(contains(errorOf(kMinimal + "---\n"), "test.yaml:8: a second YAML document"));
+  // an explicit start and end of the one document are fine
+  EXPECT_TRUE(loadSceneString("---\n" + kMinimal + "...\n"));
+}
+
+TEST(SceneHostile, NestingIsLimited) {
+  for (const int depth : {kMaxSceneDepth + 1, 500}) {
+    const std::string yaml = kMinimal + "description: " + std::string(std::size_t(depth), '[') +
+                             std::string(std::size_t(depth), ']') + "\n";
+    const std::string msg = errorOf(yaml);
+    EXPECT_TRUE(contains(msg, "test.yaml:8: nested deeper than 32 levels")) << depth << ": " << msg;
+  }
+  std::string block = kMinimal + "description:";
+  for (int i = 1; i < 300; ++i) block += "\n" + std::string(std::size_t(i), ' ') + "a:";
+  block += " 1\n";
+  const std::string msg = errorOf(block);
+  EXPECT_TRUE(contains(msg, "test.yaml:")) << msg;
+  EXPECT_TRUE(contains(msg, "nested deeper than 32 levels")) << msg;
+  // an alias is one node, not its expansion: a laughs bomb stays cheap and is refused
+  // for what it is (a description must be a string), not for its size
+  std::string bomb = kMinimal + "a0: &a0 [x, x, x, x, x, x, x, x, x, x]\n";
+  for (int i = 1; i < 12; ++i) {
+    bomb += "a" + std::to_string(i) + ": &a" + std::to_string(i) + " [";
+    for (int k = 0; k < 10; ++k) bomb += std::string(k ? ", " : "") + "*a" + std::to_string(i - 1);
+    bomb += "]\n";
+  }
+  EXPECT_TRUE(contains(errorOf(bomb), "unknown key 'a0'"));
+}
+
+TEST(SceneHostile, DurationAndStepDoTheWorkTheyClaim) {
+  expectError(kMinimal + "duration: 1e308\n", 8, "duration", "must be in (0, 3600], got 1e308");
+  expectError(kMinimal + "duration: 1e16\n", 8, "duration", "must be in (0, 3600], got 1e16");
+  expectError(kMinimal + "duration: 1e9\n", 8, "duration", "must be in (0, 3600], got 1e9");
+  expectError(kMinimal + "controller: {dt: 1e-300}\n", 8, "controller.dt",
+              "must be in [1e-05, 0.1], got 1e-300");
+  expectError(kMinimal + "duration: 0.0004\n", 8, "duration", "less than one step");
+  expectError(kMinimal + "duration: 3600\ncontroller: {dt: 1e-5}\n", 8, "duration",
+              "more than 10000000 (kMaxSteps)");
+  // the step's own default duration against a dt given: blames controller
+  expectError(kMinimal + "controller: {dt: 0.0001}\nduration: 2000\n", 9, "duration",
+              "more than 10000000");
+  auto n = runSteps(5.0, 1e-3, "duration", "controller.dt");
+  ASSERT_TRUE(n);
+  EXPECT_EQ(*n, 5000);
+  EXPECT_TRUE(contains(runSteps(1e-300, 1e-3, "--duration", "controller.dt").error().message,
+                       "--duration = 1e-300 s at controller.dt = 0.001 s: less than one step"));
+  EXPECT_FALSE(runSteps(1e16, 1e-3, "d", "dt"));  // beyond an int64's range: refused, not wrapped
+  EXPECT_FALSE(runSteps(std::nan(""), 1e-3, "d", "dt"));
+  EXPECT_FALSE(runSteps(1.0, 0.0, "d", "dt"));
+}
+
+TEST(SceneHostile, GainsAndDampingInRange) {
+  std::string yaml = kMinimal;
+  yaml.replace(yaml.find("linear: 40,"), 10, "linear: 1e300");
+  expectError(yaml, 7, "control_points[0].damping.linear", "must be in (0, 1e+09], got 1e300");
+  // a spring faster than the step diverges (K = 1e6 N/m on B_c = 40 N·s/m: 40 us < 1 ms)
+  yaml = kMinimal;
+  yaml.replace(yaml.find("linear: 400"), 11, "linear: 1e6");
+  expectError(yaml, 6, "control_points[0].stiffness", "shorter than one step");
+  expectError(kMinimal + "dynamics: {revolute: 1e-300}\n", 8, "dynamics.revolute",
+              "must be in [1e-06, 1e+09], got 1e-300");
+  expectError(kMinimal + "dynamics: {joints: {l_shoulder: [1e300, 0, 0, 0, 1, 0, 0, 0, 1]}}\n", 8,
+              "dynamics.joints.l_shoulder[0]", "must be in [-1e+09, 1e+09]");
+  expectError(kMinimal + "controller: {lcp: {max_iterations: 2000000000}}\n", 8,
+              "controller.lcp.max_iterations", "must be in [1, 100000]");
+  expectError("model: {file: humanoid.urdf, scale: 1e9}\ncontrol_points: []\n", 1, "model.scale",
+              "must be in [0.001, 1000], got 1e9");
+}
+
+TEST(SceneHostile, TargetsTheControllerCanFollow) {
+  expectError(kMinimal + "    target: {sine: {amplitude: [0.01, 0, 0], frequency_hz: 1e308}}\n", 8,
+              "control_points[0].target.sine.frequency_hz",
+              "must be <= 500 Hz, half the step rate 1/controller.dt (dt = 0.001 s), got 1e308");
+  expectError(kMinimal + "    target: {pose: {position: [1e308, 0, 0]}}\n", 8,
+              "control_points[0].target.pose.position[0]", "must be in [-1000, 1000] m, got 1e308");
+  expectError(kMinimal +
+                  "    target: {sine: {amplitude: [0, 0, 0], frequency_hz: 1, offset: [0, "
+                  "-2e3, 0]}}\n",
+              8, "control_points[0].target.sine.offset[1]", "must be in [-1000, 1000] m");
+}
+
+TEST(SceneHostile, FilesThatAreNotSceneFiles) {
+  for (const char* path : {"/dev/zero", "/dev/null", "/"}) {
+    const Expected<Scene> s = loadSceneFile(path);
+    ASSERT_FALSE(s) << path;
+    EXPECT_TRUE(contains(s.error().message, std::string("'") + path + "'")) << s.error().message;
+    EXPECT_TRUE(contains(s.error().message, "not a regular file")) << s.error().message;
+  }
 }
 
 }  // namespace

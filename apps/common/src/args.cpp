@@ -32,22 +32,38 @@ Arg ArgReader::next() {
   return a;
 }
 
+Expected<void> ArgReader::takeOnce(const Arg& arg) {
+  for (const std::string& t : taken_) {
+    if (t == arg.name) {
+      // the last one winning silently would hide a typo or a script's stale default
+      return fail(usageError("option " + arg.name + " is given twice: give it once"));
+    }
+  }
+  taken_.push_back(arg.name);
+  return {};
+}
+
 Expected<std::string> ArgReader::value(const Arg& arg) {
+  if (auto once = takeOnce(arg); !once) return fail(once.error());
+  const auto empty = [&] {
+    return fail(usageError("option " + arg.name + " needs a value (it is empty)"));
+  };
   if (arg.inline_value) {
-    if (arg.inline_value->empty()) return fail(usageError("option " + arg.name + " needs a value"));
+    if (arg.inline_value->empty()) return empty();
     return *arg.inline_value;
   }
   if (done() || (args_[pos_].size() > 2 && args_[pos_].starts_with("--"))) {
     return fail(usageError("option " + arg.name + " needs a value"));
   }
+  if (args_[pos_].empty()) return empty();
   return args_[pos_++];
 }
 
-Expected<void> ArgReader::flag(const Arg& arg) const {
+Expected<void> ArgReader::flag(const Arg& arg) {
   if (arg.inline_value) {
     return fail(usageError("option " + arg.name + " takes no value (got '" + arg.text + "')"));
   }
-  return {};
+  return takeOnce(arg);
 }
 
 Expected<std::int64_t> parseInteger(std::string_view option, std::string_view text, std::int64_t lo,

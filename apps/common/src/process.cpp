@@ -11,6 +11,8 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <system_error>
 
 extern char** environ;
 
@@ -119,6 +121,13 @@ Expected<ProcessResult> runProcess(const std::vector<std::string>& argv,
     }
   }
 
+  if (!options.working_directory.empty()) {
+    // after the opens: their relative paths are the caller's
+    if (posix_spawn_file_actions_addchdir_np(&s.actions, options.working_directory.c_str()) != 0) {
+      return fail(StatusCode::kInternal, "posix_spawn_file_actions_addchdir_np failed");
+    }
+  }
+
   short flags = POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF;
   sigset_t mask;
   sigemptyset(&mask);
@@ -155,6 +164,19 @@ Expected<ProcessResult> runProcess(const std::vector<std::string>& argv,
     const std::optional<std::string> found = searchPath(prog, child_path);
     if (!found) return fail(StatusCode::kUnavailable, "'" + prog + "' was not found in PATH");
     resolved = *found;
+  } else if (!options.working_directory.empty()) {
+    // a relative PATH entry (or "./prog") would be looked up in the child's directory
+    const char* path_env = std::getenv("PATH");
+    const std::optional<std::string> found =
+        searchPath(prog, path_env != nullptr ? path_env : kDefaultPath);
+    if (!found) return fail(StatusCode::kUnavailable, "'" + prog + "' was not found in PATH");
+    resolved = *found;
+  }
+  if (!options.working_directory.empty() && !resolved.starts_with("/")) {
+    std::error_code ec;
+    const std::filesystem::path abs = std::filesystem::absolute(resolved, ec);
+    if (ec) return fail(StatusCode::kIoError, "cannot resolve '" + prog + "': " + ec.message());
+    resolved = abs.string();
   }
   pid_t pid = -1;
   const int rc = posix_spawnp(&pid, resolved.c_str(), &s.actions, &s.attr, args.data(), env);

@@ -41,6 +41,7 @@
 ///   "arm.urdf:12: <joint name="elbow">: <axis xyz="0 0 0">: the axis has zero length"
 /// and no Model is returned.
 
+#include <cstddef>
 #include <string>
 
 #include "hc/rt/expected.hpp"
@@ -48,18 +49,34 @@
 
 namespace hc::sim {
 
+// What a URDF file may hold, checked on the values as written (before scaling) so
+// that everything derived from them (scaled lengths, masses × s³, inertias × s⁵,
+// efforts × s⁴, forward kinematics over every body) stays finite. A value beyond
+// is an error naming the element, the attribute and the line.
+inline constexpr double kUrdfMinScale = 1e-3;    ///< UrdfOptions::scale, at least
+inline constexpr double kUrdfMaxScale = 1e3;     ///< ... and at most
+inline constexpr double kUrdfMaxLengthM = 1e4;   ///< |origin xyz|, sizes, radii, lengths [m]
+inline constexpr double kUrdfMaxMassKg = 1e6;    ///< <mass value> [kg]
+inline constexpr double kUrdfMaxInertia = 1e6;   ///< |<inertia> entries| [kg·m²]
+inline constexpr double kUrdfMaxLimit = 1e9;     ///< |lower|, |upper| [rad, m], velocity, effort
+inline constexpr double kUrdfMaxAngleRad = 1e6;  ///< |rpy| [rad]
+/// The most a URDF file may hold: 16 MiB (regular files only; see loadUrdfFile).
+inline constexpr std::size_t kUrdfMaxFileBytes = std::size_t{16} << 20;
+
 struct UrdfOptions {
   /// Puts a free (SE(3)) joint named "root_joint" between the world and the root link
   /// (else the root link is fixed to the world at the origin).
   bool free_floating_root = false;
-  /// Geometric scale s > 0, time unscaled: lengths (origins, centres of mass,
-  /// collision sizes, prismatic limits) x s, masses x s³, inertias x s⁵, revolute
-  /// angle limits unchanged, prismatic velocity limits x s (revolute: unchanged),
-  /// efforts: torques x s⁴ (mass · g · length), forces x s³ (mass · g).
+  /// Geometric scale s in [kUrdfMinScale, kUrdfMaxScale], time unscaled: lengths (origins, centres
+  /// of mass, collision sizes, prismatic limits) x s, masses x s³, inertias x s⁵, revolute angle
+  /// limits unchanged, prismatic velocity limits x s (revolute: unchanged), efforts: torques x s⁴
+  /// (mass · g · length), forces x s³ (mass · g).
   double scale = 1.0;
 };
 
-/// Loads the URDF file at `path`. Setup only.
+/// Loads the URDF file at `path`: a regular file (not a directory, FIFO or device:
+/// checked before it is opened, and on the opened file, which is opened
+/// non-blocking) of at most kUrdfMaxFileBytes. Setup only.
 Expected<Model> loadUrdfFile(const std::string& path, const UrdfOptions& options = {});
 
 /// Loads URDF text; `source_name` stands for the file in error messages. Setup only.

@@ -3,7 +3,8 @@
 /// ("--name value", "--name=value", flags, positionals) and strict parsing of
 /// option values. Every error is an hc::Error with StatusCode::kInvalidArgument
 /// whose message names the option; the programs exit with kExitUsage on them.
-/// Setup only (allocates).
+/// An option given twice and an empty value are errors of the reader itself, so
+/// every program refuses them alike. Setup only (allocates).
 
 #include <cstdint>
 #include <optional>
@@ -37,14 +38,19 @@ class ArgReader {
   /// The next token; call only while !done().
   Arg next();
   /// The value of option `arg`: its inline value, else the next argument. Fails if
-  /// there is none, or if the next argument is itself an option ("--x").
+  /// there is none, if it is empty ("--x=", "--x ''"), if the next argument is
+  /// itself an option ("--x"), or if option `arg` was already taken (given twice).
   Expected<std::string> value(const Arg& arg);
-  /// Fails if flag `arg` was given an inline value ("--flag=x").
-  Expected<void> flag(const Arg& arg) const;
+  /// Fails if flag `arg` was given an inline value ("--flag=x"), or given twice.
+  Expected<void> flag(const Arg& arg);
 
  private:
+  /// Records `arg` as taken; fails if it was taken before.
+  Expected<void> takeOnce(const Arg& arg);
+
   std::vector<std::string> args_;
   std::size_t pos_ = 0;
+  std::vector<std::string> taken_;  ///< the options taken so far (their names)
 };
 
 /// An error of kind kInvalidArgument (bad command line).

@@ -19,6 +19,10 @@ struct ProcessOptions {
   bool reset_scheduling = true;
   /// The child's whole environment ("NAME=value"); unset: ours.
   std::optional<std::vector<std::string>> environment;
+  /// The child starts in this directory; empty: ours. stdout_path and stderr_path
+  /// are opened before the change (relative to ours), and argv[0] is looked up
+  /// before it too.
+  std::string working_directory;
 };
 
 /// How a child process ended.
