@@ -1,0 +1,250 @@
+// The controller's cycle allocates nothing on any branch: the integrators, every
+// internal projection and safeguard, a user gradient, and each fault path
+// (refused targets of every kind, a failed solve, a non-finite q, the LCP
+// fallback and its failure). Each case checks that its branch was taken in the
+// guarded cycles, so the test fails if the branch silently stops being exercised.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+
+#include "alloc_guard.hpp"
+#include "hc/control/controller.hpp"
+#include "hc/sim/models.hpp"
+
+namespace hc::control {
+namespace {
+
+using sim::ConfigVector;
+using sim::Model;
+using sim::TangentVector;
+
+const Model& humanoid() {
+  static const Model m = sim::loadHumanoid().value();
+  return m;
+}
+
+constexpr int kWarmUp = 20;
+constexpr int kCycles = 1000;
+
+// `cycle(k)` kWarmUp times, then kCycles times under the guard: no allocation, no free.
+template <class Cycle>
+void expectNoHeapInTheCycle(const char* what, Cycle&& cycle) {
+  for (int k = 0; k < kWarmUp; ++k) cycle(k);
+  std::uint64_t allocations = 0, frees = 0;
+  {
+    ::hc::test::AllocGuard guard;
+    for (int k = kWarmUp; k < kWarmUp + kCycles; ++k) cycle(k);
+    allocations = guard.allocations();
+    frees = guard.frees();
+  }
+  EXPECT_EQ(allocations, 0u) << what;
+  EXPECT_EQ(frees, 0u) << what;
+}
+
+struct Rig {
+  sim::DynamicsModel dyn;
+  ControllerModel cm;
+  std::unique_ptr<ControllerData> cd;
+  ConfigVector q;
+  std::array<Target, kMaxControlPoints> start{};
+};
+
+// Hands, feet, head, pelvis on the humanoid with gravity, targets at the frames;
+// elbows and knees at their limits (limit rows active).
+Rig makeRig(ControllerConfig c) {
+  const Model& m = humanoid();
+  sim::DynamicsConfig dc;
+  dc.gravity = true;
+  auto dyn = sim::DynamicsModel::create(m, dc).value();
+  for (const char* f : {"l_hand", "r_hand", "l_foot", "r_foot", "head", "pelvis"}) {
+    c.points.push_back(ControlPointConfig::diagonal(f, f, 400.0, 20.0, 40.0, 2.0));
+  }
+  auto cm = ControllerModel::create(m, c);
+  EXPECT_TRUE(cm) << cm.error().message;
+  auto cd = std::make_unique<ControllerData>(m, dyn, *cm);
+  Rig r{std::move(dyn), std::move(*cm), std::move(cd), m.neutral(), {}};
+  sim::forwardKinematics(m, r.cd->kin, r.q);
+  for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
+    r.start[i].pose = sim::framePlacement(m, r.cd->kin, r.cm.frame(i));
+    EXPECT_TRUE(setTarget(r.cm, *r.cd, i, r.start[i], 0).isOk());
+  }
+  return r;
+}
+
+// The right hand moves up and down by 10 cm, its target fed every cycle.
+Status stepWithMovingHand(Rig& r, int k) {
+  Target t = r.start[1];
+  t.pose.p.z() += 0.1 * std::sin(2e-3 * k);
+  t.twist[2] = 0.2e-3 * std::cos(2e-3 * k);
+  (void)setTarget(r.cm, *r.cd, 1, t, k);
+  return controllerStep(humanoid(), r.dyn, r.cm, *r.cd, r.q, 1'000'000LL * k);
+}
+
+TEST(ControllerCycleAlloc, Rkmk2) {
+  ControllerConfig c;
+  c.integrator = sim::IntegratorKind::kRkmk2;
+  Rig r = makeRig(c);
+  const std::uint64_t steps = r.cd->steps;
+  expectNoHeapInTheCycle("rkmk2", [&](int k) { EXPECT_TRUE(stepWithMovingHand(r, k).isOk()); });
+  EXPECT_EQ(r.cd->steps, steps + kWarmUp + kCycles);
+  EXPECT_GT(r.cd->rows.rows, 0);
+}
+
+TEST(ControllerCycleAlloc, SinglePortProjection) {
+  ControllerConfig c;
+  c.internal.enabled = true;
+  c.internal.rest_stiffness = 5.0;
+  c.internal.rest_posture = {{"r_elbow", {0.8}}, {"l_elbow", {0.6}}};
+  c.internal.projection = InternalProjection::kPorts;
+  c.internal.project_on = {"r_hand"};
+  Rig r = makeRig(c);
+  expectNoHeapInTheCycle("kPorts, one point",
+                         [&](int k) { EXPECT_TRUE(stepWithMovingHand(r, k).isOk()); });
+  EXPECT_GT(r.cd->internal.torque.norm(), 0.0);  // the projected task acted
+  EXPECT_GT(r.cd->internal.projection_residual, 0.0);
+}
+
+// A user potential on the elbow (not self-projective for the hand ports: the
+// safeguard drops it every step) and one on the neck (self-projective for the
+// hand and foot ports, whose chains do not hold the neck: it acts).
+struct OnCoordinate {
+  int coordinate;
+};
+void userGradient(const Model&, const ConfigVector&, TangentVector& g, void* user) {
+  g[static_cast<const OnCoordinate*>(user)->coordinate] += 2.0;
+}
+
+TEST(ControllerCycleAlloc, SelfProjectiveSafeguardAndUserGradient) {
+  const Model& m = humanoid();
+  for (const char* joint : {"r_elbow", "neck"}) {
+    OnCoordinate on{m.idx_v[*m.findJoint(joint)]};
+    ControllerConfig c;
+    c.internal.enabled = true;
+    c.internal.gradient = &userGradient;
+    c.internal.user = &on;
+    c.internal.projection = InternalProjection::kPorts;
+    c.internal.project_on = {"l_hand", "r_hand", "l_foot", "r_foot"};
+    c.internal.safeguard = InternalSafeguard::kSelfProjectiveOnly;
+    Rig r = makeRig(c);
+    const std::uint64_t dropped = r.cd->internal.dropped_steps;
+    expectNoHeapInTheCycle(joint, [&](int k) { EXPECT_TRUE(stepWithMovingHand(r, k).isOk()); });
+    if (std::string(joint) == "r_elbow") {
+      EXPECT_EQ(r.cd->internal.dropped_steps, dropped + kWarmUp + kCycles) << joint;
+    } else {
+      EXPECT_EQ(r.cd->internal.dropped_steps, dropped) << joint;
+      EXPECT_GT(r.cd->internal.torque.norm(), 1.0) << joint;
+    }
+  }
+}
+
+TEST(ControllerCycleAlloc, UserGradientWithTheTank) {
+  const Model& m = humanoid();
+  OnCoordinate on{m.idx_v[*m.findJoint("l_knee")]};
+  ControllerConfig c;
+  c.integrator = sim::IntegratorKind::kRkmk4;
+  c.internal.enabled = true;
+  c.internal.rest_stiffness = 2.0;
+  c.internal.gradient = &userGradient;
+  c.internal.user = &on;
+  c.internal.projection = InternalProjection::kNone;
+  c.internal.safeguard = InternalSafeguard::kTank;
+  c.internal.tank.fill_fraction = 0.5;
+  Rig r = makeRig(c);
+  expectNoHeapInTheCycle("user gradient, tank",
+                         [&](int k) { EXPECT_TRUE(stepWithMovingHand(r, k).isOk()); });
+  EXPECT_NE(r.cd->internal.gradient[on.coordinate], 0.0);
+  EXPECT_GT(r.cd->internal.tank.spent_j + r.cd->internal.tank.filled_j, 0.0);
+}
+
+// Every kind of refused target, every cycle, between good steps.
+TEST(ControllerCycleAlloc, RefusedTargetsOfEveryKind) {
+  Rig r = makeRig({});
+  ControllerData& cd = *r.cd;
+  const std::uint64_t refused = cd.refused_targets;
+  expectNoHeapInTheCycle("refused targets", [&](int k) {
+    Target t = r.start[0];
+    t.pose.p.x() = std::nan("");
+    (void)setTarget(r.cm, cd, 0, t, k);
+    t = r.start[0];
+    t.pose.R.setZero();
+    (void)setTarget(r.cm, cd, 0, t, k);
+    t = r.start[0];
+    t.pose.R *= 2.0;
+    (void)setTarget(r.cm, cd, 0, t, k);
+    t = r.start[0];
+    t.twist[1] = 1e300;
+    (void)setTarget(r.cm, cd, 0, t, k);
+    t = r.start[0];
+    t.pose.p.y() += 1.0;
+    (void)setTarget(r.cm, cd, 0, t, k);
+    // a first target 100 m away, refused at the step
+    clearTarget(cd, 4);
+    t = r.start[4];
+    t.pose.p.x() += 100.0;
+    (void)setTarget(r.cm, cd, 4, t, k);
+    EXPECT_TRUE(stepWithMovingHand(r, k).isOk());
+    (void)setTarget(r.cm, cd, 4, r.start[4], k);  // the head gets its target back
+  });
+  EXPECT_EQ(cd.refused_targets, refused + 6u * (kWarmUp + kCycles));
+  for (ControllerFault f : {kFaultNonFiniteTarget, kFaultTargetNotRotation, kFaultTargetTwist,
+                            kFaultTargetJump, kFaultFirstTargetFar}) {
+    EXPECT_GE(cd.faults.count(f), static_cast<std::uint64_t>(kWarmUp + kCycles))
+        << controllerFaultName(f);
+  }
+}
+
+// A failed solve, a non-finite q and computeVelocity's failure, every cycle,
+// between good steps.
+TEST(ControllerCycleAlloc, FailedSteps) {
+  Rig r = makeRig({});
+  ControllerData& cd = *r.cd;
+  const Model& m = humanoid();
+  // a good step first: the first targets are checked at the q it is given
+  ASSERT_TRUE(stepWithMovingHand(r, 0).isOk());
+  ConfigVector far(m.nq), nan(m.nq);
+  expectNoHeapInTheCycle("failed steps", [&](int k) {
+    far = r.q;
+    far[0] = 1e306;  // K e overflows: the solve fails
+    EXPECT_FALSE(controllerStep(m, r.dyn, r.cm, cd, far, k).isOk());
+    EXPECT_FALSE(computeVelocity(m, r.dyn, r.cm, cd, far, k).isOk());
+    nan = r.q;
+    nan[10] = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_FALSE(controllerStep(m, r.dyn, r.cm, cd, nan, k).isOk());
+    EXPECT_TRUE(stepWithMovingHand(r, k).isOk());
+  });
+  EXPECT_EQ(cd.faults.count(kFaultSolve), 2u * (kWarmUp + kCycles));
+  EXPECT_EQ(cd.faults.count(kFaultNonFiniteState), 1u * (kWarmUp + kCycles));
+}
+
+// One PGS sweep: most steps fall back to Lemke; with one Lemke pivot too, most fail.
+TEST(ControllerCycleAlloc, LcpFallbackAndFailure) {
+  for (int pivots : {contact::kAutoPivots, 1}) {
+    ControllerConfig c;
+    c.lcp.max_iterations = 1;
+    c.lcp.max_pivots = pivots;
+    Rig r = makeRig(c);
+    ControllerData& cd = *r.cd;
+    // pull both hands up: the elbows press on their limits
+    for (std::size_t i = 0; i < 2; ++i) r.start[i].pose.p.z() += 0.1;
+    std::uint64_t fallbacks = 0, failures = 0;
+    expectNoHeapInTheCycle(pivots == 1 ? "lcp failure" : "lcp fallback", [&](int k) {
+      if (k == kWarmUp) {
+        fallbacks = cd.lcp_fallbacks;
+        failures = cd.lcp_failures;
+      }
+      (void)setTarget(r.cm, cd, 0, r.start[0], k);
+      (void)stepWithMovingHand(r, k);
+    });
+    if (pivots == 1) {
+      EXPECT_GT(cd.lcp_failures, failures + 100) << "the failure branch was not taken";
+    } else {
+      EXPECT_GT(cd.lcp_fallbacks, fallbacks + 100) << "the fallback branch was not taken";
+      EXPECT_EQ(cd.lcp_failures, 0u);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace hc::control
