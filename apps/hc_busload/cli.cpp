@@ -80,7 +80,7 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
         if (!v) return fail(v.error());
         c.drives = static_cast<std::size_t>(*v);
       } else if (a.name == "--rate-hz") {
-        auto v = realInRange(a, *text, 0.0, true, hal::kMaxCycleRateHz);
+        auto v = realInRange(a, *text, hal::kMinCycleRateHz, false, hal::kMaxCycleRateHz);
         if (!v) return fail(v.error());
         c.rate_hz = *v;
       } else if (a.name == "--bitrate") {
@@ -97,8 +97,14 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
         if (!v) return fail(v.error());
         first_node = *v;
       } else if (a.name == "--heartbeat-ms") {
-        auto v = realInRange(a, *text, 0.0, false, 3'600'000.0);
+        auto v = realInRange(a, *text, 0.0, false, hal::kMaxHeartbeatPeriodS * 1000.0);
         if (!v) return fail(v.error());
+        if (*v != 0.0 && *v < hal::kMinHeartbeatPeriodS * 1000.0) {
+          return fail(app::usageError(app::strPrintf(
+              "option --heartbeat-ms: %s is neither 0 (no heartbeats) nor in [%g, %g]",
+              text->c_str(), hal::kMinHeartbeatPeriodS * 1000.0,
+              hal::kMaxHeartbeatPeriodS * 1000.0)));
+        }
         c.heartbeat_period_s = *v / 1000.0;
       } else {  // --max-load
         auto v = realInRange(a, *text, 0.0, true, 100.0);
@@ -146,7 +152,7 @@ std::string usageText() {
       "\n"
       "options:\n"
       "  --drives N          drives, 1..%zu (default 4)\n"
-      "  --rate-hz R         cycle rate [Hz] (default 1000)\n"
+      "  --rate-hz R         cycle rate [Hz], 1..100000 (default 1000)\n"
       "  --bitrate B         nominal bit rate [bit/s], up to 1000000 (default 1000000)\n"
       "  --fd                CAN FD frames\n"
       "  --data-bitrate D    FD data-phase bit rate [bit/s], B..%u; above B the\n"
@@ -155,7 +161,8 @@ std::string usageText() {
       "  --packed-torque     the target torques of up to 4 drives (FD: all) in one\n"
       "                      RPDO; the controlword is then sent only when it changes\n"
       "  --first-node ID     node id of the first drive (default 1; then 2, 3, ...)\n"
-      "  --heartbeat-ms P    heartbeat period of every drive [ms] (default 100; 0: none)\n"
+      "  --heartbeat-ms P    heartbeat period of every drive [ms], 1..65535 (default\n"
+      "                      100; 0: none)\n"
       "  --max-load PCT      refused above this worst-case load [%%] (default 70)\n"
       "  --json              JSON on stdout: {\"frames\": [{\"id\", \"bytes\", \"fd\", \"brs\",\n"
       "                      \"mapping\", \"bits\", ...}], \"bits_per_cycle\": {\"nominal\",\n"

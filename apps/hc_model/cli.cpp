@@ -5,6 +5,8 @@
 #include <string_view>
 
 #include "hc/app/args.hpp"
+#include "hc/app/text.hpp"
+#include "hc/sim/urdf.hpp"
 
 namespace hc::inspect {
 
@@ -67,8 +69,11 @@ Expected<Command> parseSubcommand(CommandKind kind, const std::vector<std::strin
       if (!text) return fail(text.error());
       auto s = parseReal(a.name, *text);
       if (!s) return fail(s.error());
-      if (!(*s > 0.0)) {
-        return fail(app::usageError("option --scale: " + *text + " is not > 0"));
+      // checked here, on the value given: 1e-300 makes every mass 0, 1e9 every inertia inf
+      if (!(*s >= sim::kUrdfMinScale && *s <= sim::kUrdfMaxScale)) {
+        return fail(
+            app::usageError(app::strPrintf("option --scale: %s is not in [%g, %g]", text->c_str(),
+                                           sim::kUrdfMinScale, sim::kUrdfMaxScale)));
       }
       cmd.load.scale = *s;
     } else if (fk && a.name == "--q") {
@@ -152,7 +157,7 @@ namespace {
 constexpr const char* kLoadOptionsText =
     "  --free-floating        a free (SE(3)) joint 'root_joint' between the world and\n"
     "                         the root link (default: the root link is fixed)\n"
-    "  --scale S              geometric scale S > 0 of the model (default 1)\n";
+    "  --scale S              geometric scale of the model, 0.001 .. 1000 (default 1)\n";
 constexpr const char* kExitCodesText =
     "\n"
     "exit code: 0 = done, 1 = the file could not be loaded, 2 = bad command line\n"

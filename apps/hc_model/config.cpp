@@ -119,16 +119,45 @@ Expected<std::vector<double>> numbers(const std::string& where, const Json& v) {
   return out;
 }
 
-// A unit quaternion from 4 numbers [x, y, z, w] or a rotation vector of 3.
+// A unit quaternion from 4 numbers [x, y, z, w] or a rotation vector of 3, the
+// ranges checked on what was given: a rotation vector whose norm does not fit a
+// double's square would turn into NaN, and a quaternion of a denormal norm into
+// whatever its rounding says (a 180° flip for [0, 0, 0, 1e-320]).
 Expected<sim::Quat> rotation(const std::string& where, const double* c, std::size_t n) {
-  if (n == 3) return sim::expQuat(sim::Vec3(c[0], c[1], c[2]));
+  if (n == 3) {
+    const sim::Vec3 w(c[0], c[1], c[2]);
+    const double angle = w.stableNorm();
+    if (!(angle <= kMaxRotationVectorRad)) {
+      return fail(qError(where + app::strPrintf(": the rotation vector [%g, %g, %g] has norm %g "
+                                                "rad, beyond %g rad",
+                                                c[0], c[1], c[2], angle, kMaxRotationVectorRad)));
+    }
+    return sim::expQuat(w);
+  }
   sim::Quat r(c[3], c[0], c[1], c[2]);          // Eigen: (w, x, y, z)
   const double norm = r.coeffs().stableNorm();  // no overflow for huge finite values
   if (!(norm > 0.0)) {
     return fail(qError(where + ": the quaternion [x, y, z, w] is zero (it has no rotation)"));
   }
+  if (!(norm >= kMinQuaternionNorm)) {
+    return fail(qError(where + app::strPrintf(": the quaternion [%g, %g, %g, %g] has norm %g, "
+                                              "below %g (the smallest normal double): too "
+                                              "small to give a direction",
+                                              c[0], c[1], c[2], c[3], norm, kMinQuaternionNorm)));
+  }
   r.coeffs() /= norm;
   return r;
+}
+
+// |v| <= kMaxJointValue for each of `n` values (revolute, prismatic, free xyz).
+Expected<void> inRange(const std::string& where, const double* v, std::size_t n, const char* unit) {
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!(std::abs(v[k]) <= kMaxJointValue)) {
+      return fail(qError(
+          where + app::strPrintf(": %g %s is beyond ±%g %s", v[k], unit, kMaxJointValue, unit)));
+    }
+  }
+  return {};
 }
 
 }  // namespace
@@ -187,6 +216,9 @@ Expected<Configuration> parseConfiguration(const sim::Model& model, std::string_
       case sim::JointType::kRevolute:
       case sim::JointType::kPrismatic: {
         const double x = c->front();
+        if (auto r = inRange(where, &x, 1, type == sim::JointType::kRevolute ? "rad" : "m"); !r) {
+          return fail(r.error());
+        }
         out.q[iq] = x;
         const sim::JointLimits& lim = model.limits[*j];
         if (lim.has_position && (x < lim.lower || x > lim.upper)) {
@@ -210,6 +242,7 @@ Expected<Configuration> parseConfiguration(const sim::Model& model, std::string_
         break;
       }
       case sim::JointType::kFree: {
+        if (auto r = inRange(where, c->data(), 3, "m"); !r) return fail(r.error());
         out.q.segment<3>(iq) = sim::Vec3((*c)[0], (*c)[1], (*c)[2]);
         auto r = rotation(where, c->data() + 3, c->size() - 3);
         if (!r) return fail(r.error());

@@ -71,6 +71,15 @@ int run(const std::vector<std::string>& args) {
     std::fprintf(stderr, "hc-model: note: %s\n", note.c_str());
 
   const auto kin = hc::inspect::computeFrames(*model, config.q, *frames);
+  // the inputs are range-checked so that this cannot happen; if it does, say so
+  // rather than print null (JSON has no NaN) or a pose that is not the answer
+  for (const hc::inspect::FrameKinematics& f : kin) {
+    if (!f.placement.p.allFinite() || !f.placement.R.allFinite() || !f.J.allFinite()) {
+      std::fprintf(stderr, "hc-model: error: fk: frame '%s' is not finite at this configuration\n",
+                   model->frames[f.frame].name.c_str());
+      return hc::app::kExitFailure;
+    }
+  }
   const std::string out = cmd->json
                               ? hc::inspect::jsonText(hc::inspect::fkJson(*model, config.q, kin))
                               : hc::inspect::fkText(*model, config.q, kin);

@@ -115,10 +115,10 @@ Expected<void> validateBusConfig(const BusConfig& c) {
     return fail(StatusCode::kInvalidArgument, "node ids " + std::to_string(c.first_node_id) + ".." +
                                                   std::to_string(last) + " are not all in 1..127");
   }
-  if (!(c.rate_hz > 0.0) || !(c.rate_hz <= kMaxCycleRateHz)) {
-    return fail(StatusCode::kInvalidArgument, "cycle rate " + format("%g", c.rate_hz) +
-                                                  " Hz is not in (0, " +
-                                                  format("%g", kMaxCycleRateHz) + "] Hz");
+  if (!(c.rate_hz >= kMinCycleRateHz) || !(c.rate_hz <= kMaxCycleRateHz)) {
+    return fail(StatusCode::kInvalidArgument,
+                "cycle rate " + format("%g", c.rate_hz) + " Hz is not in [" +
+                    format("%g", kMinCycleRateHz) + ", " + format("%g", kMaxCycleRateHz) + "] Hz");
   }
   if (c.bitrate == 0 || c.bitrate > kMaxNominalBitrate) {
     return fail(StatusCode::kInvalidArgument,
@@ -142,10 +142,12 @@ Expected<void> validateBusConfig(const BusConfig& c) {
                                                   " (the nominal rate), " +
                                                   formatBitrate(kMaxDataBitrate) + "]");
   }
-  if (!(c.heartbeat_period_s >= 0.0) || !std::isfinite(c.heartbeat_period_s)) {
-    return fail(StatusCode::kInvalidArgument, "heartbeat period " +
-                                                  format("%g", c.heartbeat_period_s) +
-                                                  " s is not >= 0 (0: no heartbeats)");
+  if (c.heartbeat_period_s != 0.0 && !(c.heartbeat_period_s >= kMinHeartbeatPeriodS &&
+                                       c.heartbeat_period_s <= kMaxHeartbeatPeriodS)) {
+    return fail(StatusCode::kInvalidArgument,
+                "heartbeat period " + format("%g", c.heartbeat_period_s) + " s is not in [" +
+                    format("%g", kMinHeartbeatPeriodS) + ", " + format("%g", kMaxHeartbeatPeriodS) +
+                    "] s (0: no heartbeats; CiA 301 0x1017 is an UNSIGNED16 in ms)");
   }
   if (!(c.max_load > 0.0) || !(c.max_load <= 1.0)) {
     return fail(StatusCode::kInvalidArgument,
@@ -254,6 +256,10 @@ Expected<BusLoadReport> computeBusLoad(const BusConfig& c) {
   r.busy_us = {busy_s.nominal * 1e6, busy_s.worst * 1e6};
   r.bits_per_cycle = {busy_s.nominal * c.bitrate, busy_s.worst * c.bitrate};
   r.load = {busy_s.nominal / period_s, busy_s.worst / period_s};
+  if (!std::isfinite(r.load.worst) || !std::isfinite(r.busy_us.worst) ||
+      !std::isfinite(r.bits_per_cycle.worst)) {
+    return fail(StatusCode::kInternal, "the bus load of this configuration is not finite");
+  }
   r.fits = r.load.worst <= c.max_load;
   return r;
 }

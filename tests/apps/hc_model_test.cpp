@@ -160,8 +160,17 @@ TEST(HcModelArgs, ErrorsNameTheOptionAndTheProblem) {
       {{"info", "a.urdf", "--json=yes"}, {"--json", "takes no value"}},
       {{"info", "a.urdf", "--scale"}, {"--scale", "needs a value"}},
       {{"info", "a.urdf", "--scale", "big"}, {"--scale", "'big' is not a number"}},
-      {{"info", "a.urdf", "--scale", "0"}, {"--scale", "not > 0"}},
-      {{"info", "a.urdf", "--scale", "-1"}, {"--scale", "not > 0"}},
+      {{"info", "a.urdf", "--scale", "0"}, {"--scale", "not in [0.001, 1000]"}},
+      {{"info", "a.urdf", "--scale", "-1"}, {"--scale", "not in [0.001, 1000]"}},
+      // the range is checked on the value given: 1e-300 makes every mass 0, 1e9 the
+      // inertias (x s^5) infinite
+      {{"info", "a.urdf", "--scale", "1e-300"}, {"--scale", "1e-300 is not in [0.001, 1000]"}},
+      {{"info", "a.urdf", "--scale", "1e9"}, {"--scale", "1e9 is not in [0.001, 1000]"}},
+      // the argument reader: an option once, never empty
+      {{"info", "a.urdf", "--scale", "2", "--scale", "3"}, {"--scale is given twice"}},
+      {{"info", "a.urdf", "--json", "--json"}, {"--json is given twice"}},
+      {{"fk", "a.urdf", "--q", ""}, {"--q needs a value (it is empty)"}},
+      {{"fk", "a.urdf", "--frames="}, {"--frames needs a value"}},
       {{"info", "a.urdf", "--scale", "inf"}, {"--scale", "not a finite number"}},
       {{"info", "a.urdf", "--scale", "1.5x"}, {"--scale", "not a number"}},
       {{"fk", "a.urdf", "--q"}, {"fk", "--q", "needs a value"}},
@@ -291,6 +300,16 @@ TEST(HcModelConfig, ErrorsNameTheCulprit) {
       {R"({"ball": [0, 0, -1e999]})", {"joint 'ball'", "-1e999", "not a finite number"}},
       {R"({"root_joint": [1, 2, 3]})", {"joint 'root_joint' (free)", "an array of 7", "of 3"}},
       {R"({"root_joint": [1, 2, 3, 0, 0, 0, 0]})", {"joint 'root_joint'", "zero"}},
+      // ranges on the values given, before a rotation is derived from them: the
+      // squared norm of [1e155, 0, 0] is not finite (the pose came out NaN, printed as
+      // null); a norm of 1e-320 normalised to whatever its rounding says
+      {R"({"ball": [1e155, 0, 0]})",
+       {"joint 'ball'", "rotation vector [1e+155, 0, 0] has norm 1e+155 rad, beyond 1e+06 rad"}},
+      {R"({"ball": [0, 0, 0, 1e-320]})", {"joint 'ball'", "below 2.22507e-308", "direction"}},
+      {R"({"root_joint": [0, 0, 0, 0, 0, 0, 5e-324]})",
+       {"joint 'root_joint'", "below 2.22507e-308"}},
+      {R"({"root_joint": [1e308, 0, 0, 0, 0, 0]})", {"joint 'root_joint'", "beyond ±1e+06 m"}},
+      {R"({"slide": 1e300})", {"joint 'slide' (prismatic)", "1e+300 m is beyond ±1e+06 m"}},
       {R"({"slide": 0.1, "slide": 0.2})", {"joint 'slide' is given twice"}},
       {R"({"slide": 0.1)", {"malformed JSON", "line 1"}},
       {R"({slide: 0.1})", {"malformed JSON", "column 2"}},
@@ -698,6 +717,10 @@ TEST(HcModelCli, BadValuesAndNamesExitTwoNamingThem) {
       {{"fk", kPlanarArm, "--q", R"({"elbow": 1e400})"}, {"joint 'elbow'", "not a finite"}},
       {{"fk", kPlanarArm, "--bogus"}, {"unknown option --bogus"}},
       {{"info", kPlanarArm, "--scale", "0"}, {"--scale"}},
+      {{"info", kPlanarArm, "--scale", "1e-300"}, {"--scale", "1e-300"}},
+      {{"fk", kBallArm, "--q", R"({"ball": [1e155, 0, 0]})", "--json"},
+       {"joint 'ball'", "rotation vector"}},
+      {{"fk", kBallArm, "--q", R"({"ball": [0, 0, 1e-320, 1e-320]})"}, {"joint 'ball'", "norm"}},
   };
   for (const Case& c : cases) {
     const ModelRun b = runModel(c.args);
@@ -739,6 +762,15 @@ TEST(HcModelCli, FileProblemsExitOneNamingTheFile) {
   EXPECT_TRUE(contains(b.err, "bad.urdf:")) << b.err;
   EXPECT_TRUE(contains(b.err, "joint")) << b.err;
   EXPECT_TRUE(b.out.empty()) << b.out;
+
+  // not a regular file: refused before it is read (/dev/zero grew to the memory's
+  // limit, a FIFO blocked forever), naming it
+  for (const char* path : {"/dev/zero", "/"}) {
+    b = runModel({"info", path});
+    EXPECT_EQ(b.result.exit_code, 1) << path << ": " << b.err;
+    EXPECT_TRUE(contains(b.err, std::string(path) + ": cannot read the URDF file: it is a"))
+        << b.err;
+  }
 }
 
 TEST(HcModelCli, ShippedHumanoid) {

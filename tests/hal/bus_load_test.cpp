@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -562,6 +563,15 @@ TEST(CheckBusLoad, BadConfigurations) {
   bad(c, "cycle rate");
   c.rate_hz = std::nan("");
   bad(c, "cycle rate");
+  c.rate_hz = 1e-308;  // a cycle of 1e308 s: the heartbeats per cycle would be infinite
+  bad(c, "cycle rate 1e-308 Hz is not in [1, 100000] Hz");
+  c.rate_hz = 1.0;  // the slowest accepted: every figure finite
+  {
+    auto r = computeBusLoad(c);
+    ASSERT_TRUE(r) << r.error().message;
+    EXPECT_TRUE(std::isfinite(r->load.worst));
+    EXPECT_TRUE(std::isfinite(r->heartbeat_share));
+  }
   c = BusConfig{};
   c.max_load = 0.0;
   bad(c, "maximum load");
@@ -570,6 +580,14 @@ TEST(CheckBusLoad, BadConfigurations) {
   c = BusConfig{};
   c.heartbeat_period_s = -1.0;
   bad(c, "heartbeat period");
+  c.heartbeat_period_s = 1e-300;  // 1e297 heartbeats per cycle
+  bad(c, "heartbeat period 1e-300 s is not in [0.001, 65.535] s");
+  c.heartbeat_period_s = 100.0;  // beyond CiA 301's UNSIGNED16 ms
+  bad(c, "heartbeat period 100 s");
+  c.heartbeat_period_s = std::numeric_limits<double>::infinity();
+  bad(c, "heartbeat period");
+  c.heartbeat_period_s = 0.0;  // none
+  EXPECT_TRUE(validateBusConfig(c));
 }
 
 }  // namespace

@@ -76,6 +76,15 @@ TEST(HcBusloadCli, BadArgumentsNameTheOption) {
       {{"--first-node", "126"}, "--first-node"},
       {{"--first-node", "0"}, "--first-node"},
       {{"--heartbeat-ms", "-1"}, "--heartbeat-ms"},
+      // values whose figures would not be finite: refused as given, not after deriving
+      {{"--rate-hz", "1e-308"}, "option --rate-hz: 1e-308 is not in [1, 100000]"},
+      {{"--rate-hz", "0.5"}, "option --rate-hz: 0.5 is not in [1, 100000]"},
+      {{"--heartbeat-ms", "1e-300"}, "option --heartbeat-ms: 1e-300 is neither 0"},
+      {{"--heartbeat-ms", "70000"}, "--heartbeat-ms"},
+      // the argument reader: an option once, never empty
+      {{"--drives", "2", "--drives", "3"}, "option --drives is given twice"},
+      {{"--json", "--json"}, "option --json is given twice"},
+      {{"--rate-hz", ""}, "option --rate-hz needs a value (it is empty)"},
       {{"--max-load", "120"}, "--max-load"},
       {{"--json=yes"}, "--json"},
       {{"--frobnicate"}, "unknown option --frobnicate"},

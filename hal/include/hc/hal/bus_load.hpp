@@ -129,6 +129,13 @@ inline constexpr std::uint32_t kMaxDataBitrate = 8'000'000;
 inline constexpr double kDefaultMaxLoad = 0.70;
 inline constexpr double kDefaultHeartbeatPeriodS = 0.100;
 inline constexpr double kMaxCycleRateHz = 100'000.0;
+/// The slowest cycle the budget is computed for: the heartbeats (averaged per
+/// cycle) and the figures stay finite (1e-308 Hz would make a cycle 1e308 s long).
+inline constexpr double kMinCycleRateHz = 1.0;
+/// A heartbeat period is 0 (none) or in [1 ms, 65.535 s]: CiA 301's producer
+/// heartbeat time (0x1017) is an UNSIGNED16 in ms.
+inline constexpr double kMinHeartbeatPeriodS = 0.001;
+inline constexpr double kMaxHeartbeatPeriodS = 65.535;
 
 /// The properties of a frame that set its length.
 struct FrameFormat {
@@ -255,16 +262,18 @@ struct CycleFrame {
 
 /// What the budget is checked for.
 struct BusConfig {
-  std::size_t drives = 4;             ///< 1..kMaxDrives
-  std::uint8_t first_node_id = 1;     ///< node ids first_node_id .. first_node_id + drives - 1
-  double rate_hz = 1000.0;            ///< control cycle rate (one SYNC per cycle)
+  std::size_t drives = 4;          ///< 1..kMaxDrives
+  std::uint8_t first_node_id = 1;  ///< node ids first_node_id .. first_node_id + drives - 1
+  double rate_hz =
+      1000.0;  ///< control cycle rate [Hz] (one SYNC per cycle), [kMinCycleRateHz, kMaxCycleRateHz]
   std::uint32_t bitrate = 1'000'000;  ///< nominal (arbitration) bit rate [bit/s]
   bool fd = false;                    ///< CAN FD frames
   std::uint32_t data_bitrate = 0;     ///< FD data-phase rate [bit/s]; 0: the nominal rate (no BRS)
   bool one_tpdo = false;              ///< FD: all of a drive's TPDO objects in one 12-byte TPDO
   bool packed_torque = false;         ///< target torques of several drives in one RPDO
-  double heartbeat_period_s = kDefaultHeartbeatPeriodS;  ///< 0: no heartbeats
-  double max_load = kDefaultMaxLoad;                     ///< refused above (worst case), (0, 1]
+  double heartbeat_period_s =
+      kDefaultHeartbeatPeriodS;       ///< 0: no heartbeats; else [1 ms, 65.535 s]
+  double max_load = kDefaultMaxLoad;  ///< refused above (worst case), (0, 1]
 
   /// FD with a data phase faster than the nominal rate.
   bool brs() const noexcept { return fd && data_bitrate > bitrate; }
@@ -274,8 +283,9 @@ struct BusConfig {
   }
 };
 
-/// Checks the configuration: counts, node ids, rates and bit rates (nominal
-/// (0, 1 Mbit/s], data [nominal, 8 Mbit/s] and FD only), options. kInvalidArgument.
+/// Checks the configuration: counts, node ids, rates ([kMinCycleRateHz,
+/// kMaxCycleRateHz]) and bit rates (nominal (0, 1 Mbit/s], data [nominal, 8 Mbit/s]
+/// and FD only), the heartbeat period, options. kInvalidArgument.
 Expected<void> validateBusConfig(const BusConfig& c);
 
 /// The frames of one cycle, in bus order (SYNC, RPDOs, TPDOs), with their mappings.
@@ -312,7 +322,8 @@ struct BusLoadReport {
   bool fits = false;   ///< load.worst <= config.max_load
 };
 
-/// Computes the budget; fails (kInvalidArgument) only on a bad configuration.
+/// Computes the budget; fails (kInvalidArgument) only on a bad configuration (every
+/// figure of a valid one is finite; kInternal says if one is not).
 Expected<BusLoadReport> computeBusLoad(const BusConfig& c);
 
 /// A change of the configuration that fits, and how to say it.
