@@ -1,6 +1,7 @@
 // URDF loading: the shipped models, a hand-checked tiny URDF, the hc_spherical
 // extension, scaling, and one test per error class (file, line, element, no Model).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -759,7 +760,54 @@ TEST(UrdfFile, LoadsAFileAndNamesItInErrors) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(UrdfFile, OnlyRegularFilesOfBoundedSize) {
+  // /dev/zero grew the text to 8 GB before anything stopped it; a FIFO blocked the
+  // open forever: both are refused before they are read, naming the file
+  for (const char* path : {"/dev/zero", "/dev/null"}) {
+    const Expected<Model> r = loadUrdfFile(path);
+    ASSERT_FALSE(r.hasValue()) << path;
+    EXPECT_EQ(r.error().message,
+              std::string(path) + ": cannot read the URDF file: it is a character device");
+  }
+  const std::filesystem::path dir = scratchDir("fifo");
+  const std::string fifo = (dir / "model.urdf").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const Expected<Model> f = loadUrdfFile(fifo);  // returns: no writer is needed
+  ASSERT_FALSE(f.hasValue());
+  EXPECT_NE(f.error().message.find(fifo + ": cannot read the URDF file: it is a FIFO"),
+            std::string::npos)
+      << f.error().message;
+  // one byte more than the cap (a sparse file: no 16 MiB written)
+  const std::string big = (dir / "big.urdf").string();
+  std::filesystem::resize_file((writeFile(big, kTwoLinks), big), kUrdfMaxFileBytes + 1);
+  const Expected<Model> b = loadUrdfFile(big);
+  ASSERT_FALSE(b.hasValue());
+  EXPECT_NE(b.error().message.find(big + ": cannot read the URDF file: it has 16777217 bytes, "
+                                         "more than the 16 MiB"),
+            std::string::npos)
+      << b.error().message;
+  EXPECT_FALSE(loadUrdfFile("").hasValue());
+  std::filesystem::remove_all(dir);
+}
+
 TEST(UrdfFile, BadScale) {
+  // the range is checked on the scale given: 1e-300 made every mass 0, 1e9 the
+  // inertias (x s^5) infinite
+  for (const double s : {1e-300, 1e9, 0.0009, 1001.0}) {
+    UrdfOptions o;
+    o.scale = s;
+    const Expected<Model> r = loadUrdfString(kTwoLinks, "test.urdf", o);
+    ASSERT_FALSE(r.hasValue()) << s;
+    EXPECT_NE(r.error().message.find("must be in [0.001, 1000]"), std::string::npos)
+        << r.error().message;
+  }
+  for (const double s : {kUrdfMinScale, kUrdfMaxScale}) {
+    UrdfOptions o;
+    o.scale = s;
+    const Expected<Model> r = loadUrdfString(kTwoLinks, "test.urdf", o);
+    ASSERT_TRUE(r.hasValue()) << r.error().message;
+    EXPECT_GT(r->inertial[r->nbodies - 1].mass_kg, 0.0) << s;
+  }
   for (const double s : {0.0, -1.0, std::nan("")}) {
     UrdfOptions o;
     o.scale = s;
@@ -948,6 +996,39 @@ TEST(UrdfErrors, NonNumericOrNonFinite) {
   EXPECT_TRUE(
       loadUrdfString(oneJoint("revolute", "    <origin xyz=\"+1 -2.5e-1 .5\"/>\n" + kLimit), "t")
           .hasValue());
+}
+
+TEST(UrdfErrors, ValuesBeyondWhatStaysFinite) {
+  // checked as written, before scaling or forward kinematics derive sums and
+  // products of them (an origin of 1e308 gave a finite-looking but infinite pose)
+  expectError(oneJoint("revolute", "    <origin xyz=\"1e308 0 0\"/>\n" + kLimit), "<origin",
+              {"<joint name=\"j\">", "<origin> xyz=\"1e308 0 0\"", "beyond ±10000 m"});
+  expectError(oneJoint("revolute", "    <origin rpy=\"0 0 1e300\"/>\n" + kLimit), "<origin",
+              {"rpy", "beyond ±1000000 rad"});
+  expectError(oneJoint("revolute", "    <limit lower=\"-1e300\" upper=\"1\"/>\n"), "<limit",
+              {"<limit> lower", "beyond ±1e+09 rad"});
+  expectError(oneJoint("prismatic", "    <limit lower=\"-1\" upper=\"1\" effort=\"1e300\"/>\n"),
+              "<limit", {"effort", "beyond ±1e+09 N"});
+  expectError(oneJoint("revolute", kLimit,
+                       "<link name=\"b\">\n    <inertial>\n      <mass value=\"1e300\"/>\n"
+                       "      <inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" "
+                       "izz=\"1\"/>\n    </inertial>\n  </link>"),
+              "<mass", {"<mass> value", "beyond ±1000000 kg"});
+  expectError(oneJoint("revolute", kLimit,
+                       "<link name=\"b\">\n    <inertial>\n      <mass value=\"1\"/>\n"
+                       "      <inertia ixx=\"1e200\" ixy=\"0\" ixz=\"0\" iyy=\"1\" iyz=\"0\" "
+                       "izz=\"1\"/>\n    </inertial>\n  </link>"),
+              "<inertia ", {"<inertia> ixx", "beyond ±1000000 kg·m²"});
+  expectError(
+      oneJoint("revolute", kLimit,
+               "<link name=\"b\">\n    <collision>\n      <geometry>\n        "
+               "<sphere radius=\"1e300\"/>\n      </geometry>\n    </collision>\n  </link>"),
+      "<sphere", {"radius", "beyond ±10000 m"});
+  // an axis is a direction: huge or tiny, normalised without overflow
+  const Expected<Model> huge =
+      loadUrdfString(oneJoint("revolute", "    <axis xyz=\"0 0 1e200\"/>\n" + kLimit), "t");
+  ASSERT_TRUE(huge.hasValue()) << huge.error().message;
+  EXPECT_NEAR(huge->axis[*huge->findJoint("j")].z(), 1.0, kTol);
 }
 
 TEST(UrdfErrors, UnknownOrUnsupportedJointType) {
