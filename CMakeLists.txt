@@ -54,6 +54,15 @@ endfunction()
 
 find_package(Threads REQUIRED)
 
+# Eigen's own heap check in Debug builds (the debug and asan presets): with
+# EIGEN_RUNTIME_NO_MALLOC, an Eigen allocation inside a region that forbids it
+# (the tests' AllocGuard) fails an eigen_assert at the allocating line. Defined
+# for the whole tree, so in Debug every translation unit that includes Eigen
+# (libraries, tests, programs) sees the same inline functions. With NDEBUG the
+# check compiles to nothing either way (the tests' support object defines it in
+# every configuration; the libraries only in Debug). Installed headers never need it.
+add_compile_definitions($<$<CONFIG:Debug>:EIGEN_RUNTIME_NO_MALLOC>)
+
 add_subdirectory(rt)
 add_subdirectory(hal)
 if(HC_WITH_SIM)
