@@ -44,6 +44,20 @@ if(TARGET hc-scenario)
   add_dependencies(hc_scenario_run_tests hc-scenario)
 endif()
 
+# Hostile and careless input to every program, as a table (hostile_input_test.cpp);
+# HC_HOSTILE_BIN_DIR=<dir> at run time runs it against other binaries (the landed ones).
+if(TARGET hc-scenario AND TARGET hc-model AND TARGET hc-bench AND TARGET hc-busload
+   AND TARGET hc-couple)
+  hc_add_test(hc_hostile_input_tests SOURCES hostile_input_test.cpp DEPS hc_app_common)
+  target_compile_definitions(hc_hostile_input_tests PRIVATE
+    HC_SCENARIO_EXE="$<TARGET_FILE:hc-scenario>"
+    HC_MODEL_EXE="$<TARGET_FILE:hc-model>"
+    HC_BENCH_EXE="$<TARGET_FILE:hc-bench>"
+    HC_BUSLOAD_EXE="$<TARGET_FILE:hc-busload>"
+    HC_COUPLE_EXE="$<TARGET_FILE:hc-couple>")
+  add_dependencies(hc_hostile_input_tests hc-scenario hc-model hc-bench hc-busload hc-couple)
+endif()
+
 # hc-couple: the coupling loop on the simulated exoskeleton
 if(TARGET hc_couple_lib)
   hc_add_test(hc_couple_tests SOURCES hc_couple_test.cpp DEPS hc_couple_lib)
