@@ -3,12 +3,15 @@
 // program run end to end. Timing is never asserted: only counts and consistency.
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -502,6 +505,109 @@ TEST(HcBenchAppCommon, FilesAndTempDirs) {
     EXPECT_NE(missing.error().message.find("nothing"), std::string::npos);
   }
   EXPECT_FALSE(app::readFile(dir + "/a.txt"));  // removed with its directory
+}
+
+TEST(HcBenchAppCommon, ReadFileTakesRegularFilesOnly) {
+  auto tmp = app::TempDir::create("hc-bench-test-");
+  ASSERT_TRUE(tmp);
+  // a FIFO without a writer blocked the open forever; /dev/zero never ended
+  const std::string fifo = tmp->file("fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const auto& [path, kind] : std::vector<std::pair<std::string, std::string>>{
+           {fifo, "a FIFO"}, {"/dev/zero", "a character device"}, {tmp->path(), "a directory"}}) {
+    auto r = app::readFile(path);
+    ASSERT_FALSE(r) << path;
+    EXPECT_EQ(r.error().message, "cannot read '" + path + "': it is " + kind +
+                                     (kind == "a FIFO" ? " (named pipe)" : "") +
+                                     ", not a regular file");
+  }
+  ASSERT_TRUE(app::writeFile(tmp->file("ten"), "0123456789"));
+  EXPECT_TRUE(app::readFile(tmp->file("ten"), 10));
+  auto big = app::readFile(tmp->file("ten"), 9);
+  ASSERT_FALSE(big);
+  EXPECT_NE(big.error().message.find("it has 10 bytes, more than the"), std::string::npos)
+      << big.error().message;
+  EXPECT_FALSE(app::readFile(""));
+}
+
+TEST(HcBenchAppCommon, ArgReaderRefusesRepeatsAndEmptyValues) {
+  const auto first_error = [](std::vector<std::string> args) -> std::string {
+    app::ArgReader in(std::move(args));
+    while (!in.done()) {
+      const app::Arg a = in.next();
+      if (!a.isOption()) continue;
+      if (a.name == "--flag") {
+        if (auto f = in.flag(a); !f) return f.error().message;
+      } else if (auto v = in.value(a); !v) {
+        return v.error().message;
+      }
+    }
+    return "accepted";
+  };
+  EXPECT_EQ(first_error({"--x", "1", "--y", "2"}), "accepted");
+  EXPECT_EQ(first_error({"--x", "1", "--x", "2"}), "option --x is given twice: give it once");
+  EXPECT_EQ(first_error({"--x=1", "--x", "2"}), "option --x is given twice: give it once");
+  EXPECT_EQ(first_error({"--flag", "--flag"}), "option --flag is given twice: give it once");
+  EXPECT_EQ(first_error({"--x", ""}), "option --x needs a value (it is empty)");
+  EXPECT_EQ(first_error({"--x="}), "option --x needs a value (it is empty)");
+  EXPECT_EQ(first_error({"--x", "-5"}), "accepted");  // a negative number is a value
+}
+
+TEST(HcBenchAppCommon, GnuplotStringsAreLiteral) {
+  EXPECT_EQ(*app::gnuplotString("plain", "t"), "'plain'");
+  EXPECT_EQ(*app::gnuplotString("it's", "t"), "'it''s'");
+  EXPECT_EQ(*app::gnuplotString("a\nb", "t"), R"('a'."\n".'b')");
+  EXPECT_EQ(*app::gnuplotString("`x` \"y\" @z $w", "t"), "'`x` \"y\" @z $w'");
+  auto bad = app::gnuplotString("a\tb", "the title");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("the title: control character 0x09"), std::string::npos);
+}
+
+TEST(HcBenchAppCommon, ChildProcessInAnotherDirectory) {
+  auto tmp = app::TempDir::create("hc-bench-test-");
+  ASSERT_TRUE(tmp);
+  EXPECT_TRUE(tmp->path().starts_with("/")) << tmp->path();
+  app::ProcessOptions o;
+  o.stdout_path = tmp->file("out");  // opened before the change of directory
+  o.working_directory = tmp->path();
+  auto r = app::runProcess({"sh", "-c", "pwd; touch here"}, o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->success());
+  EXPECT_EQ(*app::readFile(o.stdout_path), tmp->path() + "\n");
+  EXPECT_TRUE(app::readFile(tmp->file("here")));
+}
+
+TEST(HcBenchAppCommon, RenderPngChecksGnuplotAndTheOutput) {
+  if (!app::findExecutable("gnuplot")) GTEST_SKIP() << "needs gnuplot (toolchain/setup.sh)";
+  auto tmp = app::TempDir::create("hc-bench-test-");
+  ASSERT_TRUE(tmp);
+  app::GnuplotPlot p;
+  p.width_px = 320;
+  p.height_px = 200;
+  p.data = {{"d.dat", "0 0\n1 1\n"}};
+  p.commands = "plot 'd.dat' using 1:2 with lines title " + *app::gnuplotString("it's", "t") + "\n";
+  const std::string png = tmp->file("a.png");
+  ASSERT_TRUE(app::renderPng(p, png));
+  auto data = app::readFile(png);
+  ASSERT_TRUE(data);
+  EXPECT_EQ(data->compare(0, 8, "\x89PNG\r\n\x1a\n"), 0);
+  // a failed write is an error naming the file (it said "wrote" before)
+  if (::access("/dev/full", W_OK) == 0) {
+    auto full = app::renderPng(p, "/dev/full");
+    ASSERT_FALSE(full);
+    EXPECT_NE(full.error().message.find("'/dev/full': No space left on device"), std::string::npos)
+        << full.error().message;
+  }
+  // gnuplot failing is an error naming the output file, with gnuplot's words
+  p.commands = "plot 'no-such.dat' using 1:2\n";
+  auto failed = app::renderPng(p, tmp->file("b.png"));
+  ASSERT_FALSE(failed);
+  EXPECT_NE(failed.error().message.find("the plot '" + tmp->file("b.png") + "'"), std::string::npos)
+      << failed.error().message;
+  EXPECT_FALSE(app::readFile(tmp->file("b.png")));
+  // data files have generated names only
+  p.data = {{"../x", ""}};
+  EXPECT_FALSE(app::renderPng(p, tmp->file("c.png")));
 }
 
 // ---- the program, end to end ----

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -123,6 +124,69 @@ TEST(HcScenario, RetargetFlagsTheDwarfsHandsNotItsFeetAndClears) {
   auto cut = runRetarget(*scene, 3.0);
   ASSERT_TRUE(cut);
   EXPECT_FALSE(verdictRetarget(*cut).ok);
+}
+
+// A scene of one point (the right hand) for the verdict tests; `tail` adds keys.
+Scene oneHand(const std::string& target, const std::string& tail) {
+  const std::string yaml =
+      "duration: 0.3\n"
+      "model: {file: humanoid.urdf}\n"
+      "controller: {max_target_jump_m: 0.01}\n"
+      "control_points:\n"
+      "  - name: r_hand\n"
+      "    frame: r_hand\n"
+      "    stiffness: {linear: 400, angular: 20}\n"
+      "    damping: {linear: 40, angular: 2}\n" +
+      target + tail;
+  auto s = loadSceneString(yaml, "hand.yaml");
+  EXPECT_TRUE(s) << s.error().message;
+  return s ? *s : Scene{};
+}
+
+TEST(HcScenarioVerdict, RefusedTargetsFailIt) {
+  // a waypoint 5 cm away 1 ms after the first: a jump beyond max_target_jump_m, so
+  // every later target is refused and the hand holds the first one, "feasible"
+  const Scene scene = oneHand(
+      "    target: {waypoints: [{t: 0.1, position: [0, 0, 0]}, {t: 0.101, position: [0.05, 0, "
+      "0]}]}\n",
+      "");
+  auto r = runScene(scene, -1.0);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_GT(r->refused_targets, 0u);
+  EXPECT_TRUE(r->points[0].feasible);
+  const Verdict v = verdictReach(*r);
+  EXPECT_FALSE(v.ok) << v.why;
+  EXPECT_NE(v.why.find("the controller refused"), std::string::npos) << v.why;
+  EXPECT_NE(v.why.find("r_hand at t = 0.1"), std::string::npos) << v.why;
+  EXPECT_EQ(toJson(*r, false)["refused_targets"].get<std::uint64_t>(), r->refused_targets);
+}
+
+TEST(HcScenarioVerdict, NoStepOrNoArrivalFailsIt) {
+  RunResult r;
+  r.points.push_back(PointResult{"r_hand", 0.0, 0.0, true, {}});
+  r.position_tolerance_m = 0.02;
+  r.rotation_tolerance_rad = 0.1;
+  r.step.steps = 0;  // a run that did nothing
+  EXPECT_FALSE(verdictReach(r).ok);
+  EXPECT_NE(verdictReach(r).why.find("no step ran"), std::string::npos);
+  EXPECT_FALSE(verdictRetarget(r).ok);
+  r.step.steps = 100;
+  EXPECT_TRUE(verdictReach(r).ok) << verdictReach(r).why;
+  r.points[0].pos_err_m = 65.5;  // diverged but not (yet) flagged by the monitor
+  EXPECT_FALSE(verdictReach(r).ok);
+  EXPECT_NE(verdictReach(r).why.find("r_hand ends 65.5 m"), std::string::npos)
+      << verdictReach(r).why;
+  r.points[0].pos_err_m = std::numeric_limits<double>::infinity();
+  EXPECT_NE(verdictReach(r).why.find("not finite"), std::string::npos) << verdictReach(r).why;
+  // and a run refused before it starts: less than one step
+  auto none = runScene(oneHand("", ""), 1e-300);
+  ASSERT_FALSE(none);
+  EXPECT_EQ(none.error().code, StatusCode::kInvalidArgument);
+  EXPECT_NE(none.error().message.find("--duration = 1e-300 s"), std::string::npos)
+      << none.error().message;
+  auto passivity = runPassivity(1e-300);
+  ASSERT_FALSE(passivity);
+  EXPECT_EQ(passivity.error().code, StatusCode::kInvalidArgument);
 }
 
 TEST(HcScenario, CsvHasAHeaderAndOneLinePerSample) {
