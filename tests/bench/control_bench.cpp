@@ -35,7 +35,7 @@ struct Setup {
   sim::ConfigVector q;
 };
 
-Setup make(sim::IntegratorKind kind, bool limits, bool internal) {
+Setup make(sim::IntegratorKind kind, bool limits, bool internal, int pgs_cap) {
   const sim::Model& m = humanoid();
   sim::DynamicsConfig dc;
   dc.gravity = true;
@@ -46,6 +46,7 @@ Setup make(sim::IntegratorKind kind, bool limits, bool internal) {
   }
   c.integrator = kind;
   c.joint_limits = limits;
+  if (pgs_cap > 0) c.lcp.max_iterations = pgs_cap;
   if (internal) {
     c.internal.enabled = true;
     c.internal.rest_stiffness = 5.0;
@@ -68,9 +69,11 @@ Setup make(sim::IntegratorKind kind, bool limits, bool internal) {
   return {std::move(dyn), std::move(cm), std::move(cd), q};
 }
 
-void BM_ControllerStep(benchmark::State& st, sim::IntegratorKind kind, bool limits, bool internal) {
+// pgs_cap > 0 overrides the PGS sweep cap (1: most steps fall back to Lemke).
+void BM_ControllerStep(benchmark::State& st, sim::IntegratorKind kind, bool limits, bool internal,
+                       int pgs_cap = 0) {
   const sim::Model& m = humanoid();
-  Setup s = make(kind, limits, internal);
+  Setup s = make(kind, limits, internal, pgs_cap);
   std::int64_t n = 0;
   double rows = 0.0;
   for (auto _ : st) {
@@ -82,6 +85,8 @@ void BM_ControllerStep(benchmark::State& st, sim::IntegratorKind kind, bool limi
   st.counters["points"] = static_cast<double>(s.cm.pointCount());
   st.counters["nv"] = m.nv;
   st.counters["rows"] = rows / static_cast<double>(st.iterations());
+  st.counters["lemke_fallbacks"] =
+      static_cast<double>(s.cd->lcp_fallbacks) / static_cast<double>(s.cd->steps);
 }
 
 BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits, sim::IntegratorKind::kLieEuler, true,
@@ -91,6 +96,26 @@ BENCHMARK_CAPTURE(BM_ControllerStep, rkmk2_6pts_limits, sim::IntegratorKind::kRk
 BENCHMARK_CAPTURE(BM_ControllerStep, rkmk4_6pts_limits, sim::IntegratorKind::kRkmk4, true, false);
 BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits_internal_tank,
                   sim::IntegratorKind::kLieEuler, true, true);
+// the cost of the Lemke fallback: one PGS sweep, so most steps fall back
+BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits_pgs1_lemke,
+                  sim::IntegratorKind::kLieEuler, true, false, 1);
+
+// setTarget with all its checks (finite, rotation, twist, jump), the target
+// moving 1 mm and back, so every call is accepted.
+void BM_SetTarget(benchmark::State& st) {
+  Setup s = make(sim::IntegratorKind::kLieEuler, true, false, 0);
+  Target t = s.cd->target[1];
+  t.twist << 0.1, 0.0, 0.0, 0.0, 0.2, 0.0;
+  const double z = t.pose.p.z();
+  std::int64_t n = 0;
+  for (auto _ : st) {
+    t.pose.p.z() = z + ((n & 1) != 0 ? 1e-3 : 0.0);
+    const Status r = setTarget(s.cm, *s.cd, 1, t, n++);
+    benchmark::DoNotOptimize(r);
+  }
+  st.counters["refused"] = static_cast<double>(s.cd->refused_targets);
+}
+BENCHMARK(BM_SetTarget);
 
 }  // namespace
 
