@@ -143,6 +143,7 @@ nlohmann::json toJson(const RunResult& r, bool with_flags) {
                   {"steps", r.step.steps}};
   j["lcp_iteration_caps"] = r.lcp_iteration_caps;
   j["refused_targets"] = r.refused_targets;
+  j["controller_faults"] = r.controller_faults;
   j["max_limit_violation"] = r.max_limit_violation_rad;
   return j;
 }
@@ -187,6 +188,13 @@ std::optional<Verdict> runFailure(const char* what, const RunResult& r) {
     return Verdict{false, no + "the controller refused " + std::to_string(r.refused_targets) +
                               " target" + (r.refused_targets == 1 ? "" : "s") +
                               (r.first_refusal.empty() ? "" : " (first: " + r.first_refusal + ")")};
+  }
+  // the latch also holds what is refused or skipped inside the step (a first target
+  // too far, a failed solve: q̇ = 0); an LCP that fell back to Lemke is not a failure
+  const std::uint64_t failures =
+      r.controller_fault_bits & ~(std::uint64_t{1} << control::kFaultLcpNotConverged);
+  if (failures != 0) {
+    return Verdict{false, no + "the controller latched faults: " + r.controller_faults};
   }
   for (const PointResult& p : r.points) {
     if (!std::isfinite(p.pos_err_m) || !std::isfinite(p.rot_err_rad)) {

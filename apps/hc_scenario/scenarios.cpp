@@ -157,6 +157,15 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
   res.step = stepTimes(*hist);
   res.lcp_iteration_caps = cd.lcp_iteration_caps;
   res.refused_targets = cd.refused_targets;
+  res.controller_fault_bits = cd.faults.bits();
+  for (std::size_t b = 0; b < control::kControllerFaultCount; ++b) {
+    if (!cd.faults.isSet(b)) continue;
+    if (!res.controller_faults.empty()) res.controller_faults += ", ";
+    res.controller_faults +=
+        app::strPrintf("%s x%llu (first at step %lld)", control::controllerFaultName(b),
+                       static_cast<unsigned long long>(cd.faults.count(b)),
+                       static_cast<long long>(cd.faults.firstNs(b)));  // stamped with k
+  }
   return res;
 }
 

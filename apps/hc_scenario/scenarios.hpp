@@ -55,6 +55,10 @@ struct RunResult {
   std::uint64_t lcp_iteration_caps = 0;
   std::uint64_t refused_targets = 0;  ///< ControllerData::refused_targets at the end
   std::string first_refusal;          ///< the first refused target: point, time, why (empty: none)
+  /// The controller's fault latch at the end (ControllerData::faults), and its bits
+  /// said: "target_jump x12 (first at step 101), ..." (empty: none latched).
+  std::uint64_t controller_fault_bits = 0;
+  std::string controller_faults;
   double position_tolerance_m = 0.0;  ///< the infeasibility monitor's, for the verdicts
   double rotation_tolerance_rad = 0.0;
   double max_limit_violation_rad = 0.0;  ///< the worst any joint passed its limit [rad] or [m]

@@ -159,6 +159,7 @@ TEST(HcScenarioVerdict, RefusedTargetsFailIt) {
   EXPECT_NE(v.why.find("the controller refused"), std::string::npos) << v.why;
   EXPECT_NE(v.why.find("r_hand at t = 0.1"), std::string::npos) << v.why;
   EXPECT_EQ(toJson(*r, false)["refused_targets"].get<std::uint64_t>(), r->refused_targets);
+  EXPECT_NE(r->controller_faults.find("target_jump"), std::string::npos) << r->controller_faults;
 }
 
 TEST(HcScenarioVerdict, NoStepOrNoArrivalFailsIt) {
@@ -178,6 +179,17 @@ TEST(HcScenarioVerdict, NoStepOrNoArrivalFailsIt) {
       << verdictReach(r).why;
   r.points[0].pos_err_m = std::numeric_limits<double>::infinity();
   EXPECT_NE(verdictReach(r).why.find("not finite"), std::string::npos) << verdictReach(r).why;
+  r.points[0].pos_err_m = 0.0;
+  // the controller's latch: a step that did nothing (a failed solve) fails it; an
+  // LCP that fell back to Lemke does not
+  r.controller_fault_bits = std::uint64_t{1} << control::kFaultLcpNotConverged;
+  EXPECT_TRUE(verdictReach(r).ok) << verdictReach(r).why;
+  r.controller_fault_bits |= std::uint64_t{1} << control::kFaultSolve;
+  r.controller_faults = "solve x1 (first at step 3)";
+  EXPECT_FALSE(verdictReach(r).ok);
+  EXPECT_NE(verdictReach(r).why.find("latched faults: solve x1"), std::string::npos)
+      << verdictReach(r).why;
+  EXPECT_FALSE(verdictRetarget(r).ok);
   // and a run refused before it starts: less than one step
   auto none = runScene(oneHand("", ""), 1e-300);
   ASSERT_FALSE(none);
