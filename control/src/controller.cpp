@@ -545,6 +545,11 @@ Status evaluateVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
 Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
                        const ControllerModel& cm, ControllerData& cd, const sim::ConfigVector& q,
                        std::int64_t now_ns) noexcept {
+  if (!q.allFinite()) {  // as in controllerStep: FK would read a NaN quaternion as identity
+    cd.faults.raise(kFaultNonFiniteState, now_ns);
+    zeroOutputs(model, cm, cd);
+    return {StatusCode::kInvalidArgument, "q is not finite"};
+  }
   const Status s = evaluateVelocity(model, dyn, cm, cd, q, now_ns);
   if (!s.isOk()) cd.faults.raise(kFaultSolve, now_ns);
   return s;

@@ -124,9 +124,13 @@ TEST(ControllerFaults, NonFiniteConfigurationIsRefusedWithNoForce) {
     EXPECT_FALSE(s.isOk()) << "q[" << at << "] = NaN";
     EXPECT_EQ(largestWrench(r.cm, *r.cd), 0.0) << "q[" << at << "] = NaN";
     EXPECT_TRUE(std::isnan(bad[at]));  // not moved, not "repaired"
+    ASSERT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, r.q, 50 + at).isOk());
+    EXPECT_FALSE(computeVelocity(m, r.dyn, r.cm, *r.cd, bad, 60 + at).isOk());
+    EXPECT_EQ(largestWrench(r.cm, *r.cd), 0.0) << "computeVelocity, q[" << at << "] = NaN";
   }
   EXPECT_TRUE(r.cd->faults.isSet(kFaultNonFiniteState));
-  EXPECT_EQ(r.cd->faults.count(kFaultNonFiniteState), 2u);
+  EXPECT_EQ(r.cd->faults.count(kFaultNonFiniteState), 4u);
+  EXPECT_FALSE(r.cd->faults.isSet(kFaultSolve));
 }
 
 // 2. setTarget refuses what is not a pose, or moves faster than allowed.

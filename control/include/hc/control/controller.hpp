@@ -363,9 +363,9 @@ Status setPortWrench(const ControllerModel& cm, ControllerData& cd, std::size_t 
                      const Vec6& wrench, std::int64_t now_ns) noexcept;
 
 /// q̇ of eq. 10 at q, into cd.qdot; also fills errors, energies, wrenches and
-/// point velocities, and runs the pending first-target checks. On a non-SPD or
-/// non-finite system q̇ = 0, every wrench and velocity is zero, and kFaultSolve
-/// is latched at now_ns. RT-safe.
+/// point velocities, and runs the pending first-target checks. On a non-finite q
+/// (kFaultNonFiniteState) or a non-SPD or non-finite system (kFaultSolve) q̇ = 0,
+/// every wrench and velocity is zero, and the fault is latched at now_ns. RT-safe.
 Status computeVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
                        const ControllerModel& cm, ControllerData& cd, const sim::ConfigVector& q,
                        std::int64_t now_ns) noexcept;
