@@ -123,8 +123,12 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
     const Status s = control::controllerStep(rig.model, rig.dyn, cm, cd, rig.q, k);
     hist->record(monotonicNs() - t0);
     if (!s.isOk()) {
-      return fail(StatusCode::kInternal, scene_name + ": controller step " + std::to_string(k) +
-                                             " failed: " + std::string(s.what()));
+      // the loader range-checks what feeds this step; if it still fails, say where to look
+      return fail(StatusCode::kInternal,
+                  scene_name + ": controller step " + std::to_string(k) +
+                      app::strPrintf(" (t = %g s)", t) + " failed: " + std::string(s.what()) +
+                      " (its inputs: the control points' stiffness and damping, dynamics, "
+                      "controller.dt, the targets)");
     }
     const auto now_ns = static_cast<std::int64_t>(std::llround((t + dt) * 1e9));
     std::array<bool, kMaxControlPoints> before = inf->infeasible;
