@@ -127,6 +127,30 @@ const char* emcyClassName(std::uint16_t code) noexcept {
   }
 }
 
+const char* commErrorReactionName(CommErrorReaction r) noexcept {
+  switch (r) {
+    case CommErrorReaction::kNoAction:
+      return "no_action";
+    case CommErrorReaction::kFaultSignal:
+      return "fault_signal";
+    case CommErrorReaction::kDisableVoltage:
+      return "disable_voltage";
+    case CommErrorReaction::kQuickStop:
+      return "quick_stop";
+  }
+  return "unknown";
+}
+
+std::optional<CommErrorReaction> parseCommErrorReaction(const char* name) noexcept {
+  if (name == nullptr) return std::nullopt;
+  for (const CommErrorReaction r :
+       {CommErrorReaction::kNoAction, CommErrorReaction::kFaultSignal,
+        CommErrorReaction::kDisableVoltage, CommErrorReaction::kQuickStop}) {
+    if (std::strcmp(name, commErrorReactionName(r)) == 0) return r;
+  }
+  return std::nullopt;
+}
+
 const char* sdoAbortName(std::uint32_t code) noexcept {
   switch (code) {
     case 0x05030000:

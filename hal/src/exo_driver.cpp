@@ -57,10 +57,38 @@ Expected<ExoDriver> ExoDriver::create(const ExoDriverConfig& c) {
                ", must be 1..100000 (cycle periods a drive's TPDOs may be late before the safe "
                "state; 3 tolerates three late cycles in a row)");
   }
+  const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / c.cycle_hz));
+  if (!validNodeId(c.master_node_id)) {
+    return bad("master_node_id is " + std::to_string(c.master_node_id) +
+               ", must be 1..127 (the master's heartbeat is 0x700 + it)");
+  }
+  if (c.master_heartbeat_ms > 0) {
+    const std::int64_t hb_ns = std::int64_t{c.master_heartbeat_ms} * 1'000'000;
+    if (hb_ns < period_ns) {
+      return bad("master_heartbeat_ms is " + std::to_string(c.master_heartbeat_ms) +
+                 " ms, shorter than the cycle period (" + std::to_string(period_ns / 1000) +
+                 " us): the heartbeat leaves with a cycle");
+    }
+    const std::int64_t min_consumer_ns = std::max(2 * hb_ns, hb_ns + 2 * period_ns);
+    if (std::int64_t{c.consumer_timeout_ms} * 1'000'000 < min_consumer_ns) {
+      return bad("consumer_timeout_ms is " + std::to_string(c.consumer_timeout_ms) +
+                 " ms, must be at least " +
+                 std::to_string((min_consumer_ns + 999'999) / 1'000'000) +
+                 " ms (2 x master_heartbeat_ms and master_heartbeat_ms + 2 cycle periods: a "
+                 "late cycle must not stop the drives)");
+    }
+    const auto r = static_cast<std::int16_t>(c.comm_error_reaction);
+    if (r < 0 || r > 3) {
+      return bad("comm_error_reaction " + std::to_string(r) +
+                 " is none of no_action (0), fault_signal (1), disable_voltage (2), "
+                 "quick_stop (3)");
+    }
+  }
   ExoDriver d;
   d.cfg_ = c;
   d.n_ = c.drives.size();
-  d.period_ns_ = static_cast<std::int64_t>(std::llround(1e9 / c.cycle_hz));
+  d.period_ns_ = period_ns;
+  d.master_hb_period_ns_ = std::int64_t{c.master_heartbeat_ms} * 1'000'000;
   d.hb_timeout_ns_ = static_cast<std::int64_t>(c.heartbeat_timeout_ms * 1e6);
   d.max_age_ns_ = static_cast<std::int64_t>(c.max_feedback_age_periods) * d.period_ns_;
   for (std::size_t i = 0; i < d.n_; ++i) {
@@ -68,6 +96,10 @@ Expected<ExoDriver> ExoDriver::create(const ExoDriverConfig& c) {
     const std::string who =
         "drive " + std::to_string(i) + " (node " + std::to_string(dc.node_id) + ")";
     if (!validNodeId(dc.node_id)) return bad(who + ": node id must be 1..127");
+    if (dc.node_id == c.master_node_id) {
+      return bad(who + ": node id is the master's (master_node_id " +
+                 std::to_string(c.master_node_id) + "): their heartbeats would collide");
+    }
     for (std::size_t j = 0; j < i; ++j) {
       if (c.drives[j].node_id == dc.node_id) return bad(who + ": node id used twice");
     }
@@ -101,6 +133,25 @@ Expected<ExoDriver> ExoDriver::create(const ExoDriverConfig& c) {
     auto load = checkBusLoad(bc);
     if (!load) return fail(load.error().withContext("exo driver"));
     d.bus_load_worst_ = load->load.worst;
+    if (c.master_heartbeat_ms > 0) {
+      // the master's heartbeat: one classic 1-byte frame per period, averaged
+      // like the drives' (the budget of bus_load.hpp has no term for it)
+      FrameFormat hb;
+      hb.bytes = 1;
+      const FrameTime t = frameTime(frameBits(hb), false, c.bitrate, 0);
+      d.master_hb_load_ = t.worst_s / (c.master_heartbeat_ms * 1e-3);
+      d.bus_load_worst_ += d.master_hb_load_;
+      if (d.bus_load_worst_ > c.max_bus_load) {
+        char b[256];
+        std::snprintf(b, sizeof b,
+                      "exo driver: bus load %.1f %% (worst case) > %.0f %% with the master's "
+                      "heartbeat (%.2f %%, every %u ms; %.1f %% without it): a longer "
+                      "master_heartbeat_ms, or see hc-busload for what fits",
+                      100.0 * d.bus_load_worst_, 100.0 * c.max_bus_load, 100.0 * d.master_hb_load_,
+                      c.master_heartbeat_ms, 100.0 * load->load.worst);
+        return fail(StatusCode::kCapacityExceeded, b);
+      }
+    }
   }
   d.safe_ = SafeReason::kNotBooted;
   return d;
@@ -261,6 +312,7 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
     if (auto r = sdo.writeU16(id, kHeartbeatProducerTime, 0, cfg_.heartbeat_producer_ms); !r) {
       return fail(r.error().withContext("exo driver boot"));
     }
+    if (auto r = watchMaster(sdo, dc); !r) return r;
   }
   // 3. start them; wait until each reports operational
   for (std::size_t i = 0; i < n_; ++i) {
@@ -280,9 +332,52 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
   booted_ = true;
   synced_once_ = false;
   sync_started_ = false;
+  master_hb_started_ = false;  // the first send() produces the first heartbeat
   bus_state_ = bus.state();
   setGoalDisabled();
   safe_ = SafeReason::kNone;
+  return {};
+}
+
+// The drive as a heartbeat consumer of the master (0x1016:01) and its reaction
+// to losing it (0x6007), each written and read back. An abort fails the boot: a
+// drive that cannot watch the master would hold its last torque if we died.
+Expected<void> ExoDriver::watchMaster(SdoClient& sdo, const DriveConfig& dc) {
+  if (cfg_.master_heartbeat_ms == 0) return {};  // opted out: nothing written
+  const std::uint8_t id = dc.node_id;
+  char what[320];
+  std::snprintf(what, sizeof what,
+                "exo driver boot (the drive as heartbeat consumer of the master: 0x1016:01 = "
+                "node %u, %u ms; master_heartbeat_ms = 0 only for drives without a heartbeat "
+                "consumer: they then hold their last command if the master dies)",
+                cfg_.master_node_id, cfg_.consumer_timeout_ms);
+  const std::uint32_t entry = consumerHeartbeatEntry(cfg_.master_node_id, cfg_.consumer_timeout_ms);
+  if (auto r = sdo.writeU32(id, kConsumerHeartbeatTime, 1, entry); !r) {
+    return fail(r.error().withContext(what));
+  }
+  auto back = sdo.readU32(id, kConsumerHeartbeatTime, 1);
+  if (!back) return fail(back.error().withContext(what));
+  if (*back != entry) {
+    char b[160];
+    std::snprintf(b, sizeof b, "%s: 0x1016:01 reads back 0x%08X, 0x%08X was written",
+                  nodeName(dc).c_str(), *back, entry);
+    return fail(StatusCode::kInvalidArgument, std::string(what) + ": " + b);
+  }
+  const auto code = static_cast<std::int16_t>(cfg_.comm_error_reaction);
+  std::snprintf(what, sizeof what,
+                "exo driver boot (the drive's reaction to losing the master: 0x6007 abort "
+                "connection option code = %d, %s)",
+                code, commErrorReactionName(cfg_.comm_error_reaction));
+  if (auto r = sdo.writeU16(id, kAbortConnectionOption, 0, static_cast<std::uint16_t>(code)); !r) {
+    return fail(r.error().withContext(what));
+  }
+  auto reaction = sdo.readU32(id, kAbortConnectionOption, 0);
+  if (!reaction) return fail(reaction.error().withContext(what));
+  if (static_cast<std::int16_t>(*reaction & 0xFFFF) != code) {
+    return fail(StatusCode::kInvalidArgument,
+                std::string(what) + ": " + nodeName(dc) + ": 0x6007 reads back " +
+                    std::to_string(static_cast<std::int16_t>(*reaction & 0xFFFF)));
+  }
   return {};
 }
 
@@ -430,7 +525,7 @@ Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
               "torque command not finite (or wrong size): safe state, torque 0"};
   }
   const double dt = static_cast<double>(period_ns_) * 1e-9;
-  std::array<CanFrame, kMaxDrives + 1> out;
+  std::array<CanFrame, kMaxDrives + 2> out;  // RPDOs, SYNC, the master's heartbeat
   bool any_fault = false;
   for (std::size_t i = 0; i < n_; ++i) {
     JointState& j = joints_[i];
@@ -461,8 +556,21 @@ Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
   }
   if (!any_fault) fault_reset_ = false;
   out[n_] = syncFrame();
-  const std::size_t sent = bus.send(std::span<const CanFrame>(out.data(), n_ + 1));
-  if (sent != n_ + 1) {
+  std::size_t count = n_ + 1;
+  // the master's heartbeat, last: the lowest priority, after the cycle's frames
+  const bool heartbeat =
+      master_hb_period_ns_ > 0 && (!master_hb_started_ || now_ns >= master_hb_next_ns_);
+  if (heartbeat) out[count++] = heartbeatFrame(cfg_.master_node_id, NmtState::kOperational);
+  const std::size_t sent = bus.send(std::span<const CanFrame>(out.data(), count));
+  if (heartbeat && sent == count) {  // else due again in the next send()
+    ++master_heartbeats_;
+    // on a grid: the average period is exact, a late cycle does not shift the rest
+    master_hb_next_ns_ = master_hb_started_ ? master_hb_next_ns_ + master_hb_period_ns_
+                                            : now_ns + master_hb_period_ns_;
+    if (master_hb_next_ns_ <= now_ns) master_hb_next_ns_ = now_ns + master_hb_period_ns_;
+    master_hb_started_ = true;
+  }
+  if (sent < n_ + 1) {
     ++send_failures_;
     if (result.isOk()) result = {StatusCode::kUnavailable, "not every frame could be queued"};
   } else if (!sync_started_) {
@@ -544,6 +652,15 @@ std::string ExoDriver::describeSafeState() const {
     case SafeReason::kEmergency:
       std::snprintf(b, sizeof b, "emergency from %s: error code 0x%04X (%s)", who.c_str(),
                     safe_emcy_code_, emcyClassName(safe_emcy_code_));
+      if (safe_emcy_code_ == kEmcyHeartbeatError && cfg_.master_heartbeat_ms > 0) {
+        char m[160];
+        std::snprintf(m, sizeof m,
+                      ": the drive heard no heartbeat of the master (node %u) for %u ms and "
+                      "applied its reaction (%s)",
+                      cfg_.master_node_id, cfg_.consumer_timeout_ms,
+                      commErrorReactionName(cfg_.comm_error_reaction));
+        return std::string(b) + m;
+      }
       return b;
     case SafeReason::kBusOff:
       return "bus-off: our CAN controller left the bus";

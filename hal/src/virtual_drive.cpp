@@ -18,7 +18,8 @@ constexpr std::uint16_t kErrorCode = 0x603F;
 constexpr std::uint16_t kSupportedDriveModes = 0x6502;
 constexpr std::uint16_t kDeviceName1008 = 0x1008;
 constexpr std::uint16_t kManufacturerString = 0x2000;
-constexpr std::uint16_t kEmcyPdoLength = 0x8210;  // PDO not processed due to length error
+constexpr std::uint16_t kEmcyPdoLength = 0x8210;      // PDO not processed due to length error
+constexpr std::uint16_t kEmcyCommunication = 0x8100;  // communication, generic (0x603F)
 
 // the objects PDOs can carry, all in the process image
 struct MappableObject {
@@ -103,6 +104,9 @@ const char* validateDriveConfig(const VirtualDriveConfig& c) noexcept {
            "switched on";
   if (c.default_mode != canopen::kModeCyclicSyncTorque) return "only mode 10 (CST) is supported";
   if (c.fault_reaction_ns < 0 || c.quick_stop_ns < 0) return "state timers must be >= 0";
+  if (c.abort_connection_option < 0 || c.abort_connection_option > 3)
+    return "abort connection option code (0x6007) must be 0..3";
+  if (c.error_behavior > 2) return "error behaviour (0x1029:01) must be 0..2";
   return nullptr;
 }
 
@@ -129,6 +133,8 @@ void VirtualDrive::resetApplication() noexcept {
   manufacturer_len_ = 0;
   manufacturer_string_.fill(0);
   tau_motor_ = 0.0;
+  abort_option_ = cfg_.abort_connection_option;  // 0x6007: the application area
+  comm_error_ = false;
 }
 
 void VirtualDrive::resetCommunication() noexcept {
@@ -154,6 +160,11 @@ void VirtualDrive::resetCommunication() noexcept {
   set(tpdo_[1], canopen::kTpdoBase[1] + id, &t2);
   delayed_.clear();
   sdo_state_ = SdoState::kIdle;
+  // 0x1016 and 0x1029 are communication objects: back to their defaults, so no
+  // watch until the master configures one again (and it sends a heartbeat)
+  for (Consumer& c : consumers_) c = Consumer{};
+  error_behavior_ = cfg_.error_behavior;
+  if (comm_error_) endCommError();
 }
 
 void VirtualDrive::powerOn(std::int64_t now_ns, DriveOutbox& out) noexcept {
@@ -216,12 +227,156 @@ void VirtualDrive::handleNmt(const CanFrame& f, std::int64_t now_ns, DriveOutbox
     default:
       return;  // unknown command specifier: ignored
   }
-  // Leaving operational ends the PDO connection: an enabled drive quick-stops
-  // (abort connection option code 0x6007 = 3: quick stop).
   if (before == NmtState::kOperational && nmt_ != NmtState::kOperational) {
-    for (Pdo& p : rpdo_) p.pending = false;
-    if (state_ == State::kOperationEnabled) setState(State::kQuickStopActive, now_ns);
+    const NmtState to = nmt_;
+    nmt_ = before;
+    leaveOperational(to, now_ns);
   }
+}
+
+// Leaving operational ends the PDO connection: the drive applies its abort
+// connection option code (CiA 402 6007h names the NMT transitions out of
+// operational among its causes).
+void VirtualDrive::leaveOperational(NmtState to, std::int64_t now_ns) noexcept {
+  nmt_ = to;
+  if (to == NmtState::kStopped) sdo_state_ = SdoState::kIdle;
+  for (Pdo& p : rpdo_) p.pending = false;
+  abortConnection(kEmcyCommunication, now_ns);
+}
+
+// CiA 402 6007h: 0 no action, 1 fault signal, 2 disable voltage, 3 quick stop.
+// The controlword the drive holds (the master's last, usually enable operation)
+// must not undo the reaction (quick stop active + 0x000F is transition 16 back to
+// operation enabled): only a new command moves the state machine again.
+void VirtualDrive::abortConnection(std::uint16_t cause, std::int64_t now_ns) noexcept {
+  advance(now_ns);  // the torque acted until now
+  const State before = state_;
+  switch (abort_option_) {
+    case 1:
+      if (state_ != State::kFault && state_ != State::kFaultReactionActive) {
+        error_code_ = cause;
+        error_register_ |= errorRegisterFor(cause);
+        setState(State::kFaultReactionActive, now_ns);
+      }
+      break;
+    case 2:
+      if (state_ == State::kReadyToSwitchOn || state_ == State::kSwitchedOn ||
+          state_ == State::kOperationEnabled || state_ == State::kQuickStopActive) {
+        setState(State::kSwitchOnDisabled, now_ns);
+      }
+      break;
+    case 3:
+      if (state_ == State::kOperationEnabled) {
+        setState(State::kQuickStopActive, now_ns);
+      } else if (state_ == State::kReadyToSwitchOn || state_ == State::kSwitchedOn) {
+        setState(State::kSwitchOnDisabled, now_ns);
+      }
+      break;
+    default:
+      break;  // 0: no action
+  }
+  if (state_ != before) {
+    hold_cw_ = true;
+    held_cw_ = controlword_;
+  }
+}
+
+// ---- heartbeat consumer (CiA 301 1016h) --------------------------------------------
+
+// A heartbeat of a watched node restarts its entry's timer; its boot-up message
+// does not (the watch starts with the first heartbeat, as CiA 301 has it, and a
+// node that rebooted is watched again from its next one). Returns whether an
+// entry watches that node.
+bool VirtualDrive::consumeHeartbeat(const CanFrame& f, std::int64_t now_ns,
+                                    DriveOutbox& out) noexcept {
+  const auto h = canopen::parseHeartbeat(f);
+  if (!h) return false;
+  bool watched = false;
+  for (Consumer& c : consumers_) {
+    if ((c.entry & 0xFFFF) == 0 || ((c.entry >> 16) & 0xFF) != h->node) continue;
+    watched = true;
+    if (h->state == NmtState::kBootUp) {
+      c.armed = false;
+      c.expired = false;
+      continue;
+    }
+    c.armed = true;
+    c.expired = false;
+    c.last_ns = now_ns;
+  }
+  if (!watched) return false;
+  ++counters_.frames_in;
+  ++counters_.heartbeats_consumed;
+  if (comm_error_) {
+    bool any_expired = false;
+    for (const Consumer& c : consumers_) any_expired = any_expired || c.expired;
+    if (!any_expired) {
+      endCommError();
+      flushResetEmcy(out);
+    }
+  }
+  return true;
+}
+
+void VirtualDrive::consumerTimers(std::int64_t now_ns, DriveOutbox& out) noexcept {
+  for (Consumer& c : consumers_) {
+    const std::int64_t time_ns = static_cast<std::int64_t>(c.entry & 0xFFFF) * 1'000'000;
+    if (time_ns == 0 || !c.armed || c.expired) continue;
+    if (now_ns - c.last_ns > time_ns) {
+      c.expired = true;
+      heartbeatEvent(now_ns, out);
+    }
+  }
+}
+
+// The heartbeat event (once per loss): CiA 301 reports it by EMCY 0x8130 "life
+// guard error or heartbeat error" (error register: generic + communication); the
+// application reacts by 0x6007 (CiA 402); and it is a communication error that
+// CiA 301 V4.2.0 §7.5.2.32 (1029h, error behaviour) makes an operational device
+// leave operational: pre-operational by default (0), stay (1) or stopped (2).
+void VirtualDrive::heartbeatEvent(std::int64_t now_ns, DriveOutbox& out) noexcept {
+  ++counters_.heartbeat_events;
+  hb_event_ns_ = now_ns;
+  comm_error_ = true;
+  error_register_ |= errorRegisterFor(canopen::kEmcyHeartbeatError);
+  sendEmcy(canopen::kEmcyHeartbeatError, out);  // before a stop silences EMCY
+  abortConnection(canopen::kEmcyHeartbeatError, now_ns);
+  if (nmt_ == NmtState::kOperational && error_behavior_ != 1) {
+    leaveOperational(error_behavior_ == 2 ? NmtState::kStopped : NmtState::kPreOperational, now_ns);
+  }
+}
+
+// The communication error is gone: EMCY 0x0000 (sent by the caller's flush or
+// the next handle()/tick()) when no other error is present.
+void VirtualDrive::endCommError() noexcept {
+  comm_error_ = false;
+  if (error_code_ == 0) {
+    error_register_ = 0;
+    reset_emcy_pending_ = true;
+  }
+}
+
+std::uint32_t VirtualDrive::writeConsumer(std::uint8_t sub, std::uint32_t v) noexcept {
+  if ((v & 0xFF000000u) != 0) return kAbortInvalidValue;  // bits 31..24 are reserved
+  const std::uint32_t node = (v >> 16) & 0xFF;
+  const bool used = (v & 0xFFFF) != 0 && node >= 1 && node <= 127;
+  // CiA 301 1016h: two entries with a time for the same node are refused
+  for (std::size_t i = 0; used && i < consumers_.size(); ++i) {
+    const std::uint32_t e = consumers_[i].entry;
+    if (i + 1 != sub && (e & 0xFFFF) != 0 && ((e >> 16) & 0xFF) == node) {
+      return kAbortParamIncompatible;
+    }
+  }
+  Consumer& c = consumers_[sub - 1];
+  const bool was_expired = c.expired;
+  c = Consumer{};  // a new watch starts with the node's next heartbeat
+  c.entry = v;
+  if (was_expired && comm_error_) {
+    bool any_expired = false;
+    for (const Consumer& k : consumers_) any_expired = any_expired || k.expired;
+    if (!any_expired) endCommError();
+  }
+  return 0;
 }
 
 // ---- frames in --------------------------------------------------------------------
@@ -245,6 +400,10 @@ void VirtualDrive::handleFrame(const CanFrame& in, std::int64_t now_ns, DriveOut
     advance(now_ns);
     handleNmt(in, now_ns, out);
     return;
+  }
+  // error control (the heartbeat consumer) works in every NMT state, stopped too
+  if (id > canopen::kHeartbeatBase && id <= canopen::kHeartbeatBase + 127) {
+    if (consumeHeartbeat(in, now_ns, out)) return;
   }
   if (nmt_ == NmtState::kStopped) return;  // only NMT is served when stopped
   if (id == canopen::kSyncId) {
@@ -390,6 +549,7 @@ void VirtualDrive::tick(std::int64_t now_ns, DriveOutbox& out) noexcept {
   faultTimers(now_ns, out);
   advance(now_ns);
   if (silent_) return;
+  consumerTimers(now_ns, out);
 
   // the drive's own transitions, then the controlword evaluated continuously
   if (state_ == State::kFaultReactionActive && now_ns - state_since_ns_ >= cfg_.fault_reaction_ns) {
@@ -448,8 +608,10 @@ void VirtualDrive::applyControlword(std::int64_t now_ns) noexcept {
   const State next = cia402::applyControlword(state_, cw, prev);
   if (state_ == State::kFault && next != State::kFault) {
     error_code_ = 0;
-    error_register_ = 0;
-    reset_emcy_pending_ = true;  // EMCY 0x0000 (error reset), sent by handle()/tick()
+    // EMCY 0x0000 (error reset), sent by handle()/tick(), unless a heartbeat event
+    // is still present
+    error_register_ = comm_error_ ? errorRegisterFor(canopen::kEmcyHeartbeatError) : 0;
+    reset_emcy_pending_ = !comm_error_;
   }
   setState(next, now_ns);
 }
@@ -560,6 +722,20 @@ std::uint32_t VirtualDrive::lookup(std::uint16_t index, std::uint8_t sub, Type& 
       return only0(Type::kString, false);
     case canopen::kHeartbeatProducerTime:
       return only0(Type::kU16, true);
+    case canopen::kConsumerHeartbeatTime:
+      if (!cfg_.heartbeat_consumer) return kAbortNoObject;
+      if (sub > kConsumerEntries) return kAbortNoSub;
+      type = sub == 0 ? Type::kU8 : Type::kU32;
+      writable = sub != 0;
+      return 0;
+    case canopen::kErrorBehavior:
+      if (sub > 1) return kAbortNoSub;
+      type = Type::kU8;
+      writable = sub == 1;
+      return 0;
+    case canopen::kAbortConnectionOption:
+      if (!cfg_.abort_connection_object) return kAbortNoObject;
+      return only0(Type::kI16, true);
     case canopen::kIdentity:
       if (sub > 4) return kAbortNoSub;
       type = sub == 0 ? Type::kU8 : Type::kU32;
@@ -631,6 +807,15 @@ std::uint32_t VirtualDrive::readObject(std::uint16_t index, std::uint8_t sub, st
       break;
     case canopen::kHeartbeatProducerTime:
       v = heartbeat_ms_;
+      break;
+    case canopen::kConsumerHeartbeatTime:
+      v = sub == 0 ? static_cast<std::uint32_t>(kConsumerEntries) : consumers_[sub - 1].entry;
+      break;
+    case canopen::kErrorBehavior:
+      v = sub == 0 ? 1u : error_behavior_;
+      break;
+    case canopen::kAbortConnectionOption:
+      v = static_cast<std::uint16_t>(abort_option_);
       break;
     case canopen::kIdentity: {
       const std::uint32_t id[5] = {4, cfg_.vendor_id, cfg_.product_code, cfg_.revision,
@@ -795,6 +980,19 @@ std::uint32_t VirtualDrive::writeObject(std::uint16_t index, std::uint8_t sub,
       heartbeat_ms_ = static_cast<std::uint16_t>(v);
       next_heartbeat_ns_ = now_ns_ + static_cast<std::int64_t>(heartbeat_ms_) * 1'000'000;
       return 0;
+    case canopen::kConsumerHeartbeatTime:
+      return writeConsumer(sub, v);
+    case canopen::kErrorBehavior:
+      if (v > 2) return kAbortInvalidValue;  // 3..: reserved or manufacturer specific
+      error_behavior_ = static_cast<std::uint8_t>(v);
+      return 0;
+    case canopen::kAbortConnectionOption: {
+      const auto code = static_cast<std::int16_t>(v);
+      if (code < 0) return kAbortValueTooLow;  // manufacturer specific: none here
+      if (code > 3) return kAbortValueTooHigh;
+      abort_option_ = code;
+      return 0;
+    }
     case 0x1400:
     case 0x1401:
       return writePdoComm(rpdo_[index - 0x1400], true, sub, v);

@@ -249,6 +249,27 @@ TEST(Cia402, MasterSequenceDrivesTheDriveStateMachine) {
   EXPECT_EQ(cia402::nextControlword(State::kFault, Goal::kEnabled, true, 0x80), 0x00);
 }
 
+TEST(CanOpen, MasterHeartbeatConsumerEntryAndReactionNames) {
+  // CiA 301 1016h: node id in bits 23..16, time [ms] in bits 15..0
+  EXPECT_EQ(canopen::consumerHeartbeatEntry(127, 50), 0x007F0032u);
+  EXPECT_EQ(canopen::consumerHeartbeatEntry(1, 0xFFFF), 0x0001FFFFu);
+  const CanFrame hb = canopen::heartbeatFrame(127, canopen::NmtState::kOperational);
+  EXPECT_EQ(hb.id, 0x77Fu);
+  ASSERT_EQ(hb.len, 1);
+  EXPECT_EQ(hb.data[0], 0x05);
+  EXPECT_STREQ(canopen::emcyClassName(canopen::kEmcyHeartbeatError), "communication");
+  for (const auto r :
+       {canopen::CommErrorReaction::kNoAction, canopen::CommErrorReaction::kFaultSignal,
+        canopen::CommErrorReaction::kDisableVoltage, canopen::CommErrorReaction::kQuickStop}) {
+    const auto back = canopen::parseCommErrorReaction(canopen::commErrorReactionName(r));
+    ASSERT_TRUE(back) << canopen::commErrorReactionName(r);
+    EXPECT_EQ(*back, r);
+  }
+  EXPECT_EQ(static_cast<int>(canopen::CommErrorReaction::kQuickStop), 3);  // CiA 402 6007h
+  EXPECT_FALSE(canopen::parseCommErrorReaction("stop"));
+  EXPECT_FALSE(canopen::parseCommErrorReaction(nullptr));
+}
+
 TEST(Cia402, ScalingToSiUnits) {
   cia402::Scaling sc;  // 4096 counts/rev, gear 100, rated 1000 mN·m
   const double per_count = 2.0 * std::numbers::pi / (4096.0 * 100.0);

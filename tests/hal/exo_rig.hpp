@@ -11,10 +11,15 @@
 // frames due by t_c: exactly those receive() read, and the master's frames of
 // t_c), then the drives: half a period later they take the SYNC (apply the RPDOs,
 // answer with their TPDOs), and they tick again at t_c + period.
+//
+// The master can also be absent (drivesOnly(): a crashed or frozen master) while
+// the drives go on ticking every half period, and frames can be kept from the
+// drives (drop_to_drives: e.g. the master's heartbeat lost on the way).
 
 #include <array>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -49,6 +54,10 @@ struct CycleLog {
   std::array<cia402::State, kMaxDrives> tpdo1_state{};  ///< from the last TPDO1's statusword
   std::array<bool, kMaxDrives> heartbeat{};
   std::array<std::uint16_t, kMaxDrives> emcy{};  ///< a non-zero EMCY error code, else 0
+  /// The NMT state drive i's heartbeat reported in this cycle (only where heartbeat[i]).
+  std::array<canopen::NmtState, kMaxDrives> heartbeat_state{};
+  bool master_heartbeat = false;  ///< the master's heartbeat went out (0x700 + master id)
+  bool master_sent = false;       ///< the master ran this cycle (receive + send)
 
   /// Every drive got torque 0 with quick stop (0x0002) or disable voltage (0x0000).
   bool allSafe(std::size_t n) const {
@@ -83,6 +92,12 @@ struct RigOptions {
   std::uint16_t heartbeat_producer_ms = 50;
   double heartbeat_timeout_ms = 200.0;
   std::int64_t quick_stop_ns = 20'000'000;  ///< the simulated drives' quick stop time
+  // the drives watch the master (ExoDriverConfig's fields of the same names)
+  std::uint16_t master_heartbeat_ms = ExoDriverConfig{}.master_heartbeat_ms;
+  std::uint16_t consumer_timeout_ms = ExoDriverConfig{}.consumer_timeout_ms;
+  canopen::CommErrorReaction comm_error_reaction = ExoDriverConfig{}.comm_error_reaction;
+  /// Changes drive i's simulation before it is built (e.g. no heartbeat consumer).
+  std::function<void(VirtualDriveConfig&, int)> drive_setup;
 };
 
 struct ExoRig {
@@ -99,6 +114,12 @@ struct ExoRig {
   bool logging = true;
   std::array<CanFrame, 64> sniffed{};
   std::array<CanFrame, 64> in{};
+  /// Frames for which this returns true never reach the drives (the sniffer sees them).
+  std::function<bool(const CanFrame&)> drop_to_drives;
+  /// Called after every pump of the drives with the bus time (the drives' side).
+  std::function<void(std::int64_t)> on_pump;
+  std::uint64_t master_heartbeats_to_drives = 0;  ///< delivered to the drives
+  std::int64_t last_master_heartbeat_to_drives_ns = 0;
 
   static ExoDriverConfig makeConfig(const RigOptions& o) {
     ExoDriverConfig c;
@@ -106,6 +127,9 @@ struct ExoRig {
     c.max_feedback_age_periods = o.max_feedback_age_periods;
     c.heartbeat_producer_ms = o.heartbeat_producer_ms;
     c.heartbeat_timeout_ms = o.heartbeat_timeout_ms;
+    c.master_heartbeat_ms = o.master_heartbeat_ms;
+    c.consumer_timeout_ms = o.consumer_timeout_ms;
+    c.comm_error_reaction = o.comm_error_reaction;
     for (int i = 0; i < o.drives; ++i) {
       DriveConfig d;
       d.node_id = static_cast<std::uint8_t>(i + 1);
@@ -125,6 +149,7 @@ struct ExoRig {
       dc.scaling.rated_torque_mnm = 250.0 + 50.0 * i;  // the driver must read these
       dc.quick_stop_ns = o.quick_stop_ns;
       if (i == faulty) dc.faults = faults;
+      if (o.drive_setup) o.drive_setup(dc, i);
       drives.push_back(std::make_unique<VirtualDrive>(dc));
     }
     log.reserve(1 << 16);
@@ -139,6 +164,11 @@ struct ExoRig {
     while (true) {
       const std::size_t got = field->receive(in);
       for (std::size_t k = 0; k < got; ++k) {
+        if (drop_to_drives && drop_to_drives(in[k])) continue;
+        if (in[k].id == canopen::kHeartbeatBase + config.master_node_id && in[k].len == 1) {
+          ++master_heartbeats_to_drives;
+          last_master_heartbeat_to_drives_ns = t;
+        }
         for (auto& d : drives) {
           outbox.clear();
           d->handle(in[k], t, outbox);
@@ -152,6 +182,7 @@ struct ExoRig {
       d->tick(t, outbox);
       (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
     }
+    if (on_pump) on_pump(t);
   }
 
   void boot() {
@@ -181,6 +212,10 @@ struct ExoRig {
       c.sync = true;
       return;
     }
+    if (f.id == canopen::kHeartbeatBase + config.master_node_id && f.len == 1) {
+      c.master_heartbeat = true;
+      return;
+    }
     for (std::size_t i = 0; i < n(); ++i) {
       const std::uint32_t node = static_cast<std::uint32_t>(i + 1);
       if (f.id == 0x200 + node && f.len == 4) {
@@ -195,6 +230,7 @@ struct ExoRig {
         c.tpdo2[i] = true;
       } else if (f.id == 0x700 + node && f.len == 1) {
         c.heartbeat[i] = true;
+        c.heartbeat_state[i] = static_cast<canopen::NmtState>(f.data[0]);
       } else if (f.id == 0x080 + node && f.len == 8) {
         const auto code = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
         if (code != 0) c.emcy[i] = code;
@@ -210,6 +246,7 @@ struct ExoRig {
     if (logging) {
       CycleLog c;
       c.t_ns = t;
+      c.master_sent = true;
       drainSniffer(&c);
       log.push_back(c);
     } else {
@@ -220,6 +257,22 @@ struct ExoRig {
     bus->advance(kPeriod / 2);
     pump();
     return s;
+  }
+  /// One period without the master (it crashed or froze): only the drives run,
+  /// as in cycle(); the sniffer's log goes on.
+  void drivesOnly() {
+    if (logging) {
+      CycleLog c;
+      c.t_ns = bus->now();
+      drainSniffer(&c);
+      log.push_back(c);
+    } else {
+      drainSniffer(nullptr);
+    }
+    bus->advance(kPeriod / 2);
+    pump();
+    bus->advance(kPeriod / 2);
+    pump();
   }
   Status cycle(double tau_all) {
     std::array<double, kMaxDrives> t{};
@@ -270,6 +323,13 @@ struct ExoRig {
     for (long c = from; c < next(); ++c) {
       const CycleLog& l = log[static_cast<std::size_t>(c)];
       if (!(l.tpdo1[i] && l.tpdo2[i])) return c - 1;
+    }
+    return -1;
+  }
+  /// The last logged cycle whose frames carried the master's heartbeat, or -1.
+  long lastMasterHeartbeat() const {
+    for (long c = next() - 1; c >= 0; --c) {
+      if (log[static_cast<std::size_t>(c)].master_heartbeat) return c;
     }
     return -1;
   }

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -656,9 +657,19 @@ TEST(VirtualDrive, LeavingOperationalQuickStopsAnEnabledDrive) {
   Rig rig;
   rig.powerOn();
   rig.enable();
+  rig.cycle(cia402::kCwEnableOperation, 200);
+  ASSERT_GT(rig.drive.motorTorqueNm(), 0.0);
   rig.nmt(NmtCommand::kPreOperational);
   EXPECT_EQ(rig.drive.driveState(), State::kQuickStopActive);
   EXPECT_EQ(rig.drive.motorTorqueNm(), 0.0);
+  // the enable operation it still holds does not take it back (quick stop active
+  // + 0x000F is transition 16): torque 0 to switch on disabled (quick stop 20 ms)
+  for (int k = 0; k < 30; ++k) {
+    rig.tick(kMs);
+    EXPECT_NE(rig.drive.driveState(), State::kOperationEnabled) << k << " ms";
+    EXPECT_EQ(rig.drive.motorTorqueNm(), 0.0) << k << " ms";
+  }
+  EXPECT_EQ(rig.drive.driveState(), State::kSwitchOnDisabled);
 }
 
 // ---- physics -----------------------------------------------------------------------------
@@ -1005,6 +1016,322 @@ TEST(VirtualDrive, NoAllocationInHandleAndTick) {
   EXPECT_EQ(g.frees(), 0u);
   EXPECT_GT(d.counters().tpdos, 1000u);
   EXPECT_EQ(d.counters().emcys, 2u);  // the fault and its reset
+}
+
+// ---- the heartbeat consumer (0x1016), 0x6007, 0x1029 -------------------------------------
+
+constexpr std::uint8_t kMaster = 127;
+
+CanFrame masterHeartbeat(NmtState s = NmtState::kOperational) {
+  return canopen::heartbeatFrame(kMaster, s);
+}
+
+std::vector<CanFrame> emcysIn(const std::vector<CanFrame>& v) {
+  std::vector<CanFrame> e;
+  for (const CanFrame& f : v) {
+    if (f.id == 0x80u + kNode) e.push_back(f);
+  }
+  return e;
+}
+
+TEST(VirtualDriveConsumer, ObjectsAndTheirAborts) {
+  using canopen::consumerHeartbeatEntry;
+  Rig rig;
+  rig.powerOn();
+  EXPECT_EQ(rig.readValue(canopen::kConsumerHeartbeatTime, 0), VirtualDrive::kConsumerEntries);
+  EXPECT_EQ(rig.readValue(canopen::kConsumerHeartbeatTime, 1), 0u);
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1, consumerHeartbeatEntry(kMaster, 50), 4),
+            0u);
+  EXPECT_EQ(rig.readValue(canopen::kConsumerHeartbeatTime, 1), 0x007F0032u);
+  EXPECT_EQ(rig.drive.consumerEntry(0), 0x007F0032u);
+  // bits 31..24 are reserved
+  EXPECT_EQ(
+      rig.write(canopen::kConsumerHeartbeatTime, 2, 0x01000000u | consumerHeartbeatEntry(5, 10), 4),
+      VirtualDrive::kAbortInvalidValue);
+  // CiA 301: two entries with a time for one node are refused ...
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 2, consumerHeartbeatEntry(kMaster, 80), 4),
+            VirtualDrive::kAbortParamIncompatible);
+  // ... an unused one (time 0) is not, nor rewriting the same entry
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 2, consumerHeartbeatEntry(kMaster, 0), 4),
+            0u);
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1, consumerHeartbeatEntry(kMaster, 60), 4),
+            0u);
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 2, consumerHeartbeatEntry(5, 20), 4), 0u);
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 3, 0, 4), VirtualDrive::kAbortNoSub);
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 0, 1, 1), VirtualDrive::kAbortReadOnly);
+  EXPECT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1, 0x32, 2), VirtualDrive::kAbortLength);
+
+  // 0x6007: 0..3 (negative: manufacturer specific, none here)
+  EXPECT_EQ(rig.readValue(canopen::kAbortConnectionOption), 3u);
+  EXPECT_EQ(rig.write(canopen::kAbortConnectionOption, 0, 2, 2), 0u);
+  EXPECT_EQ(rig.readValue(canopen::kAbortConnectionOption), 2u);
+  EXPECT_EQ(rig.write(canopen::kAbortConnectionOption, 0, 4, 2), VirtualDrive::kAbortValueTooHigh);
+  EXPECT_EQ(rig.write(canopen::kAbortConnectionOption, 0, 0xFFFF, 2),
+            VirtualDrive::kAbortValueTooLow);
+  EXPECT_EQ(rig.write(canopen::kAbortConnectionOption, 0, 3, 4), VirtualDrive::kAbortLength);
+  EXPECT_EQ(rig.drive.abortConnectionOption(), 2);
+
+  // 0x1029: sub0 = 1, sub1 communication error 0..2
+  EXPECT_EQ(rig.readValue(canopen::kErrorBehavior, 0), 1u);
+  EXPECT_EQ(rig.readValue(canopen::kErrorBehavior, 1), 0u);
+  EXPECT_EQ(rig.write(canopen::kErrorBehavior, 1, 3, 1), VirtualDrive::kAbortInvalidValue);
+  EXPECT_EQ(rig.write(canopen::kErrorBehavior, 1, 2, 1), 0u);
+  EXPECT_EQ(rig.write(canopen::kErrorBehavior, 0, 1, 1), VirtualDrive::kAbortReadOnly);
+
+  // reset communication: 0x1016 and 0x1029 back to their defaults, 0x6007 kept
+  rig.nmt(NmtCommand::kResetCommunication);
+  rig.out.clear();
+  EXPECT_EQ(rig.readValue(canopen::kConsumerHeartbeatTime, 1), 0u);
+  EXPECT_EQ(rig.readValue(canopen::kConsumerHeartbeatTime, 2), 0u);
+  EXPECT_EQ(rig.readValue(canopen::kErrorBehavior, 1), 0u);
+  EXPECT_EQ(rig.readValue(canopen::kAbortConnectionOption), 2u);
+  // reset node: 0x6007 too
+  rig.nmt(NmtCommand::kResetNode);
+  rig.out.clear();
+  EXPECT_EQ(rig.readValue(canopen::kAbortConnectionOption), 3u);
+}
+
+TEST(VirtualDriveConsumer, ADriveWithoutTheObjectsAbortsThem) {
+  VirtualDriveConfig c = baseConfig();
+  c.heartbeat_consumer = false;
+  c.abort_connection_object = false;
+  Rig rig(c);
+  rig.powerOn();
+  std::uint32_t v = 0;
+  std::size_t len = 0;
+  EXPECT_EQ(rig.read(canopen::kConsumerHeartbeatTime, 0, v, len), VirtualDrive::kAbortNoObject);
+  EXPECT_EQ(
+      rig.write(canopen::kConsumerHeartbeatTime, 1, canopen::consumerHeartbeatEntry(1, 50), 4),
+      VirtualDrive::kAbortNoObject);
+  EXPECT_EQ(rig.read(canopen::kAbortConnectionOption, 0, v, len), VirtualDrive::kAbortNoObject);
+  EXPECT_EQ(rig.write(canopen::kAbortConnectionOption, 0, 3, 2), VirtualDrive::kAbortNoObject);
+}
+
+// Enabled with torque, the consumer set: nothing before the master's first
+// heartbeat (the watch starts with it); T after the last one, in the first tick
+// past it: torque 0 (quick stop), EMCY 0x8130, NMT pre-operational; the held
+// enable operation does not undo it; one event per loss.
+TEST(VirtualDriveConsumer, TimeoutQuickStopsWithEmcyAndPreOperational) {
+  Rig rig;
+  rig.powerOn();
+  ASSERT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1,
+                      canopen::consumerHeartbeatEntry(kMaster, 50), 4),
+            0u);
+  rig.enable();
+  if (HasFatalFailure()) return;
+  for (int k = 0; k < 100; ++k) rig.cycle(cia402::kCwEnableOperation, 200);
+  EXPECT_EQ(rig.drive.driveState(), State::kOperationEnabled) << "tripped without a heartbeat";
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 0u);
+  const std::int64_t t_hb = rig.now;
+  rig.send(masterHeartbeat());
+  EXPECT_EQ(rig.drive.consumerLastHeardNs(0), t_hb);
+  for (int k = 0; k < 50; ++k) {  // up to t_hb + 50 ms: not expired yet (> T, not >=)
+    rig.cycle(cia402::kCwEnableOperation, 200);
+    ASSERT_EQ(rig.drive.driveState(), State::kOperationEnabled) << k;
+    ASSERT_GT(rig.drive.motorTorqueNm(), 0.0) << k;
+  }
+  EXPECT_EQ(rig.now - t_hb, 50 * kMs);
+  rig.tick(100'000);
+  EXPECT_EQ(rig.drive.driveState(), State::kQuickStopActive);
+  EXPECT_EQ(rig.drive.motorTorqueNm(), 0.0);
+  EXPECT_EQ(rig.drive.nmtState(), NmtState::kPreOperational);
+  EXPECT_TRUE(rig.drive.heartbeatErrorActive());
+  EXPECT_EQ(rig.drive.lastHeartbeatEventNs(), rig.now);
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 1u);
+  std::vector<CanFrame> e = emcysIn(rig.take());
+  ASSERT_EQ(e.size(), 1u);
+  const auto emcy = canopen::parseEmcy(e[0]);
+  ASSERT_TRUE(emcy);
+  EXPECT_EQ(emcy->error_code, canopen::kEmcyHeartbeatError);
+  EXPECT_EQ(emcy->error_register, 0x11);  // generic + communication
+  EXPECT_EQ(rig.readValue(canopen::kErrorRegister), 0x11u);
+  // it stays stopped (held 0x000F in the RPDOs it no longer takes: pre-operational)
+  for (int k = 0; k < 150; ++k) {
+    rig.cycle(cia402::kCwEnableOperation, 200);
+    ASSERT_NE(rig.drive.driveState(), State::kOperationEnabled) << k;
+    ASSERT_EQ(rig.drive.motorTorqueNm(), 0.0) << k;
+    for (const CanFrame& f : rig.out) {
+      EXPECT_NE(f.id, 0x80u + kNode) << "a second EMCY for the same loss";
+      if (f.id == 0x700u + kNode) {
+        EXPECT_EQ(f.data[0], 0x7F) << "its heartbeat";
+      }
+    }
+    rig.out.clear();
+  }
+  EXPECT_EQ(rig.drive.driveState(), State::kSwitchOnDisabled);  // quick stop: 20 ms
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 1u);
+}
+
+// The master's heartbeat again: EMCY 0x0000, the error gone; the state stays; a
+// later loss is a new event.
+TEST(VirtualDriveConsumer, HeartbeatBackEndsTheErrorAndALaterLossIsANewEvent) {
+  Rig rig;
+  rig.powerOn();
+  ASSERT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1,
+                      canopen::consumerHeartbeatEntry(kMaster, 20), 4),
+            0u);
+  rig.send(masterHeartbeat());
+  for (int k = 0; k < 25; ++k) rig.tick(kMs);
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 1u);
+  ASSERT_TRUE(rig.drive.heartbeatErrorActive());
+  rig.out.clear();
+  rig.send(masterHeartbeat());
+  EXPECT_FALSE(rig.drive.heartbeatErrorActive());
+  std::vector<CanFrame> e = emcysIn(rig.take());
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_EQ(canopen::parseEmcy(e[0])->error_code, 0x0000);
+  EXPECT_EQ(canopen::parseEmcy(e[0])->error_register, 0x00);
+  EXPECT_EQ(rig.drive.driveState(), State::kSwitchOnDisabled);
+  for (int k = 0; k < 19; ++k) rig.tick(kMs);
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 1u);
+  for (int k = 0; k < 5; ++k) rig.tick(kMs);
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 2u);
+}
+
+// A boot-up message of the master does not start the watch, and stops one.
+TEST(VirtualDriveConsumer, BootUpMessageDoesNotStartTheWatch) {
+  Rig rig;
+  rig.powerOn();
+  ASSERT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1,
+                      canopen::consumerHeartbeatEntry(kMaster, 20), 4),
+            0u);
+  rig.send(masterHeartbeat(NmtState::kBootUp));
+  for (int k = 0; k < 100; ++k) rig.tick(kMs);
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 0u);
+  rig.send(masterHeartbeat());
+  rig.tick(kMs);
+  rig.send(masterHeartbeat(NmtState::kBootUp));
+  for (int k = 0; k < 100; ++k) rig.tick(kMs);
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 0u);
+  // another node's heartbeat is not the master's
+  rig.send(masterHeartbeat());
+  for (int k = 0; k < 100; ++k) {
+    rig.tick(kMs);
+    rig.send(canopen::heartbeatFrame(kMaster - 1, NmtState::kOperational));
+  }
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 1u);
+  EXPECT_EQ(rig.drive.counters().heartbeats_consumed, 4u);
+}
+
+struct ReactionCase {
+  const char* name;
+  std::int16_t option;     // 0x6007
+  std::uint8_t behaviour;  // 0x1029:01
+  State state;             // right after the event
+  NmtState nmt;
+  bool torque;  // still applies the torque
+};
+void PrintTo(const ReactionCase& c, std::ostream* os) { *os << c.name; }
+
+class ConsumerReaction : public ::testing::TestWithParam<ReactionCase> {};
+
+TEST_P(ConsumerReaction, Applies0x6007AndThe1029Consequence) {
+  const ReactionCase& rc = GetParam();
+  Rig rig;
+  rig.powerOn();
+  ASSERT_EQ(rig.write(canopen::kConsumerHeartbeatTime, 1,
+                      canopen::consumerHeartbeatEntry(kMaster, 10), 4),
+            0u);
+  ASSERT_EQ(rig.write(canopen::kAbortConnectionOption, 0, static_cast<std::uint16_t>(rc.option), 2),
+            0u);
+  ASSERT_EQ(rig.write(canopen::kErrorBehavior, 1, rc.behaviour, 1), 0u);
+  rig.enable();
+  if (HasFatalFailure()) return;
+  rig.send(masterHeartbeat());
+  std::vector<CanFrame> seen;
+  for (int k = 0; k < 11; ++k) {
+    for (const CanFrame& f : rig.cycle(cia402::kCwEnableOperation, 200)) seen.push_back(f);
+  }
+  EXPECT_EQ(rig.drive.counters().heartbeat_events, 1u);
+  EXPECT_EQ(rig.drive.driveState(), rc.state);
+  EXPECT_EQ(rig.drive.nmtState(), rc.nmt);
+  EXPECT_EQ(rig.drive.motorTorqueNm() != 0.0, rc.torque);
+  // the EMCY went out before a stop silenced the drive's EMCYs
+  std::vector<CanFrame> e = emcysIn(seen);
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_EQ(canopen::parseEmcy(e[0])->error_code, canopen::kEmcyHeartbeatError);
+  if (rc.nmt == NmtState::kOperational) {  // still operational: its TPDO1 tells the state
+    const std::vector<CanFrame> f = rig.cycle(cia402::kCwEnableOperation, 200);
+    const CanFrame* t1 = findId(f, 0x180u + kNode);
+    ASSERT_NE(t1, nullptr);
+    EXPECT_EQ(cia402::decodeStatusword(le16(*t1, 0)), rig.drive.driveState());
+    if (!rc.torque) {
+      EXPECT_NE(rig.drive.driveState(), State::kOperationEnabled);
+    }
+  }
+  if (rc.option == 1) {  // fault signal: the cause in 0x603F, a fault reset clears it
+    for (int k = 0; k < 5; ++k) rig.tick(kMs);
+    EXPECT_EQ(rig.drive.driveState(), State::kFault);
+    EXPECT_EQ(rig.drive.errorCode(), canopen::kEmcyHeartbeatError);
+    rig.send(masterHeartbeat());  // the communication error ends, the fault stays: no reset EMCY
+    EXPECT_TRUE(emcysIn(rig.take()).empty());
+    rig.nmt(NmtCommand::kStart);
+    e = emcysIn(rig.cycle(0x80, 0));
+    EXPECT_EQ(rig.drive.driveState(), State::kSwitchOnDisabled);
+    ASSERT_EQ(e.size(), 1u);
+    EXPECT_EQ(canopen::parseEmcy(e[0])->error_code, 0x0000);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Codes, ConsumerReaction,
+    ::testing::Values(
+        ReactionCase{"quick_stop_pre_operational", 3, 0, State::kQuickStopActive,
+                     NmtState::kPreOperational, false},
+        ReactionCase{"quick_stop_stays_operational", 3, 1, State::kQuickStopActive,
+                     NmtState::kOperational, false},
+        ReactionCase{"quick_stop_stopped", 3, 2, State::kQuickStopActive, NmtState::kStopped,
+                     false},
+        ReactionCase{"disable_voltage", 2, 0, State::kSwitchOnDisabled, NmtState::kPreOperational,
+                     false},
+        ReactionCase{"fault_signal", 1, 1, State::kFaultReactionActive, NmtState::kOperational,
+                     false},
+        // no action: the drive keeps the torque (in pre-operational too: CiA 402 says so)
+        ReactionCase{"no_action", 0, 1, State::kOperationEnabled, NmtState::kOperational, true},
+        ReactionCase{"no_action_pre_operational", 0, 0, State::kOperationEnabled,
+                     NmtState::kPreOperational, true}),
+    [](const ::testing::TestParamInfo<ReactionCase>& p) { return std::string(p.param.name); });
+
+// handle() and tick() through heartbeats, a loss, its event and the heartbeat's
+// return allocate nothing.
+TEST(VirtualDriveConsumer, NoAllocationThroughALossAndBack) {
+  VirtualDrive d(baseConfig());
+  FixedVector<CanFrame, 64> out;
+  std::int64_t now = kT0;
+  d.tick(now, out);
+  out.clear();
+  const std::uint32_t entry = canopen::consumerHeartbeatEntry(kMaster, 30);
+  std::uint8_t b[4];
+  for (int i = 0; i < 4; ++i) b[i] = static_cast<std::uint8_t>(entry >> (8 * i));
+  const CanFrame set =
+      canopen::sdoExpeditedDownload(kNode, canopen::kConsumerHeartbeatTime, 1, b, 4);
+  const CanFrame start = canopen::nmtFrame(NmtCommand::kStart, 0);
+  const CanFrame sync = canopen::syncFrame();
+  const CanFrame hb = masterHeartbeat();
+  CanFrame rpdo;
+  rpdo.id = 0x200 + kNode;
+  rpdo.len = 4;
+  const std::uint16_t cws[] = {0x06, 0x07, 0x0F};
+  ::hc::test::AllocGuard g;
+  d.handle(set, now, out);
+  for (int round = 0; round < 3; ++round) {
+    d.handle(start, now, out);
+    for (int i = 0; i < 1000; ++i) {
+      now += kMs;
+      d.tick(now, out);
+      const bool lost = i >= 500 && i < 600;  // no heartbeat for 100 ms: one event
+      if (!lost && i % 10 == 0) d.handle(hb, now, out);
+      rpdo.data[0] = static_cast<std::uint8_t>(i < 3 ? cws[i] : 0x0F);
+      rpdo.data[2] = 30;
+      d.handle(rpdo, now, out);
+      d.handle(sync, now, out);
+      out.clear();
+    }
+  }
+  EXPECT_EQ(g.allocations(), 0u);
+  EXPECT_EQ(g.frees(), 0u);
+  EXPECT_EQ(d.counters().heartbeat_events, 3u);
+  EXPECT_GE(d.counters().heartbeats_consumed, 3u * 90u);
 }
 
 // ---- DriveBus --------------------------------------------------------------------------

@@ -46,6 +46,8 @@ const char* nmtStateName(NmtState s) noexcept;
 /// NMT command to `node` (0 = all nodes).
 CanFrame nmtFrame(NmtCommand cmd, std::uint8_t node) noexcept;
 CanFrame syncFrame() noexcept;
+/// A heartbeat (0x700 + node, 1 byte: the NMT state). The exo driver produces its
+/// own from the cycle, as the NMT master: heartbeatFrame(master_node_id, kOperational).
 CanFrame heartbeatFrame(std::uint8_t node, NmtState state) noexcept;
 /// The node and state of a heartbeat / boot-up frame; nullopt if it is none.
 struct Heartbeat {
@@ -170,6 +172,38 @@ inline constexpr std::uint16_t kDeviceType = 0x1000;
 inline constexpr std::uint16_t kErrorRegister = 0x1001;
 inline constexpr std::uint16_t kIdentity = 0x1018;
 inline constexpr std::uint16_t kHeartbeatProducerTime = 0x1017;
+/// Consumer heartbeat time (CiA 301 1016h): ARRAY of UNSIGNED32, sub0 the number
+/// of entries; each entry bits 23..16 the monitored node id, bits 15..0 the
+/// consumer time [ms], bits 31..24 reserved (0). Time 0 or node 0/>127: unused.
+inline constexpr std::uint16_t kConsumerHeartbeatTime = 0x1016;
+/// Error behaviour (CiA 301 1029h, V4.2.0 §7.5.2.32), sub1 communication error:
+/// 0 operational → pre-operational (the default), 1 no change, 2 → stopped.
+inline constexpr std::uint16_t kErrorBehavior = 0x1029;
+/// Abort connection option code (CiA 402 6007h, INTEGER16): what a drive does on
+/// a communication error (heartbeat or life guarding event, bus-off, leaving
+/// NMT operational); see CommErrorReaction.
+inline constexpr std::uint16_t kAbortConnectionOption = 0x6007;
+/// EMCY error code "life guard error or heartbeat error" (CiA 301): a drive's
+/// heartbeat consumer expired.
+inline constexpr std::uint16_t kEmcyHeartbeatError = 0x8130;
+
+/// The 0x1016 entry that watches `node` with `time_ms`.
+constexpr std::uint32_t consumerHeartbeatEntry(std::uint8_t node, std::uint16_t time_ms) noexcept {
+  return static_cast<std::uint32_t>(node) << 16 | time_ms;
+}
+
+/// CiA 402 abort connection option codes (6007h) this library uses; other values
+/// (negative: manufacturer specific) exist.
+enum class CommErrorReaction : std::int16_t {
+  kNoAction = 0,
+  kFaultSignal = 1,     ///< the drive goes to fault (needs a fault reset)
+  kDisableVoltage = 2,  ///< power off at once: switch on disabled
+  kQuickStop = 3,       ///< quick stop (torque 0), then switch on disabled
+};
+/// "no_action", "fault_signal", "disable_voltage", "quick_stop" (static).
+const char* commErrorReactionName(CommErrorReaction r) noexcept;
+/// The reaction named so (the names above); nullopt for another name.
+std::optional<CommErrorReaction> parseCommErrorReaction(const char* name) noexcept;
 inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
 inline constexpr std::uint32_t kDeviceTypeCia402Servo = 0x00020192;
 

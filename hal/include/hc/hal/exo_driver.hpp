@@ -7,12 +7,14 @@
 /// drive (0x1000), sets mode 10 (0x6060) and reads it back (0x6061), reads the
 /// rated torque (0x6076), maps RPDO1 (controlword, target torque) and TPDO1/2
 /// (statusword, position; velocity, torque) by the CiA 301 procedure, sets the
-/// heartbeat producer time (0x1017) and starts the nodes. The drives stay
-/// disabled until requestEnable().
+/// heartbeat producer time (0x1017), makes each drive a heartbeat consumer of
+/// the master (0x1016:01) with its reaction to losing it (0x6007), both read back,
+/// and starts the nodes. The drives stay disabled until requestEnable().
 ///
 /// The cycle (RT-safe: noexcept, no allocation, never blocks):
 ///   receive(now)          read every waiting frame: TPDOs, heartbeats, EMCYs, bus state
-///   send(torques, now)    torque and torque-rate limits, RPDO1 per drive, then SYNC
+///   send(torques, now)    torque and torque-rate limits, RPDO1 per drive, then SYNC,
+///                         and the master's heartbeat when it is due
 /// A safe state is reached within the cycle its cause is seen: that cycle's
 /// RPDOs carry torque 0 and quick stop (then disable voltage), on heartbeat loss,
 /// an EMCY, bus-off, a NaN/Inf command, a drive in fault, a drive that leaves
@@ -32,6 +34,26 @@
 /// time of its own: a constant latency shorter than the limit is not seen, only
 /// the gap it opens when it starts. The loop above can refuse a reading:
 /// JointState::fresh, feedbackAgeNs().
+///
+/// When the master itself dies (its process crashes or is killed, the host
+/// freezes, its CAN controller goes bus-off, the cable is pulled) nothing above
+/// can act: the drives must stop by themselves. send() produces the master's
+/// heartbeat (CiA 301: COB-ID 0x700 + master_node_id, state operational 0x05)
+/// every master_heartbeat_ms (on a grid: each interval is within one cycle
+/// period of it, their average is it; the first with the first send() after
+/// boot). Each drive watches it (0x1016:01 = master_node_id << 16 |
+/// consumer_timeout_ms; CiA 301: the watch starts with the first heartbeat it
+/// receives) and, consumer_timeout_ms after the last one it received, reports
+/// EMCY 0x8130 and applies comm_error_reaction (0x6007, quick stop by default:
+/// torque 0, then switch on disabled); by CiA 301 1029h it also leaves NMT
+/// operational (pre-operational by default), so the master that comes back
+/// finds it latched (kEmergency / kDriveFault) and must boot() again; enabling
+/// needs requestEnable() as always (after requestFaultReset() if the reaction
+/// was a fault signal). A master whose heartbeat alone stops trips the drives
+/// too: the heartbeat is the liveness signal, SYNC and RPDOs are not.
+/// master_heartbeat_ms = 0 turns this off (nothing is written to 0x1016/0x6007):
+/// only for drives without a heartbeat consumer; the drives then hold their last
+/// command if the master dies.
 
 #include <array>
 #include <cstdint>
@@ -49,6 +71,8 @@
 #include "hc/rt/expected.hpp"
 
 namespace hc::hal {
+
+class SdoClient;
 
 struct DriveConfig {
   std::uint8_t node_id = 1;
@@ -68,7 +92,8 @@ struct ExoDriverConfig {
   bool read_rated_torque = true;                 ///< take 0x6076 from the drive
   /// The CAN budget create() checks (hal/bus_load.hpp): this driver's frames per
   /// cycle (SYNC; per drive RPDO1 4 bytes, TPDO1 and TPDO2 6 bytes; classic CAN,
-  /// 11-bit ids, worst-case stuffing) and the heartbeats, at `bitrate`.
+  /// 11-bit ids, worst-case stuffing), the drives' heartbeats and the master's own
+  /// (one 1-byte frame every master_heartbeat_ms), at `bitrate`.
   std::uint32_t bitrate = 1'000'000;  ///< nominal bit rate [bit/s]
   double max_bus_load = 0.70;         ///< refused above this worst-case load, (0, 1]
   bool check_bus_load = true;  ///< false only for a bus without a bit rate (vcan, in-process)
@@ -76,6 +101,23 @@ struct ExoDriverConfig {
   /// periods latches SafeReason::kStaleFeedback, 1..100000 [periods]. 3 at 1 kHz:
   /// three cycles in a row without a TPDO are tolerated, the fourth trips.
   std::uint32_t max_feedback_age_periods = 3;
+
+  // ---- the drives watch the master (see the file comment) ----
+  /// The master's NMT node id: its heartbeat is 0x700 + this. 1..127, no drive's.
+  std::uint8_t master_node_id = 127;
+  /// The master's heartbeat period [ms], at least one cycle period. 0: no
+  /// heartbeat and no consumer configured in the drives: only for drives without
+  /// a heartbeat consumer (0x1016): the drives then hold their last command if the
+  /// master dies.
+  std::uint16_t master_heartbeat_ms = 10;
+  /// Written to each drive's 0x1016:01 [ms]: a drive that receives no heartbeat of
+  /// the master for this long applies comm_error_reaction. At least 2 x
+  /// master_heartbeat_ms and master_heartbeat_ms + 2 cycle periods (the heartbeat
+  /// leaves with a cycle: a late cycle delays it). This is how long the drives keep
+  /// the last torque after the master died (plus their reaction's own time).
+  std::uint16_t consumer_timeout_ms = 50;
+  /// Written to each drive's 0x6007 (CiA 402 abort connection option code).
+  canopen::CommErrorReaction comm_error_reaction = canopen::CommErrorReaction::kQuickStop;
 };
 
 enum class SafeReason : std::uint8_t {
@@ -179,8 +221,15 @@ class ExoDriver {
   std::string describeSafeState() const;
   bool allEnabled() const noexcept;
   std::uint64_t cycles() const noexcept { return cycles_; }
-  /// The worst-case bus load create() computed (0 when not checked), [0, 1+].
+  /// The worst-case bus load create() computed (0 when not checked), the master's
+  /// heartbeat included, [0, 1+].
   double busLoadWorst() const noexcept { return bus_load_worst_; }
+  /// The part of busLoadWorst() that is the master's heartbeat, [0, 1].
+  double masterHeartbeatLoad() const noexcept { return master_hb_load_; }
+  /// Heartbeats of the master send() queued since create().
+  std::uint64_t masterHeartbeats() const noexcept { return master_heartbeats_; }
+  /// Whether the drives watch the master's heartbeat (master_heartbeat_ms > 0).
+  bool drivesWatchMaster() const noexcept { return cfg_.master_heartbeat_ms > 0; }
   std::uint64_t sendFailures() const noexcept { return send_failures_; }
   void setEvents(EventRing* events) noexcept { events_ = events; }
 
@@ -188,6 +237,7 @@ class ExoDriver {
   void enterSafe(SafeReason r, std::size_t drive, std::int64_t now_ns) noexcept;
   void setGoalDisabled() noexcept;
   void checkDrive(std::size_t i, std::int64_t now_ns) noexcept;
+  Expected<void> watchMaster(SdoClient& sdo, const DriveConfig& dc);
 
   ExoDriverConfig cfg_;
   std::size_t n_ = 0;
@@ -223,6 +273,11 @@ class ExoDriver {
   std::uint64_t cycles_ = 0;
   std::uint64_t send_failures_ = 0;
   double bus_load_worst_ = 0.0;
+  double master_hb_load_ = 0.0;
+  std::int64_t master_hb_period_ns_ = 0;  // 0: no heartbeat
+  bool master_hb_started_ = false;        // the grid below is set (the first send())
+  std::int64_t master_hb_next_ns_ = 0;    // when the next one is due
+  std::uint64_t master_heartbeats_ = 0;
   EventRing* events_ = nullptr;
 };
 

@@ -12,6 +12,15 @@
 ///    (0x1000–0x1FFF back to defaults, boot-up again). SDO in pre-operational and
 ///    operational, PDOs in operational only, nothing but NMT when stopped.
 ///  - Heartbeat producer (0x1017, default 100 ms, 0 = off).
+///  - Heartbeat consumer (0x1016, kConsumerEntries entries; CiA 301): an entry
+///    watches a node (the NMT master) from the first heartbeat it receives (a
+///    boot-up message does not start it); with none for longer than its time, in
+///    any NMT state but stopped's silence rules: the heartbeat event, once per
+///    loss: EMCY 0x8130, the abort connection option code (0x6007, CiA 402) in the
+///    CiA 402 state machine, then the NMT consequence of the error behaviour
+///    (0x1029:01, CiA 301 V4.2.0 §7.5.2.32: operational → pre-operational by
+///    default). The next heartbeat of that node ends the error (EMCY 0x0000 when
+///    no other error is present); the CiA 402 state stays where the reaction put it.
 ///  - SDO server: expedited and segmented download/upload with the toggle check,
 ///    the CiA 301 abort codes (see kAbort* below).
 ///  - PDOs: RPDO1/2 (0x1400/0x1401, 0x1600/0x1601) and TPDO1/2 (0x1800/0x1801,
@@ -21,6 +30,11 @@
 ///  - CiA 402: the state machine (cia402::applyControlword), torque only in
 ///    operation enabled, quick stop (torque 0, then switch on disabled), faults
 ///    (EMCY, fault reaction, fault; reset by the rising edge of bit 7, EMCY 0x0000).
+///    Leaving NMT operational (an NMT command or the heartbeat event) and a
+///    heartbeat event apply 0x6007: 0 no action, 1 fault signal (fault reaction
+///    active → fault, 0x603F = the cause), 2 disable voltage (switch on disabled),
+///    3 quick stop (from operation enabled; switch on disabled from switched on
+///    or ready to switch on).
 ///  - Physics: I θ̈ = τ_motor + τ_operator − b θ̇ − τ_c sign(θ̇) (with a stiction
 ///    band), semi-implicit Euler at a fixed step; an operator arm model
 ///    τ_operator = K_op (θ_op(t) − θ) + B_op (θ̇_op(t) − θ̇), θ_op a sinusoid.
@@ -101,6 +115,16 @@ struct VirtualDriveConfig {
   std::uint32_t vendor_id = 0x000004C3;        ///< 0x1018:01
   std::uint32_t product_code = 0x00000402;     ///< 0x1018:02
   std::uint32_t revision = 0x00010000;         ///< 0x1018:03 (0x1018:04 serial = node id)
+  /// The drive has the heartbeat consumer 0x1016 (every entry 0 at power-on);
+  /// false: it has none (an SDO access aborts 0x06020000), as some drives.
+  bool heartbeat_consumer = true;
+  /// The drive has 0x6007; false: an SDO access aborts 0x06020000.
+  bool abort_connection_object = true;
+  /// 0x6007 after power-on or a reset of the application, 0..3. Drives ship with
+  /// other defaults (CiA 402's is 1, fault signal): the master writes its own.
+  std::int16_t abort_connection_option = 3;
+  /// 0x1029:01 after power-on or a reset of communication, 0..2 (0: pre-operational).
+  std::uint8_t error_behavior = 0;
 };
 
 /// Validates a configuration (setup): nullptr if fine, else what is wrong (static text).
@@ -112,7 +136,8 @@ class VirtualDrive {
   static constexpr std::size_t kMaxString = 48;   ///< 0x2000 capacity [bytes]
   static constexpr std::size_t kDelayQueue = 16;  ///< delayed TPDOs in flight
   static constexpr std::size_t kMaxStepsPerCall =
-      20000;  ///< physics steps per tick (4 s at 0.2 ms)
+      20000;                                          ///< physics steps per tick (4 s at 0.2 ms)
+  static constexpr std::size_t kConsumerEntries = 2;  ///< 0x1016:01..02
 
   // SDO abort codes the server uses (CiA 301)
   static constexpr std::uint32_t kAbortToggle = 0x05030000;
@@ -126,6 +151,8 @@ class VirtualDrive {
   static constexpr std::uint32_t kAbortTooLong = 0x06070012;
   static constexpr std::uint32_t kAbortNoSub = 0x06090011;
   static constexpr std::uint32_t kAbortInvalidValue = 0x06090030;
+  static constexpr std::uint32_t kAbortValueTooHigh = 0x06090031;
+  static constexpr std::uint32_t kAbortValueTooLow = 0x06090032;
   static constexpr std::uint32_t kAbortDeviceState = 0x08000022;
 
   /// Frames seen and sent, and what went wrong (monotonic since construction).
@@ -142,8 +169,10 @@ class VirtualDrive {
     std::uint64_t rpdo_length_errors = 0;
     std::uint64_t outbox_full = 0;  ///< frames lost to a full outbox
     std::uint64_t delay_queue_full = 0;
-    std::uint64_t physics_lag_skips = 0;  ///< ticks that jumped time (> kMaxStepsPerCall steps)
-    std::uint64_t ignored_silent = 0;     ///< frames ignored after going silent
+    std::uint64_t physics_lag_skips = 0;    ///< ticks that jumped time (> kMaxStepsPerCall steps)
+    std::uint64_t ignored_silent = 0;       ///< frames ignored after going silent
+    std::uint64_t heartbeats_consumed = 0;  ///< heartbeats of a node an entry watches
+    std::uint64_t heartbeat_events = 0;     ///< consumer timeouts (once per loss)
   };
 
   explicit VirtualDrive(const VirtualDriveConfig& config) noexcept;
@@ -188,6 +217,20 @@ class VirtualDrive {
   /// When the drive powered on (the time its fault schedule counts from) [ns].
   std::int64_t powerOnNs() const noexcept { return boot_ns_; }
 
+  // ---- the heartbeat consumer ----
+  /// 0x1016:i+1 (i < kConsumerEntries).
+  std::uint32_t consumerEntry(std::size_t i) const noexcept { return consumers_[i].entry; }
+  /// 0x6007 now.
+  std::int16_t abortConnectionOption() const noexcept { return abort_option_; }
+  /// 0x1029:01 now.
+  std::uint8_t errorBehavior() const noexcept { return error_behavior_; }
+  /// A consumer's heartbeat event is present (EMCY 0x8130 sent, no heartbeat since).
+  bool heartbeatErrorActive() const noexcept { return comm_error_; }
+  /// When the latest heartbeat event happened (0: never) [ns, the caller's clock].
+  std::int64_t lastHeartbeatEventNs() const noexcept { return hb_event_ns_; }
+  /// When entry i last received its node's heartbeat (0: never since it was set) [ns].
+  std::int64_t consumerLastHeardNs(std::size_t i) const noexcept { return consumers_[i].last_ns; }
+
  private:
   enum class Type : std::uint8_t { kU8, kU16, kU32, kI8, kI16, kI32, kString };
   struct Pdo {
@@ -224,6 +267,14 @@ class VirtualDrive {
   void sendTpdos(std::int64_t now_ns, DriveOutbox& out) noexcept;
   void sendEmcy(std::uint16_t code, DriveOutbox& out) noexcept;
   void faultTimers(std::int64_t now_ns, DriveOutbox& out) noexcept;
+  void leaveOperational(canopen::NmtState to, std::int64_t now_ns) noexcept;
+  void abortConnection(std::uint16_t cause, std::int64_t now_ns) noexcept;
+  // heartbeat consumer
+  bool consumeHeartbeat(const CanFrame& f, std::int64_t now_ns, DriveOutbox& out) noexcept;
+  void consumerTimers(std::int64_t now_ns, DriveOutbox& out) noexcept;
+  void heartbeatEvent(std::int64_t now_ns, DriveOutbox& out) noexcept;
+  void endCommError() noexcept;
+  std::uint32_t writeConsumer(std::uint8_t sub, std::uint32_t v) noexcept;
 
   // object dictionary
   /// The type of (index, sub), or an abort code (0 = exists).
@@ -273,6 +324,19 @@ class VirtualDrive {
   std::int16_t target_torque_ = 0;  ///< 0x6071 [per mille of rated]
   std::uint8_t error_register_ = 0;
   std::uint16_t error_code_ = 0;  ///< 0x603F
+
+  // heartbeat consumer, communication errors
+  struct Consumer {
+    std::uint32_t entry = 0;   ///< 0x1016:i+1
+    bool armed = false;        ///< a heartbeat (not a boot-up) came since it was set
+    bool expired = false;      ///< its event happened, no heartbeat since
+    std::int64_t last_ns = 0;  ///< when its node's last heartbeat came
+  };
+  std::array<Consumer, kConsumerEntries> consumers_{};
+  std::int16_t abort_option_ = 3;    ///< 0x6007
+  std::uint8_t error_behavior_ = 0;  ///< 0x1029:01
+  bool comm_error_ = false;          ///< a heartbeat event is present
+  std::int64_t hb_event_ns_ = 0;
 
   // PDOs, SDO
   std::array<Pdo, 2> rpdo_{};
