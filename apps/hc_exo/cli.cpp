@@ -82,6 +82,17 @@ std::string usageText() {
          "  --no-bus-check             run: no load budget (a bus without a bit rate: vcan)\n"
          "  --heartbeat-ms M           run: the drives' heartbeat period (default 50)\n"
          "  --heartbeat-timeout-ms M   run: a drive silent this long is lost (default 200)\n"
+         "  --master-heartbeat-ms M    run: hc-exo's own heartbeat period as NMT master (default\n"
+         "                             10); the drives watch it (0x1016) and stop by themselves\n"
+         "                             if it stops (hc-exo killed, host frozen, cable pulled).\n"
+         "                             0: off, only for drives without a heartbeat consumer:\n"
+         "                             they then hold their last command if hc-exo dies\n"
+         "  --consumer-timeout-ms M    run: a drive that hears no heartbeat of hc-exo this long\n"
+         "                             applies --comm-error-reaction (default 50; at least 2 x\n"
+         "                             --master-heartbeat-ms)\n"
+         "  --master-node-id N         run: hc-exo's node id for its heartbeat (default 127)\n"
+         "  --comm-error-reaction R    run: the drives' 0x6007: quick_stop (default),\n"
+         "                             disable_voltage, fault_signal or no_action\n"
          "  --max-feedback-age-periods N\n"
          "                             run: a drive whose TPDOs are missing for more than N\n"
          "                             cycles stops the run (safe state stale_feedback;\n"
@@ -162,6 +173,22 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
       ok = number(1.0, 10000.0, o.heartbeat_ms);
     } else if (a.name == "--heartbeat-timeout-ms") {
       ok = number(2.0, 60000.0, o.heartbeat_timeout_ms);
+    } else if (a.name == "--master-heartbeat-ms") {
+      ok = number(0.0, 65535.0, o.master_heartbeat_ms);
+    } else if (a.name == "--consumer-timeout-ms") {
+      ok = number(1.0, 65535.0, o.consumer_timeout_ms);
+    } else if (a.name == "--master-node-id") {
+      auto v = app::parseInteger(a.name, *text, 1, 127);
+      if (!v) return fail(v.error());
+      o.master_node_id = static_cast<std::uint8_t>(*v);
+    } else if (a.name == "--comm-error-reaction") {
+      const auto r = hal::canopen::parseCommErrorReaction(text->c_str());
+      if (!r) {
+        return fail(app::usageError("option --comm-error-reaction: '" + *text +
+                                    "' is none of quick_stop, disable_voltage, fault_signal, "
+                                    "no_action"));
+      }
+      o.comm_error_reaction = *r;
     } else if (a.name == "--listen-s") {
       ok = number(0.05, 60.0, o.listen_s);
     } else if (a.name == "--sdo-timeout-ms") {
@@ -189,6 +216,22 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
   }
   if (!(o.heartbeat_timeout_ms > 1.5 * o.heartbeat_ms)) {
     return fail(app::usageError("option --heartbeat-timeout-ms: must exceed 1.5 x --heartbeat-ms"));
+  }
+  if (std::round(o.master_heartbeat_ms) != o.master_heartbeat_ms ||
+      std::round(o.consumer_timeout_ms) != o.consumer_timeout_ms) {
+    return fail(app::usageError(
+        "options --master-heartbeat-ms, --consumer-timeout-ms: whole milliseconds only"));
+  }
+  if (o.master_heartbeat_ms > 0 && o.consumer_timeout_ms < 2 * o.master_heartbeat_ms) {
+    return fail(app::usageError(
+        "option --consumer-timeout-ms: must be at least 2 x --master-heartbeat-ms (a late "
+        "heartbeat must not stop the drives)"));
+  }
+  for (std::uint8_t id : o.node_ids) {
+    if (id == o.master_node_id) {
+      return fail(app::usageError("option --master-node-id: " + std::to_string(id) +
+                                  " is a drive's node id (--node-ids)"));
+    }
   }
   return o;
 }

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "hc/hal/canopen.hpp"
 #include "hc/rt/expected.hpp"
 
 namespace hc::exo {
@@ -31,6 +32,17 @@ struct Options {
   /// run: --max-feedback-age-periods, cycles a drive's TPDOs may be missing before
   /// the safe state (ExoDriverConfig::max_feedback_age_periods) [periods]
   std::uint32_t max_feedback_age_periods = 3;
+  /// run: --master-heartbeat-ms, hc-exo's own heartbeat as NMT master; the drives
+  /// watch it (0x1016) and stop by themselves if it stops (hc-exo killed, host
+  /// frozen, cable pulled). 0: off, only for drives without a heartbeat consumer
+  /// (they then hold their last command if hc-exo dies) [ms]
+  double master_heartbeat_ms = 10.0;
+  /// run: --consumer-timeout-ms, how long a drive waits for the master's heartbeat
+  /// before its reaction (0x1016:01) [ms]
+  double consumer_timeout_ms = 50.0;
+  std::uint8_t master_node_id = 127;  ///< run: --master-node-id, the heartbeat's node id
+  /// run: --comm-error-reaction, the drives' 0x6007
+  hal::canopen::CommErrorReaction comm_error_reaction = hal::canopen::CommErrorReaction::kQuickStop;
   double listen_s = 0.5;          ///< scan: --listen-s, how long to listen for heartbeats [s]
   double sdo_timeout_ms = 200.0;  ///< --sdo-timeout-ms, per SDO response [ms]
   bool force = false;             ///< --force: allow --torque-nm above kTorqueCapNm

@@ -192,6 +192,15 @@ RunReport run(const Options& o, hal::CanTransport& bus, const std::atomic<bool>&
   c.heartbeat_timeout_ms = o.heartbeat_timeout_ms;
   c.max_feedback_age_periods = o.max_feedback_age_periods;
   r.max_feedback_age_periods = o.max_feedback_age_periods;
+  c.master_node_id = o.master_node_id;
+  c.master_heartbeat_ms = static_cast<std::uint16_t>(o.master_heartbeat_ms);
+  c.consumer_timeout_ms = static_cast<std::uint16_t>(o.consumer_timeout_ms);
+  c.comm_error_reaction = o.comm_error_reaction;
+  r.drives_watch_master = o.master_heartbeat_ms > 0;
+  r.master_node_id = o.master_node_id;
+  r.master_heartbeat_ms = o.master_heartbeat_ms;
+  r.consumer_timeout_ms = o.consumer_timeout_ms;
+  r.comm_error_reaction = hal::canopen::commErrorReactionName(o.comm_error_reaction);
   c.sdo_timeout_ns = static_cast<std::int64_t>(o.sdo_timeout_ms * 1e6);
   auto created = hal::ExoDriver::create(c);
   if (!created) {
@@ -320,6 +329,7 @@ RunReport run(const Options& o, hal::CanTransport& bus, const std::atomic<bool>&
     if (settled) break;
   }
   r.cycles = drv.cycles();
+  r.master_heartbeats = drv.masterHeartbeats();
   r.bus = bus.stats();
   r.bus_state = hal::busStateName(bus.state());
   if (r.ended == RunEnd::kCompleted) {

@@ -78,7 +78,16 @@ struct RunReport {
   double frequency_hz = 0.0;
   double elapsed_s = 0.0;                      ///< of the torque profile (from all drives enabled)
   std::uint32_t max_feedback_age_periods = 0;  ///< the limit used [periods]
-  double max_feedback_age_ms = 0.0;            ///< … in time [ms]
+  /// The drives watch hc-exo's heartbeat (--master-heartbeat-ms > 0): they stop by
+  /// themselves consumer_timeout_ms after it stops. False: they hold their last
+  /// command if hc-exo dies.
+  bool drives_watch_master = false;
+  std::uint8_t master_node_id = 0;
+  double master_heartbeat_ms = 0.0;     ///< [ms]
+  double consumer_timeout_ms = 0.0;     ///< [ms]
+  std::string comm_error_reaction;      ///< the drives' 0x6007, by name
+  std::uint64_t master_heartbeats = 0;  ///< heartbeats hc-exo sent
+  double max_feedback_age_ms = 0.0;     ///< … in time [ms]
   std::uint64_t cycles = 0;
   std::uint64_t late_cycles = 0;    ///< woke more than one period late
   std::uint64_t missed_cycles = 0;  ///< releases skipped after a stall

@@ -83,6 +83,18 @@ std::string reportText(const RunReport& r) {
   std::snprintf(line, sizeof line, "feedback age limit: %u periods (%.3g ms)\n",
                 r.max_feedback_age_periods, r.max_feedback_age_ms);
   s += line;
+  if (r.drives_watch_master) {
+    std::snprintf(line, sizeof line,
+                  "the drives watch hc-exo: heartbeat of node %u every %.0f ms (%" PRIu64
+                  " sent); a drive that hears none for %.0f ms stops by itself (%s)\n",
+                  r.master_node_id, r.master_heartbeat_ms, r.master_heartbeats,
+                  r.consumer_timeout_ms, r.comm_error_reaction.c_str());
+  } else {
+    std::snprintf(line, sizeof line,
+                  "the drives do NOT watch hc-exo (--master-heartbeat-ms 0): they hold their "
+                  "last command if hc-exo dies\n");
+  }
+  s += line;
   std::snprintf(line, sizeof line,
                 "bus: %s, %" PRIu64 " frames in, %" PRIu64 " out, %" PRIu64 " dropped, %" PRIu64
                 " refused, %" PRIu64 " errors\n",
@@ -115,6 +127,12 @@ std::string reportJson(const RunReport& r) {
   j["elapsed_s"] = r.elapsed_s;
   j["max_feedback_age_periods"] = r.max_feedback_age_periods;
   j["max_feedback_age_ms"] = r.max_feedback_age_ms;
+  j["master"] = {{"drives_watch_master", r.drives_watch_master},
+                 {"node_id", r.master_node_id},
+                 {"heartbeat_ms", r.master_heartbeat_ms},
+                 {"consumer_timeout_ms", r.consumer_timeout_ms},
+                 {"comm_error_reaction", r.comm_error_reaction},
+                 {"heartbeats", r.master_heartbeats}};
   j["cycles"] = r.cycles;
   j["late_cycles"] = r.late_cycles;
   j["missed_cycles"] = r.missed_cycles;

@@ -56,7 +56,9 @@ std::string usageText() {
   return "usage: hc-exo-sim --iface IFACE [options]\n"
          "Simulated CiA 402 drives (cyclic synchronous torque) of the exoskeleton on a CAN\n"
          "interface: NMT, SDO, SYNC, PDOs, heartbeats, EMCY, the CiA 402 state machine and\n"
-         "one joint's physics per drive, moved by an operator arm model.\n"
+         "one joint's physics per drive, moved by an operator arm model. Each drive can\n"
+         "watch the master's heartbeat (0x1016, set by the master at boot) and stop by\n"
+         "itself when it stops (EMCY 0x8130, 0x6007 reaction, pre-operational).\n"
          "\n"
          "  --iface IFACE                  SocketCAN interface (e.g. vcan0), required\n"
          "  --drives N                     number of drives, 1..8 (default 4)\n"
@@ -77,6 +79,9 @@ std::string usageText() {
          "  --drop-out-at S                leave operation enabled by itself at S (or when next\n"
          "                                 enabled after it): to switch on disabled\n"
          "  --fault-drive I                inject the faults above into drive I only (0-based)\n"
+         "  --no-heartbeat-consumer        drives without 0x1016: they cannot watch the master\n"
+         "  --error-behavior B             0x1029:01 at power-on: what a heartbeat loss does\n"
+         "                                 to NMT: 0 pre-operational (default), 1 stay, 2 stop\n"
          "  --json                         print the summary as JSON\n"
          "  --help                         this text\n";
 }
@@ -97,6 +102,11 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
     if (a.name == "--json") {
       if (auto f = in.flag(a); !f) return fail(f.error());
       o.json = true;
+      continue;
+    }
+    if (a.name == "--no-heartbeat-consumer") {
+      if (auto f = in.flag(a); !f) return fail(f.error());
+      o.heartbeat_consumer = false;
       continue;
     }
     auto text = in.value(a);
@@ -149,6 +159,10 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
       ok = number(0.0, 1e7, o.drop_out_at_s);
     } else if (a.name == "--delay-pdo-us") {
       ok = number(0.0, 1e6, o.delay_pdo_us);
+    } else if (a.name == "--error-behavior") {
+      auto n = app::parseInteger(a.name, *text, 0, 2);
+      if (!n) return fail(n.error());
+      o.error_behavior = static_cast<std::uint8_t>(*n);
     } else if (a.name == "--fault-drive") {
       auto n = app::parseInteger(a.name, *text, 0, static_cast<std::int64_t>(kMaxDrives) - 1);
       if (!n) return fail(n.error());
@@ -206,6 +220,8 @@ Expected<std::vector<hal::VirtualDriveConfig>> driveConfigs(const Options& o) {
   for (std::size_t i = 0; i < o.drives; ++i) {
     hal::VirtualDriveConfig c;
     c.node_id = o.node_ids[i];
+    c.heartbeat_consumer = o.heartbeat_consumer;
+    c.error_behavior = o.error_behavior;
     if (o.model == "exo4") {
       const JointTable& j = exo4Joints()[i];
       c.physics.inertia_kg_m2 = j.inertia_kg_m2;

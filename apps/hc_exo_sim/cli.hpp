@@ -29,7 +29,10 @@ struct Options {
   double delay_pdo_at_s = 0.0;          ///< --delay-pdo-at: the delay from then on (0: start)
   double drop_out_at_s = 0.0;           ///< --drop-out-at: leave operation enabled by itself
   int fault_drive = -1;                 ///< --fault-drive i: faults on drive i only (-1: all)
-  bool json = false;                    ///< --json summary
+  /// --no-heartbeat-consumer: the drives have no 0x1016 (they cannot watch the master)
+  bool heartbeat_consumer = true;
+  std::uint8_t error_behavior = 0;  ///< --error-behavior, 0x1029:01 at power-on (0..2)
+  bool json = false;                ///< --json summary
 };
 
 std::string usageText();

@@ -48,6 +48,9 @@ Expected<RunReport> run(const Options& o, hal::CanTransport& bus, const std::ato
     dr.position_rad = d.positionRad();
     dr.velocity_rad_s = d.velocityRadS();
     dr.torque_nm = d.motorTorqueNm();
+    dr.consumer_entry = d.consumerEntry(0);
+    dr.heartbeat_error = d.heartbeatErrorActive();
+    dr.last_heartbeat_event_ns = d.lastHeartbeatEventNs();
     r.drives.push_back(dr);
   }
   return r;
@@ -71,15 +74,17 @@ std::string reportText(const RunReport& r) {
   s += line;
   s += "node  in       out      sync     rpdo     tpdo     sdo   abort  hb     emcy  nmt           "
        "   "
-       "cia402                 position[rad]\n";
+       "cia402                 position[rad]  master lost\n";
   for (const DriveReport& d : r.drives) {
     const auto& c = d.counters;
     std::snprintf(line, sizeof line,
                   "%-5u %-8" PRIu64 " %-8" PRIu64 " %-8" PRIu64 " %-8" PRIu64 " %-8" PRIu64
-                  " %-5" PRIu64 " %-6" PRIu64 " %-6" PRIu64 " %-5" PRIu64 " %-16s %-22s %+.5f%s\n",
+                  " %-5" PRIu64 " %-6" PRIu64 " %-6" PRIu64 " %-5" PRIu64
+                  " %-16s %-22s %+.5f       %" PRIu64 "%s\n",
                   d.node_id, c.frames_in, c.frames_out, c.syncs, c.rpdos, c.tpdos, c.sdo_requests,
                   c.sdo_aborts, c.heartbeats, c.emcys, hal::canopen::nmtStateName(d.nmt),
-                  hal::cia402::stateName(d.state), d.position_rad, d.silent ? " (silent)" : "");
+                  hal::cia402::stateName(d.state), d.position_rad, c.heartbeat_events,
+                  d.silent ? " (silent)" : "");
     s += line;
   }
   return s;
@@ -119,7 +124,12 @@ std::string reportJson(const RunReport& r) {
                       {"silent", d.silent},
                       {"position_rad", d.position_rad},
                       {"velocity_rad_s", d.velocity_rad_s},
-                      {"torque_nm", d.torque_nm}});
+                      {"torque_nm", d.torque_nm},
+                      {"consumer_entry", d.consumer_entry},
+                      {"heartbeats_consumed", c.heartbeats_consumed},
+                      {"heartbeat_events", c.heartbeat_events},
+                      {"heartbeat_error", d.heartbeat_error},
+                      {"last_heartbeat_event_ns", d.last_heartbeat_event_ns}});
   }
   j["drives"] = drives;
   return j.dump(2) + "\n";

@@ -24,6 +24,9 @@ struct DriveReport {
   double position_rad = 0.0;
   double velocity_rad_s = 0.0;
   double torque_nm = 0.0;
+  std::uint32_t consumer_entry = 0;          ///< 0x1016:01 at the end (who it watched, ms)
+  bool heartbeat_error = false;              ///< a heartbeat loss was present at the end
+  std::int64_t last_heartbeat_event_ns = 0;  ///< monotonic time of the latest (0: none)
 };
 
 struct RunReport {

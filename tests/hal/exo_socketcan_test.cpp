@@ -62,6 +62,9 @@ constexpr double kFaultAtS = 3.0;              // injected faults, from the sim'
 // sim's answers; still shorter than the heartbeat timeout, so a silent drive
 // shows as stale feedback first
 constexpr std::uint32_t kFeedbackAgePeriods = 400;
+// the drives' watch on the master, as generous as the heartbeat timeout (600 ms)
+constexpr std::uint16_t kMasterHeartbeatMs = 100;
+constexpr std::uint16_t kConsumerTimeoutMs = 600;
 
 const char* kHowTo =
     "\nThese tests need a CAN interface with mtu 72 and can-utils: ip link add dev vcan0 type "
@@ -292,6 +295,9 @@ class ExoSocketCan : public ::testing::Test {
     }
     c.heartbeat_producer_ms = 100;
     c.heartbeat_timeout_ms = 600.0;  // generous: the VM's scheduling
+    // the drives watch us as generously: a stall of this process must not stop them
+    c.master_heartbeat_ms = kMasterHeartbeatMs;
+    c.consumer_timeout_ms = kConsumerTimeoutMs;
     c.max_feedback_age_periods = kFeedbackAgePeriods;
     c.sdo_timeout_ns = 1'000'000'000;
     c.boot_timeout_ns = 5'000'000'000;
@@ -893,11 +899,28 @@ TEST_F(ExoSocketCan, HcExoScanThenRun) {
     EXPECT_EQ(d["serial"].get<std::uint32_t>(), i + 1);
     EXPECT_EQ(d["error"], "");
   }
-  const auto run =
-      runHcExo({"run", "--no-bus-check", "--duration-s", "1", "--torque-nm", "1", "--frequency-hz",
-                "0.5", "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "600",
-                "--max-feedback-age-periods", "400", "--sdo-timeout-ms", "1000", "--json"},
-               tmp_->path(), code);
+  const auto run = runHcExo({"run",
+                             "--no-bus-check",
+                             "--duration-s",
+                             "1",
+                             "--torque-nm",
+                             "1",
+                             "--frequency-hz",
+                             "0.5",
+                             "--heartbeat-ms",
+                             "100",
+                             "--heartbeat-timeout-ms",
+                             "600",
+                             "--master-heartbeat-ms",
+                             "100",
+                             "--consumer-timeout-ms",
+                             "600",
+                             "--max-feedback-age-periods",
+                             "400",
+                             "--sdo-timeout-ms",
+                             "1000",
+                             "--json"},
+                            tmp_->path(), code);
   EXPECT_EQ(code, 0) << run.dump(2);
   EXPECT_EQ(run["ended"], "completed") << run.dump(2);
   // the VM's wake-ups are late: hc-exo skips the missed releases (its grid stays), so
@@ -933,10 +956,11 @@ TEST_F(ExoSocketCan, HcExoRunEndsOnAFault) {
   startSim({"--emcy-at", seconds(kFaultAtS), "--fault-drive", "1"});
   if (HasFatalFailure()) return;
   int code = -1;
-  const auto run = runHcExo({"run", "--no-bus-check", "--duration-s", "20", "--heartbeat-ms", "100",
-                             "--heartbeat-timeout-ms", "600", "--max-feedback-age-periods", "400",
-                             "--sdo-timeout-ms", "1000", "--json"},
-                            tmp_->path(), code);
+  const auto run = runHcExo(
+      {"run", "--no-bus-check", "--duration-s", "20", "--heartbeat-ms", "100",
+       "--heartbeat-timeout-ms", "600", "--master-heartbeat-ms", "100", "--consumer-timeout-ms",
+       "600", "--max-feedback-age-periods", "400", "--sdo-timeout-ms", "1000", "--json"},
+      tmp_->path(), code);
   EXPECT_EQ(code, 1) << run.dump(2);
   EXPECT_EQ(run["ended"], "fault");
   EXPECT_EQ(run["reason"], "emergency");
@@ -955,11 +979,27 @@ TEST_F(ExoSocketCan, HcExoSigintDisablesTheDrives) {
   startSim({});
   if (HasFatalFailure()) return;
   std::string why;
-  auto exo =
-      Child::spawn({HC_EXO_EXE, "--iface", iface(), "run", "--no-bus-check", "--duration-s", "60",
-                    "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "600",
-                    "--max-feedback-age-periods", "400", "--sdo-timeout-ms", "1000", "--json"},
-                   tmp_->file("exo.json"), tmp_->file("exo.err"), why);
+  auto exo = Child::spawn({HC_EXO_EXE,
+                           "--iface",
+                           iface(),
+                           "run",
+                           "--no-bus-check",
+                           "--duration-s",
+                           "60",
+                           "--heartbeat-ms",
+                           "100",
+                           "--heartbeat-timeout-ms",
+                           "600",
+                           "--master-heartbeat-ms",
+                           "100",
+                           "--consumer-timeout-ms",
+                           "600",
+                           "--max-feedback-age-periods",
+                           "400",
+                           "--sdo-timeout-ms",
+                           "1000",
+                           "--json"},
+                          tmp_->file("exo.json"), tmp_->file("exo.err"), why);
   ASSERT_TRUE(exo) << why;
   // until the drives are enabled: their TPDO1 statusword says operation enabled
   std::array<bool, kDrives> enabled{};
@@ -993,6 +1033,188 @@ TEST_F(ExoSocketCan, HcExoSigintDisablesTheDrives) {
   std::printf("hc-exo stopped by SIGINT after %.3f s of profile, %llu cycles\n",
               run["elapsed_s"].get<double>(),
               static_cast<unsigned long long>(run["cycles"].get<std::uint64_t>()));
+}
+// ---- hc-exo killed: the drives stop by themselves ------------------------------------
+
+/// What the test's socket saw of hc-exo's heartbeat and the drives around a kill.
+struct KillWatch {
+  std::array<bool, kDrives> enabled{};          ///< TPDO1 said operation enabled
+  std::array<bool, kDrives> torque_seen{};      ///< a TPDO2 with torque actual != 0
+  std::array<std::int64_t, kDrives> emcy_ns{};  ///< the first EMCY 0x8130 [socket time]
+  std::array<bool, kDrives> pre_operational{};  ///< a heartbeat 0x7F after the kill
+  std::int64_t last_master_hb_ns = 0;           ///< hc-exo's last heartbeat (0x77F)
+  std::uint64_t master_hbs = 0;
+  bool killed = false;
+};
+
+class ExoSocketCanKill : public ExoSocketCan {
+ protected:
+  // reads everything bus_ has (it hears every other socket on the interface)
+  void drain(KillWatch& w) {
+    std::array<CanFrame, 64> batch;
+    while (true) {
+      const std::size_t got = bus_->receive(batch);
+      for (std::size_t k = 0; k < got; ++k) {
+        const CanFrame& f = batch[k];
+        if (f.error || f.extended) continue;
+        if (f.id == 0x77F && f.len == 1) {
+          w.last_master_hb_ns = f.t_ns;
+          ++w.master_hbs;
+        } else if (f.id > 0x180 && f.id <= 0x180 + kDrives && f.len == 6) {
+          const auto sw = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
+          if (cia402::decodeStatusword(sw) == cia402::State::kOperationEnabled) {
+            w.enabled[f.id - 0x181] = true;
+          }
+        } else if (f.id > 0x280 && f.id <= 0x280 + kDrives && f.len == 6) {
+          if ((f.data[4] | f.data[5] << 8) != 0) w.torque_seen[f.id - 0x281] = true;
+        } else if (f.id > 0x080 && f.id <= 0x080 + kDrives && f.len == 8) {
+          const auto code = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
+          std::int64_t& e = w.emcy_ns[f.id - 0x081];
+          if (code == canopen::kEmcyHeartbeatError && e == 0) e = f.t_ns;
+        } else if (f.id > 0x700 && f.id <= 0x700 + kDrives && f.len == 1 && w.killed &&
+                   f.data[0] == 0x7F) {
+          w.pre_operational[f.id - 0x701] = true;
+        }
+      }
+      if (got < batch.size()) break;
+    }
+  }
+
+  /// hc-exo run with a 1 N*m profile and `extra` options, until every drive applies
+  /// torque, then SIGKILL; watches the bus for `after_ms` more. Returns the watch.
+  KillWatch runAndKill(const std::vector<std::string>& extra, int after_ms) {
+    KillWatch w;
+    std::vector<std::string> argv = {HC_EXO_EXE,
+                                     "--iface",
+                                     iface(),
+                                     "run",
+                                     "--no-bus-check",
+                                     "--duration-s",
+                                     "60",
+                                     "--torque-nm",
+                                     "1",
+                                     "--heartbeat-ms",
+                                     "100",
+                                     "--heartbeat-timeout-ms",
+                                     "600",
+                                     "--max-feedback-age-periods",
+                                     "400",
+                                     "--sdo-timeout-ms",
+                                     "1000",
+                                     "--json"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    std::string why;
+    auto exo = Child::spawn(argv, tmp_->file("exo.json"), tmp_->file("exo.err"), why);
+    EXPECT_TRUE(exo) << why;
+    if (!exo) return w;
+    const std::int64_t t0 = monotonicNs();
+    auto all = [](const std::array<bool, kDrives>& a) {
+      return std::all_of(a.begin(), a.end(), [](bool b) { return b; });
+    };
+    while (!(all(w.enabled) && all(w.torque_seen))) {
+      if (!exo->running() || secondsSince(t0) > 30.0) {
+        ADD_FAILURE() << "hc-exo did not get every drive to apply torque: "
+                      << readAll(tmp_->file("exo.err"));
+        return w;
+      }
+      drain(w);
+      ::usleep(1000);
+    }
+    for (int k = 0; k < 200; ++k) {  // 200 ms more of torque
+      drain(w);
+      ::usleep(1000);
+    }
+    for (std::size_t i = 0; i < kDrives; ++i) {
+      EXPECT_EQ(w.emcy_ns[i], 0) << "drive " << i << " stopped before hc-exo was killed";
+    }
+    EXPECT_TRUE(exo->running()) << readAll(tmp_->file("exo.err"));
+    drain(w);
+    w.killed = true;
+    ::kill(exo->pid(), SIGKILL);  // this child only, by its PID
+    EXPECT_TRUE(exo->wait(5000));
+    const std::int64_t until = monotonicNs() + std::int64_t{after_ms} * kNsPerMs;
+    while (monotonicNs() < until) {
+      drain(w);
+      ::usleep(1000);
+    }
+    drain(w);
+    return w;
+  }
+
+  /// Stops hc-exo-sim (SIGTERM) and returns its JSON summary.
+  nlohmann::json simSummary() {
+    EXPECT_EQ(sim_->stop(SIGTERM, 5000), 0) << readAll(sim_err_);
+    sim_.reset();
+    auto j = nlohmann::json::parse(readAll(sim_out_), nullptr, false);
+    EXPECT_FALSE(j.is_discarded()) << readAll(sim_out_) << readAll(sim_err_);
+    return j.is_discarded() ? nlohmann::json::object() : j;
+  }
+};
+
+// SIGKILL hc-exo while the drives apply its torque: nothing of hc-exo can act.
+// The drives stop by themselves: each one's EMCY 0x8130 comes more than the
+// consumer time after hc-exo's last heartbeat on the bus (within a margin for the
+// VM's late polls), their heartbeats say pre-operational, and hc-exo-sim's summary
+// has each in switch on disabled with torque 0 after one heartbeat event.
+TEST_F(ExoSocketCanKill, HcExoSigkillTheDrivesStopByThemselves) {
+  constexpr std::int64_t kConsumerMs = 400;
+  startSim({});
+  if (HasFatalFailure()) return;
+  const KillWatch w =
+      runAndKill({"--master-heartbeat-ms", "50", "--consumer-timeout-ms", "400"}, 2500);
+  if (HasFailure()) return;
+  ASSERT_GT(w.master_hbs, 5u) << "no heartbeat of hc-exo on the bus";
+  std::int64_t lo = INT64_MAX, hi = 0;
+  for (std::size_t i = 0; i < kDrives; ++i) {
+    ASSERT_NE(w.emcy_ns[i], 0) << "drive " << i << ": no EMCY 0x8130 after the kill";
+    const std::int64_t dt = w.emcy_ns[i] - w.last_master_hb_ns;
+    lo = std::min(lo, dt);
+    hi = std::max(hi, dt);
+    EXPECT_GT(dt, kConsumerMs * kNsPerMs) << "drive " << i << " stopped early";
+    EXPECT_LT(dt, (kConsumerMs + 300) * kNsPerMs) << "drive " << i << " (VM margin 300 ms)";
+    EXPECT_TRUE(w.pre_operational[i]) << "drive " << i;
+  }
+  std::printf(
+      "hc-exo SIGKILLed: %llu heartbeats of it seen; the drives' EMCY 0x8130 %.1f .. %.1f ms "
+      "after its last one (consumer %lld ms)\n",
+      static_cast<unsigned long long>(w.master_hbs), static_cast<double>(lo) * 1e-6,
+      static_cast<double>(hi) * 1e-6, static_cast<long long>(kConsumerMs));
+  const auto j = simSummary();
+  ASSERT_EQ(j.value("drives", nlohmann::json::array()).size(), kDrives) << j.dump(2);
+  for (std::size_t i = 0; i < kDrives; ++i) {
+    const auto& d = j["drives"][i];
+    EXPECT_EQ(d["cia402"], "switch_on_disabled") << d.dump();
+    EXPECT_EQ(d["nmt"], "pre-operational") << d.dump();
+    EXPECT_EQ(d["torque_nm"].get<double>(), 0.0) << d.dump();
+    EXPECT_EQ(d["heartbeat_events"].get<int>(), 1) << d.dump();
+    EXPECT_EQ(d["consumer_entry"].get<std::uint32_t>(), (127u << 16) | 400u) << d.dump();
+  }
+}
+
+// The baseline: the same kill with the watch off (--master-heartbeat-ms 0): no
+// heartbeat, no EMCY, the drives go on applying the last torque.
+TEST_F(ExoSocketCanKill, HcExoSigkillWithoutTheWatchLeavesTheTorqueOn) {
+  startSim({});
+  if (HasFatalFailure()) return;
+  const KillWatch w = runAndKill({"--master-heartbeat-ms", "0"}, 1500);
+  if (HasFailure()) return;
+  EXPECT_EQ(w.master_hbs, 0u);
+  for (std::size_t i = 0; i < kDrives; ++i) EXPECT_EQ(w.emcy_ns[i], 0) << i;
+  const auto j = simSummary();
+  ASSERT_EQ(j.value("drives", nlohmann::json::array()).size(), kDrives) << j.dump(2);
+  int with_torque = 0;
+  for (std::size_t i = 0; i < kDrives; ++i) {
+    const auto& d = j["drives"][i];
+    EXPECT_EQ(d["cia402"], "operation_enabled") << d.dump();
+    EXPECT_EQ(d["nmt"], "operational") << d.dump();
+    EXPECT_EQ(d["heartbeat_events"].get<int>(), 0) << d.dump();
+    EXPECT_EQ(d["consumer_entry"].get<std::uint32_t>(), 0u) << d.dump();
+    with_torque += d["torque_nm"].get<double>() != 0.0;
+  }
+  // the profile's joints are in quadrature: at most one is near 0 at any instant
+  EXPECT_GE(with_torque, 3) << j.dump(2);
+  std::printf("hc-exo SIGKILLed without the watch: %d of 4 drives still apply torque 1.5 s on\n",
+              with_torque);
 }
 #endif  // HC_EXO_EXE
 

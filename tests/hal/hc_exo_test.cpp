@@ -13,6 +13,7 @@
 #include "cli.hpp"
 #include "exo.hpp"
 #include "hc/app/process.hpp"
+#include "hc/hal/exo_driver.hpp"
 
 namespace hc::exo {
 namespace {
@@ -37,6 +38,29 @@ TEST(HcExoCli, Defaults) {
   EXPECT_EQ(o->max_feedback_age_periods, 3u);
   EXPECT_FALSE(o->json);
   EXPECT_FALSE(o->force);
+  // the drives watch hc-exo by default (the driver's defaults)
+  const hal::ExoDriverConfig d;
+  EXPECT_DOUBLE_EQ(o->master_heartbeat_ms, d.master_heartbeat_ms);
+  EXPECT_DOUBLE_EQ(o->consumer_timeout_ms, d.consumer_timeout_ms);
+  EXPECT_EQ(o->master_node_id, d.master_node_id);
+  EXPECT_EQ(o->comm_error_reaction, hal::canopen::CommErrorReaction::kQuickStop);
+  EXPECT_GT(o->master_heartbeat_ms, 0.0);
+}
+
+TEST(HcExoCli, MasterHeartbeatOptions) {
+  auto o = parseCommandLine({"--iface", "vcan0", "run", "--master-heartbeat-ms", "20",
+                             "--consumer-timeout-ms", "120", "--master-node-id", "100",
+                             "--comm-error-reaction", "disable_voltage"});
+  ASSERT_TRUE(o) << o.error().message;
+  EXPECT_DOUBLE_EQ(o->master_heartbeat_ms, 20.0);
+  EXPECT_DOUBLE_EQ(o->consumer_timeout_ms, 120.0);
+  EXPECT_EQ(o->master_node_id, 100);
+  EXPECT_EQ(o->comm_error_reaction, hal::canopen::CommErrorReaction::kDisableVoltage);
+  auto off = parseCommandLine({"--iface", "vcan0", "run", "--master-heartbeat-ms", "0"});
+  ASSERT_TRUE(off) << off.error().message;
+  EXPECT_DOUBLE_EQ(off->master_heartbeat_ms, 0.0);
+  EXPECT_TRUE(contains(usageText(), "--master-heartbeat-ms"));
+  EXPECT_TRUE(contains(usageText(), "hold their last command"));
 }
 
 TEST(HcExoCli, EveryOption) {
@@ -117,6 +141,13 @@ TEST(HcExoCli, BadArgumentsNameTheOption) {
       {{"--iface", "vcan0", "run", "--heartbeat-ms", "100", "--heartbeat-timeout-ms", "120"},
        "1.5 x"},
       {{"--iface", "vcan0", "run", "--duration-s"}, "--duration-s"},
+      {{"--iface", "vcan0", "run", "--master-heartbeat-ms", "2.5"}, "whole milliseconds"},
+      {{"--iface", "vcan0", "run", "--master-heartbeat-ms", "70000"}, "out of range"},
+      {{"--iface", "vcan0", "run", "--master-heartbeat-ms", "30"}, "2 x --master-heartbeat-ms"},
+      {{"--iface", "vcan0", "run", "--consumer-timeout-ms", "15"}, "2 x --master-heartbeat-ms"},
+      {{"--iface", "vcan0", "run", "--master-node-id", "0"}, "--master-node-id"},
+      {{"--iface", "vcan0", "--node-ids", "1,127", "run"}, "a drive's node id"},
+      {{"--iface", "vcan0", "run", "--comm-error-reaction", "stop"}, "--comm-error-reaction"},
       {{"--iface", "vcan0", "run", "--max-feedback-age-periods", "0"},
        "--max-feedback-age-periods"},
       {{"--iface", "vcan0", "run", "--max-feedback-age-periods", "2.5"},
@@ -160,6 +191,12 @@ RunReport sampleRun() {
   r.elapsed_s = 1.2;
   r.max_feedback_age_periods = 3;
   r.max_feedback_age_ms = 3.0;
+  r.drives_watch_master = true;
+  r.master_node_id = 127;
+  r.master_heartbeat_ms = 10;
+  r.consumer_timeout_ms = 50;
+  r.comm_error_reaction = "quick_stop";
+  r.master_heartbeats = 121;
   r.cycles = 1210;
   r.ended = RunEnd::kFault;
   r.reason = "emergency";
@@ -232,6 +269,20 @@ TEST(HcExoReport, RunJsonShape) {
   EXPECT_EQ(j["max_feedback_age_periods"], 3);
   EXPECT_DOUBLE_EQ(j["max_feedback_age_ms"].get<double>(), 3.0);
   EXPECT_DOUBLE_EQ(j["drives"][0]["feedback_age_max_ms"].get<double>(), 2.0);
+  // whether the drives watch hc-exo, in both
+  ASSERT_TRUE(j.contains("master"));
+  EXPECT_EQ(j["master"]["drives_watch_master"], true);
+  EXPECT_EQ(j["master"]["node_id"], 127);
+  EXPECT_DOUBLE_EQ(j["master"]["heartbeat_ms"].get<double>(), 10.0);
+  EXPECT_DOUBLE_EQ(j["master"]["consumer_timeout_ms"].get<double>(), 50.0);
+  EXPECT_EQ(j["master"]["comm_error_reaction"], "quick_stop");
+  EXPECT_EQ(j["master"]["heartbeats"], 121);
+  EXPECT_TRUE(contains(text, "the drives watch hc-exo: heartbeat of node 127 every 10 ms")) << text;
+  EXPECT_TRUE(contains(text, "for 50 ms stops by itself (quick_stop)")) << text;
+  RunReport blind = sampleRun();
+  blind.drives_watch_master = false;
+  EXPECT_TRUE(contains(reportText(blind), "the drives do NOT watch hc-exo")) << reportText(blind);
+  EXPECT_EQ(json::parse(reportJson(blind))["master"]["drives_watch_master"], false);
 
   RunReport ok = sampleRun();
   ok.ended = RunEnd::kCompleted;

@@ -14,6 +14,12 @@ if(TARGET hc_exo_lib)
   add_dependencies(hc_exo_tests hc-exo)
 endif()
 
+# hc-exo-sim's options and summary, no CAN needed
+if(TARGET hc_exo_sim_lib)
+  hc_add_test(hc_exo_sim_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/hc_exo_sim_test.cpp
+              DEPS hc_exo_sim_lib hc_app_common nlohmann_json::nlohmann_json)
+endif()
+
 if(TARGET hc-exo-sim)
   add_executable(hc_exo_socketcan_tests ${CMAKE_CURRENT_SOURCE_DIR}/exo_socketcan_test.cpp)
   target_link_libraries(hc_exo_socketcan_tests PRIVATE hc::hal hc_app_common
