@@ -53,7 +53,11 @@
 /// too: the heartbeat is the liveness signal, SYNC and RPDOs are not.
 /// master_heartbeat_ms = 0 turns this off (nothing is written to 0x1016/0x6007):
 /// only for drives without a heartbeat consumer; the drives then hold their last
-/// command if the master dies.
+/// command if the master dies. Two watches, one each way: the master watches the
+/// drives (their 0x1017 = heartbeat_producer_ms, lost after heartbeat_timeout_ms)
+/// and the drives watch the master (master_heartbeat_ms, consumer_timeout_ms).
+/// With the defaults a drive stops 50 ms (+ its own tick) after the last heartbeat
+/// it received: 40..50 ms after the master died.
 
 #include <array>
 #include <cstdint>

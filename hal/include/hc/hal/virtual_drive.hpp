@@ -14,8 +14,8 @@
 ///  - Heartbeat producer (0x1017, default 100 ms, 0 = off).
 ///  - Heartbeat consumer (0x1016, kConsumerEntries entries; CiA 301): an entry
 ///    watches a node (the NMT master) from the first heartbeat it receives (a
-///    boot-up message does not start it); with none for longer than its time, in
-///    any NMT state but stopped's silence rules: the heartbeat event, once per
+///    boot-up message does not start it); with none for longer than its time (in
+///    every NMT state; in stopped without the EMCY): the heartbeat event, once per
 ///    loss: EMCY 0x8130, the abort connection option code (0x6007, CiA 402) in the
 ///    CiA 402 state machine, then the NMT consequence of the error behaviour
 ///    (0x1029:01, CiA 301 V4.2.0 §7.5.2.32: operational → pre-operational by
@@ -34,7 +34,9 @@
 ///    heartbeat event apply 0x6007: 0 no action, 1 fault signal (fault reaction
 ///    active → fault, 0x603F = the cause), 2 disable voltage (switch on disabled),
 ///    3 quick stop (from operation enabled; switch on disabled from switched on
-///    or ready to switch on).
+///    or ready to switch on). The controlword it holds does not undo a reaction
+///    (quick stop active + enable operation would be transition 16): only a new
+///    command moves the state machine again.
 ///  - Physics: I θ̈ = τ_motor + τ_operator − b θ̇ − τ_c sign(θ̇) (with a stiction
 ///    band), semi-implicit Euler at a fixed step; an operator arm model
 ///    τ_operator = K_op (θ_op(t) − θ) + B_op (θ̇_op(t) − θ̇), θ_op a sinusoid.
