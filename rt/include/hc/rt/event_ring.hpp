@@ -34,7 +34,7 @@ enum class EventCode : std::uint16_t {
   kHalEmergency = 12,  ///< (hal) an EMCY arrived; source = drive, value = error code
   kHalHeartbeatLost = 13,  ///< (hal) a drive fell silent; source = drive, value = ns silent
   kHalBusOff = 14,         ///< (hal) our controller went bus-off
-  kLoopSafeState = 15,  ///< (coupling) the loop's safe state; source = cause, value = detail
+  kLoopSafeState = 15,     ///< (coupling) the loop's safe state; source = cause, value = detail
 };
 
 /// Stable lowercase name, e.g. "cycle_overrun". RT-safe.
