@@ -225,13 +225,13 @@ Expected<std::vector<hal::VirtualDriveConfig>> driveConfigs(const Options& o) {
     if (o.model == "exo4") {
       const JointTable& j = exo4Joints()[i];
       c.physics.inertia_kg_m2 = j.inertia_kg_m2;
-      c.physics.viscous_n_m_s_per_rad = j.viscous;
-      c.physics.coulomb_n_m = j.coulomb;
-      c.physics.torque_limit_n_m = j.torque_limit;
+      c.physics.viscous_nm_s_per_rad = j.viscous;
+      c.physics.coulomb_nm = j.coulomb;
+      c.physics.torque_limit_nm = j.torque_limit;
     }
     if (o.operator_amplitude_rad != 0.0) {
-      c.operator_arm.stiffness_n_m_per_rad = o.operator_stiffness;
-      c.operator_arm.damping_n_m_s_per_rad = o.operator_damping;
+      c.operator_arm.stiffness_nm_per_rad = o.operator_stiffness;
+      c.operator_arm.damping_nm_s_per_rad = o.operator_damping;
       c.operator_arm.amplitude_rad = o.operator_amplitude_rad;
       c.operator_arm.frequency_hz = o.operator_frequency_hz;
       c.operator_arm.phase_rad = 0.5 * static_cast<double>(i);  // the joints not in step

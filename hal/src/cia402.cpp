@@ -148,25 +148,61 @@ std::int32_t saturate32(double v) noexcept {
 }  // namespace
 
 double Scaling::positionRad(std::int32_t counts) const noexcept {
-  return static_cast<double>(counts) / (counts_per_rev * gear_ratio) * kTwoPi;
+  return static_cast<double>(direction) * static_cast<double>(counts) /
+             (counts_per_rev * gear_ratio) * kTwoPi +
+         zero_offset_rad;
 }
 std::int32_t Scaling::positionCounts(double rad) const noexcept {
-  return saturate32(rad / kTwoPi * counts_per_rev * gear_ratio);
+  return saturate32(static_cast<double>(direction) * (rad - zero_offset_rad) / kTwoPi *
+                    counts_per_rev * gear_ratio);
 }
 double Scaling::velocityRadS(std::int32_t v) const noexcept {
-  return static_cast<double>(v) * velocity_counts_per_s / (counts_per_rev * gear_ratio) * kTwoPi;
+  return static_cast<double>(direction) * static_cast<double>(v) * velocity_counts_per_s /
+         (counts_per_rev * gear_ratio) * kTwoPi;
 }
 std::int32_t Scaling::velocityUnits(double rad_s) const noexcept {
-  return saturate32(rad_s / kTwoPi * counts_per_rev * gear_ratio / velocity_counts_per_s);
+  return saturate32(static_cast<double>(direction) * rad_s / kTwoPi * counts_per_rev * gear_ratio /
+                    velocity_counts_per_s);
 }
 double Scaling::torqueNm(std::int16_t permille) const noexcept {
-  return static_cast<double>(permille) * 1e-3 * rated_torque_mnm * 1e-3 * gear_ratio;
+  return static_cast<double>(direction) * static_cast<double>(permille) * 1e-3 * rated_torque_mnm *
+         1e-3 * gear_ratio;
 }
 std::int16_t Scaling::torquePermille(double nm) const noexcept {
   if (!std::isfinite(nm)) return 0;
-  const double v = nm / (gear_ratio * rated_torque_mnm * 1e-3) * 1e3;
+  const double v =
+      static_cast<double>(direction) * nm / (gear_ratio * rated_torque_mnm * 1e-3) * 1e3;
   const double c = v < -32768.0 ? -32768.0 : v > 32767.0 ? 32767.0 : v;
   return static_cast<std::int16_t>(std::lround(c));
+}
+
+bool toRatio(double value, std::uint32_t& num, std::uint32_t& den) noexcept {
+  constexpr double kMax = 4294967295.0;
+  if (!std::isfinite(value) || !(value > 0.0) || value > kMax || value * kMax < 1.0) return false;
+  // convergents h/k of the continued fraction of value; the first within 1e-9 wins
+  double h0 = 1.0, h1 = 0.0, k0 = 0.0, k1 = 1.0;  // h_{-1}, h_{-2}, k_{-1}, k_{-2}
+  double x = value;
+  double best_h = std::round(value), best_k = 1.0;
+  for (int i = 0; i < 64; ++i) {  // bounded: convergents of a double end long before
+    const double a = std::floor(x);
+    const double h = a * h0 + h1;
+    const double k = a * k0 + k1;
+    if (h > kMax || k > kMax) break;
+    best_h = h;
+    best_k = k;
+    if (std::fabs(h / k - value) <= 1e-9 * value) break;
+    const double frac = x - a;
+    if (frac < 1e-15) break;
+    x = 1.0 / frac;
+    h1 = h0;
+    h0 = h;
+    k1 = k0;
+    k0 = k;
+  }
+  if (best_h < 1.0 || best_h > kMax || best_k < 1.0 || best_k > kMax) return false;
+  num = static_cast<std::uint32_t>(best_h);
+  den = static_cast<std::uint32_t>(best_k);
+  return true;
 }
 
 }  // namespace hc::hal::cia402

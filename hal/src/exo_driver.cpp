@@ -13,6 +13,16 @@ namespace hc::hal {
 
 using namespace canopen;
 
+const char* driveValueName(DriveValue v) noexcept {
+  switch (v) {
+    case DriveValue::kConfigured:
+      return "configured";
+    case DriveValue::kFromDrive:
+      return "from_drive";
+  }
+  return "unknown";
+}
+
 const char* safeReasonName(SafeReason r) noexcept {
   switch (r) {
     case SafeReason::kNone:
@@ -111,9 +121,16 @@ Expected<ExoDriver> ExoDriver::create(const ExoDriverConfig& c) {
     }
     const cia402::Scaling& s = dc.scaling;
     if (!(s.counts_per_rev > 0) || !(s.gear_ratio > 0) || !(s.rated_torque_mnm > 0) ||
-        !(s.velocity_counts_per_s > 0)) {
-      return bad(who + ": scaling factors must be > 0");
+        !(s.velocity_counts_per_s > 0) || !std::isfinite(s.counts_per_rev) ||
+        !std::isfinite(s.gear_ratio) || !std::isfinite(s.rated_torque_mnm) ||
+        !std::isfinite(s.velocity_counts_per_s)) {
+      return bad(who + ": scaling factors must be finite and > 0");
     }
+    if (s.direction != 1 && s.direction != -1) {
+      return bad(who + ": scaling direction is " + std::to_string(s.direction) +
+                 ", must be +1 or -1");
+    }
+    if (!std::isfinite(s.zero_offset_rad)) return bad(who + ": scaling zero offset not finite");
     d.rpdo_[i] = defaultRpdo1(dc.node_id);
     d.tpdo1_[i] = defaultTpdo1(dc.node_id);
     d.tpdo2_[i] = defaultTpdo2(dc.node_id);
@@ -291,16 +308,7 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
                   "exo driver boot: " + nodeName(dc) + ": mode display 0x6061 reads " +
                       std::to_string(static_cast<std::int8_t>(*mode & 0xFF)) + ", not 10");
     }
-    if (cfg_.read_rated_torque) {
-      auto rated = sdo.readU32(id, kRatedTorque, 0);
-      if (!rated) return fail(rated.error().withContext("exo driver boot"));
-      if (*rated == 0) {
-        return fail(StatusCode::kInvalidArgument,
-                    "exo driver boot: " + nodeName(dc) + ": rated torque 0x6076 is 0");
-      }
-      ids_[i].rated_torque_mnm = *rated;
-      dc.scaling.rated_torque_mnm = static_cast<double>(*rated);
-    }
+    if (auto r = checkScaling(sdo, i); !r) return r;
     for (auto [comm, map, m, tt] :
          {std::tuple{std::uint16_t{0x1400}, std::uint16_t{0x1600}, &rpdo_[i], std::uint8_t{1}},
           std::tuple{std::uint16_t{0x1800}, std::uint16_t{0x1A00}, &tpdo1_[i], std::uint8_t{1}},
@@ -337,6 +345,93 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
   setGoalDisabled();
   safe_ = SafeReason::kNone;
   return {};
+}
+
+namespace {
+
+// One scaling value of a drive: reads (index, sub 1[, sub 2]), then takes or
+// checks it by `source`. `rel_tol` is the relative difference accepted.
+Expected<void> driveValue(SdoClient& sdo, const DriveConfig& dc, std::uint16_t index, bool ratio,
+                          DriveValue source, double& value, DriveValueSeen& seen, double rel_tol,
+                          const char* what, const char* unit) {
+  char obj[8];
+  std::snprintf(obj, sizeof obj, "0x%04X", index);
+  const std::string who = "exo driver boot: " + nodeName(dc) + ": " + what + " " + obj;
+  seen = DriveValueSeen{};
+  seen.read = true;
+  auto num = sdo.readU32(dc.node_id, index, ratio ? 1 : 0);
+  Expected<std::uint32_t> den = std::uint32_t{1};
+  if (num && ratio) den = sdo.readU32(dc.node_id, index, 2);
+  if (!num || !den) {
+    const bool absent = isNoObjectAbort(sdo.lastAbort());
+    if (!absent) return fail((num ? den : num).error().withContext("exo driver boot"));
+    if (source == DriveValue::kFromDrive) {
+      return fail(StatusCode::kInvalidArgument,
+                  who + ": the drive does not have it (" + (num ? den : num).error().message +
+                      ") and no value is configured: give it in the device file");
+    }
+    return {};  // the drive does not say: the configured value stays
+  }
+  seen.on_drive = true;
+  seen.num = *num;
+  seen.den = *den;
+  if (*num == 0 || *den == 0) {
+    return fail(StatusCode::kInvalidArgument,
+                who + ": the drive reports " + std::to_string(*num) +
+                    (ratio ? "/" + std::to_string(*den) : std::string()) +
+                    ", which is no scaling (a zero)");
+  }
+  seen.value = static_cast<double>(*num) / static_cast<double>(*den);
+  if (source == DriveValue::kFromDrive) {
+    value = seen.value;
+    return {};
+  }
+  if (std::fabs(seen.value - value) > rel_tol * std::fabs(value)) {
+    char b[320];
+    if (ratio) {
+      std::snprintf(b, sizeof b,
+                    ": the file says %.9g %s, the drive %.9g (%u/%u): the drive's mechanics are "
+                    "not the file's (fix the file, or the drive's parameters)",
+                    value, unit, seen.value, *num, *den);
+    } else {
+      std::snprintf(b, sizeof b,
+                    ": the file says %.9g %s, the drive %u (more than %.1f %% apart): the "
+                    "drive's mechanics are not the file's (fix the file, or the drive's "
+                    "parameters)",
+                    value, unit, *num, 100.0 * rel_tol);
+    }
+    return fail(StatusCode::kInvalidArgument, who + b);
+  }
+  return {};
+}
+
+}  // namespace
+
+// The drive's scaling objects where it has them (0x6076 rated torque, 0x608F
+// position encoder resolution, 0x6091 gear ratio), each taken or checked by the
+// drive's configured source: a drive geared other than the file says would
+// move the joint by another angle than the one reported (the gear-100 default
+// made a drive of another gearing move 1000x less than predicted).
+Expected<void> ExoDriver::checkScaling(SdoClient& sdo, std::size_t i) {
+  DriveConfig& dc = cfg_.drives[i];
+  cia402::Scaling& sc = dc.scaling;
+  if (cfg_.read_rated_torque) {
+    if (auto r =
+            driveValue(sdo, dc, kRatedTorque, false, dc.rated_torque_source, sc.rated_torque_mnm,
+                       ids_[i].rated_torque, 1e-3, "rated torque", "mN*m");
+        !r) {
+      return r;
+    }
+    if (ids_[i].rated_torque.on_drive) ids_[i].rated_torque_mnm = ids_[i].rated_torque.num;
+  }
+  if (auto r = driveValue(sdo, dc, kEncoderResolution, true, dc.encoder_source, sc.counts_per_rev,
+                          ids_[i].encoder, 1e-9, "position encoder resolution",
+                          "increments per motor revolution");
+      !r) {
+    return r;
+  }
+  return driveValue(sdo, dc, kGearRatio, true, dc.gear_source, sc.gear_ratio, ids_[i].gear, 1e-9,
+                    "gear ratio", "motor revolutions per joint revolution");
 }
 
 // The drive as a heartbeat consumer of the master (0x1016:01) and its reaction
@@ -583,6 +678,13 @@ Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
 }
 
 Status ExoDriver::requestEnable(std::int64_t now_ns) noexcept {
+  if (const Status why = enableRefusal(now_ns); !why.isOk()) return why;
+  safe_ = SafeReason::kNone;
+  goal_ = cia402::Goal::kEnabled;  // reached_enabled_ stays: set while the goal stays enabled
+  return Status::ok();
+}
+
+Status ExoDriver::enableRefusal(std::int64_t now_ns) const noexcept {
   if (!booted_) return {StatusCode::kUnavailable, "the drives are not booted"};
   // every cause that can persist, latched or not: nothing changes when refused
   if (bus_state_ == BusState::kBusOff) {
@@ -615,8 +717,6 @@ Status ExoDriver::requestEnable(std::int64_t now_ns) noexcept {
       }
     }
   }
-  safe_ = SafeReason::kNone;
-  goal_ = cia402::Goal::kEnabled;  // reached_enabled_ stays: set while the goal stays enabled
   return Status::ok();
 }
 
@@ -638,6 +738,35 @@ bool ExoDriver::allEnabled() const noexcept {
     if (joints_[i].state != cia402::State::kOperationEnabled) return false;
   }
   return n_ > 0;
+}
+
+std::string ExoDriver::describeScaling(std::size_t i) const {
+  const DriveConfig& dc = cfg_.drives[i];
+  const cia402::Scaling& s = dc.scaling;
+  const DriveIdentity& id = ids_[i];
+  auto said = [](const DriveValueSeen& v, DriveValue src, const char* obj) {
+    char b[96];
+    if (!v.read) {
+      std::snprintf(b, sizeof b, "configured; %s not read", obj);
+    } else if (!v.on_drive) {
+      std::snprintf(b, sizeof b, "configured; the drive has no %s", obj);
+    } else if (src == DriveValue::kFromDrive) {
+      std::snprintf(b, sizeof b, "from the drive's %s", obj);
+    } else {
+      std::snprintf(b, sizeof b, "%s agrees", obj);
+    }
+    return std::string(b);
+  };
+  char b[320];
+  std::snprintf(b, sizeof b,
+                "%s: encoder %.9g counts/rev (%s), gear %.9g (%s), rated torque %.9g mN*m (%s), "
+                "direction %+d, zero offset %.6g rad",
+                nodeName(dc).c_str(), s.counts_per_rev,
+                said(id.encoder, dc.encoder_source, "0x608F").c_str(), s.gear_ratio,
+                said(id.gear, dc.gear_source, "0x6091").c_str(), s.rated_torque_mnm,
+                said(id.rated_torque, dc.rated_torque_source, "0x6076").c_str(), s.direction,
+                s.zero_offset_rad);
+  return b;
 }
 
 std::string ExoDriver::describeSafeState() const {

@@ -40,6 +40,7 @@ SdoClient::SdoClient(CanTransport& bus, SdoClientConfig config, std::function<vo
 
 Expected<CanFrame> SdoClient::transact(const CanFrame& request, std::uint8_t node,
                                        std::uint16_t index, std::uint8_t sub, const char* what) {
+  last_abort_ = 0;
   const std::string obj =
       "node " + std::to_string(node) + ": SDO " + what + " " + objectName(index, sub);
   if (bus_.send(std::span<const CanFrame>(&request, 1)) != 1) {
@@ -59,6 +60,7 @@ Expected<CanFrame> SdoClient::transact(const CanFrame& request, std::uint8_t nod
           const std::uint32_t code =
               static_cast<std::uint32_t>(f.data[4] | f.data[5] << 8 | f.data[6] << 16 |
                                          static_cast<std::uint32_t>(f.data[7]) << 24);
+          last_abort_ = code;
           return fail(StatusCode::kInvalidArgument,
                       obj + ": aborted by the drive: " + hex32(code) + " " + sdoAbortName(code));
         }

@@ -74,7 +74,7 @@ TEST(ExoDriver, ThousandCyclesMoveTheJointsAsPhysicsSays) {
   rig.driver.receive(*rig.master, rig.bus->now());
   const JointPhysics ph;  // the drives' defaults
   // steady velocity of I θ̈ = τ − b θ̇ − τ_c: (τ − τ_c) / b, reached with time constant I/b = 0.1 s
-  const double v_inf = (1.0 - ph.coulomb_n_m) / ph.viscous_n_m_s_per_rad;
+  const double v_inf = (1.0 - ph.coulomb_nm) / ph.viscous_nm_s_per_rad;
   const JointState& j0 = rig.driver.joint(0);
   EXPECT_NEAR(j0.velocity_rad_s, v_inf, 0.02 * v_inf);
   EXPECT_NEAR(j0.position_rad, rig.drives[0]->positionRad(), 1e-3);  // driver vs drive

@@ -538,10 +538,10 @@ TEST_F(ExoSocketCan, BootThousandCyclesPhysicsAndCandumpLog) {
   // I θ̈ = τ − b θ̇ − τ_c from rest: v = v∞ (1 − e^{−t/τ}), θ = v∞ (t − τ (1 − e^{−t/τ})),
   // v∞ = (τ − τ_c)/b, τ = I/b (the sim's default joint, JointPhysics{})
   const JointPhysics ph;
-  const double tc = ph.inertia_kg_m2 / ph.viscous_n_m_s_per_rad;
+  const double tc = ph.inertia_kg_m2 / ph.viscous_nm_s_per_rad;
   for (std::size_t i : {std::size_t{0}, std::size_t{2}}) {
     const double sign = tau[i] > 0 ? 1.0 : -1.0;
-    const double v_inf = sign * (std::abs(tau[i]) - ph.coulomb_n_m) / ph.viscous_n_m_s_per_rad;
+    const double v_inf = sign * (std::abs(tau[i]) - ph.coulomb_nm) / ph.viscous_nm_s_per_rad;
     const double v = v_inf * (1.0 - std::exp(-T / tc));
     const double p = v_inf * (T - tc * (1.0 - std::exp(-T / tc)));
     const JointState& j = drv_->joint(i);

@@ -716,8 +716,8 @@ TorqueRun constantTorqueRun(Rig& rig, std::int16_t permille) {
   std::vector<CanFrame> f;
   for (int i = 0; i < 500; ++i) f = rig.cycle(0x0F, permille);
   r.t = static_cast<double>(rig.drive.physicsTimeNs() - t0) * 1e-9;
-  const double T = ph.inertia_kg_m2 / ph.viscous_n_m_s_per_rad;
-  r.vinf = (tau - ph.coulomb_n_m) / ph.viscous_n_m_s_per_rad;
+  const double T = ph.inertia_kg_m2 / ph.viscous_nm_s_per_rad;
+  r.vinf = (tau - ph.coulomb_nm) / ph.viscous_nm_s_per_rad;
   r.v_exact = r.vinf * (1.0 - std::exp(-r.t / T));
   r.q_exact = r.vinf * (r.t - T * (1.0 - std::exp(-r.t / T)));
   const CanFrame* t1 = findId(f, 0x180u + kNode);
@@ -770,18 +770,18 @@ TEST(VirtualDrive, ConstantTorqueMatchesTheAnalyticSolution) {
   // the torque limit clamps (limit 20 N·m; 500 ‰ = 50 N·m)
   rig.cycle(0x0F, 500);
   rig.tick(kMs);
-  EXPECT_EQ(rig.drive.motorTorqueNm(), ph.torque_limit_n_m);
+  EXPECT_EQ(rig.drive.motorTorqueNm(), ph.torque_limit_nm);
 }
 
 TEST(VirtualDrive, OperatorImpedancePullsTheJointTowardItsTarget) {
   VirtualDriveConfig c = baseConfig();
-  c.operator_arm.stiffness_n_m_per_rad = 50.0;
-  c.operator_arm.damping_n_m_s_per_rad = 2.0;
+  c.operator_arm.stiffness_nm_per_rad = 50.0;
+  c.operator_arm.damping_nm_s_per_rad = 2.0;
   c.operator_arm.offset_rad = 0.3;
   Rig rig(c);
   rig.powerOn();
   for (int i = 0; i < 3000; ++i) rig.tick(kMs);  // drive disabled: only the operator acts
-  const double band = c.physics.coulomb_n_m / c.operator_arm.stiffness_n_m_per_rad;  // 4 mrad
+  const double band = c.physics.coulomb_nm / c.operator_arm.stiffness_nm_per_rad;  // 4 mrad
   std::printf("static operator target 0.3 rad: joint at %.5f rad after 3 s (stiction band %.4f)\n",
               rig.drive.positionRad(), band);
   EXPECT_NEAR(rig.drive.positionRad(), 0.3, band + 1e-4);
@@ -789,8 +789,8 @@ TEST(VirtualDrive, OperatorImpedancePullsTheJointTowardItsTarget) {
 
   // a sinusoid through a stiff impedance is tracked
   c.operator_arm = OperatorModel{};
-  c.operator_arm.stiffness_n_m_per_rad = 200.0;
-  c.operator_arm.damping_n_m_s_per_rad = 5.0;
+  c.operator_arm.stiffness_nm_per_rad = 200.0;
+  c.operator_arm.damping_nm_s_per_rad = 5.0;
   c.operator_arm.amplitude_rad = 0.2;
   c.operator_arm.frequency_hz = 0.5;
   Rig rig2(c);
@@ -976,7 +976,7 @@ TEST(VirtualDrive, SetFaultsStartsAndEndsAFault) {
 
 TEST(VirtualDrive, NoAllocationInHandleAndTick) {
   VirtualDriveConfig c = baseConfig();
-  c.operator_arm.stiffness_n_m_per_rad = 20.0;
+  c.operator_arm.stiffness_nm_per_rad = 20.0;
   c.operator_arm.amplitude_rad = 0.1;
   c.operator_arm.frequency_hz = 1.0;
   c.faults.emcy_at_ns = 300 * kMs;

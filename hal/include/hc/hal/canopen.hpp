@@ -168,6 +168,10 @@ inline constexpr std::uint16_t kVelocityActual = 0x606C;
 inline constexpr std::uint16_t kTargetTorque = 0x6071;
 inline constexpr std::uint16_t kRatedTorque = 0x6076;
 inline constexpr std::uint16_t kTorqueActual = 0x6077;
+/// Position encoder resolution (CiA 402): sub 1 encoder increments, sub 2 motor revolutions (u32).
+inline constexpr std::uint16_t kEncoderResolution = 0x608F;
+/// Gear ratio (CiA 402): sub 1 motor revolutions, sub 2 shaft revolutions (u32).
+inline constexpr std::uint16_t kGearRatio = 0x6091;
 inline constexpr std::uint16_t kDeviceType = 0x1000;
 inline constexpr std::uint16_t kErrorRegister = 0x1001;
 inline constexpr std::uint16_t kIdentity = 0x1018;

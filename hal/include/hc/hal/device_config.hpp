@@ -12,6 +12,7 @@
 /// mismatch with the file refuses the boot, naming node, object, file value and
 /// drive value.
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -21,13 +22,19 @@
 
 namespace hc::hal {
 
+/// Buses one device may span (CanExo, SimulatedExo).
+inline constexpr std::size_t kMaxBuses = 4;
+
 struct DeviceBusConfig {
-  std::string name;       ///< how joints refer to it, e.g. "arm"; unique
+  std::string name;       ///< how joints refer to it, e.g. "arm"; unique, [A-Za-z0-9_.-]
   std::string interface;  ///< SocketCAN interface ("can0", "vcan0"); "virtual": in-process
-  std::uint32_t bitrate = 1'000'000;  ///< nominal bit rate [bit/s]
-  bool fd = false;                    ///< CAN FD frames for the PDOs
-  std::uint32_t data_bitrate = 0;     ///< FD data phase [bit/s] (fd only)
-  double max_load = 0.70;             ///< worst-case bus load allowed, (0, 1]
+  /// Nominal bit rate [bit/s], up to 1 Mbit/s: the bus budget (70 % worst case by
+  /// default) is checked against it at create(). 0: a bus without a bit rate (vcan,
+  /// the in-process bus): not checked.
+  std::uint32_t bitrate = 1'000'000;
+  bool fd = false;  ///< CAN FD frames for the PDOs (not implemented yet: refused by CanExo)
+  std::uint32_t data_bitrate = 0;  ///< FD data phase [bit/s] (fd only, >= bitrate)
+  double max_load = 0.70;          ///< worst-case bus load allowed, (0, 1]
 };
 
 struct DeviceJointConfig {
@@ -52,7 +59,9 @@ struct SimulatedJointConfig {
   double inertia_kg_m2 = 0.15;        ///< link + reflected rotor [kg·m²]
   double viscous_nm_s_per_rad = 0.5;  ///< [N·m·s/rad]
   double coulomb_nm = 0.2;            ///< [N·m]
-  double initial_position_rad = 0.0;  ///< at power-on (ignored when a script is given)
+  /// At power-on [rad]; ignored with an operator (stiffness > 0): the joint then
+  /// starts where the operator's arm is at t = 0, offset + amplitude · sin(phase).
+  double initial_position_rad = 0.0;
   /// The operator's arm on the joint: θ_op(t) = offset + amplitude · sin(2π f t + phase)
   /// through a spring-damper; stiffness 0: no operator.
   double operator_stiffness_nm_per_rad = 40.0;  ///< [N·m/rad]
@@ -61,6 +70,13 @@ struct SimulatedJointConfig {
   double amplitude_rad = 0.0;
   double frequency_hz = 0.0;
   double phase_rad = 0.0;
+  // The simulated drive itself; 0 / true: as the joint's DeviceJointConfig says. A
+  // drive unlike the file shows what the boot's check catches (0x608F / 0x6091 / 0x6076).
+  double drive_gear_ratio = 0.0;              ///< its gear and its 0x6091 [motor rev / joint rev]
+  double drive_encoder_counts_per_rev = 0.0;  ///< its encoder and its 0x608F [counts / motor rev]
+  /// Its 0x6076 [N·m at the motor]; 0: the joint's rated_torque_nm, or 1 N·m when that is 0.
+  double drive_rated_torque_nm = 0.0;
+  bool drive_has_scaling_objects = true;  ///< false: no 0x608F / 0x6091 (SDO abort 0x06020000)
 };
 
 struct DeviceConfig {
@@ -82,8 +98,11 @@ struct DeviceConfig {
   std::vector<SimulatedJointConfig> simulation;
 };
 
-/// Names unique and resolved, numbers in range; the error names the field
-/// ("joints[2] (r_elbow): gear_ratio must be > 0"). Setup only.
+/// Names unique and resolved (every joint's bus exists, every bus has a joint, a
+/// simulation entry per joint or none), node ids 1..127, unique per bus, not the
+/// master's, at most kMaxDrives joints (per bus and in all), numbers finite and in
+/// range; the error names the field ("joints[2] (r_elbow): gear_ratio must be > 0,
+/// is -3"). Setup only.
 Expected<void> validateDeviceConfig(const DeviceConfig& config);
 
 }  // namespace hc::hal

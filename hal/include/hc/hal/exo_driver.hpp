@@ -5,8 +5,10 @@
 /// Setup: ExoDriver::create() validates the configuration; boot() resets the
 /// nodes' communication, waits for their boot-up, checks each is a CiA 402 servo
 /// drive (0x1000), sets mode 10 (0x6060) and reads it back (0x6061), reads the
-/// rated torque (0x6076), maps RPDO1 (controlword, target torque) and TPDO1/2
-/// (statusword, position; velocity, torque) by the CiA 301 procedure, sets the
+/// rated torque (0x6076), the position encoder resolution (0x608F) and the gear
+/// ratio (0x6091) where the drive has them, checked against the configured
+/// scaling (DriveConfig's sources: a mismatch refuses the boot), maps RPDO1 (controlword, target
+/// torque) and TPDO1/2 (statusword, position; velocity, torque) by the CiA 301 procedure, sets the
 /// heartbeat producer time (0x1017), makes each drive a heartbeat consumer of
 /// the master (0x1016:01) with its reaction to losing it (0x6007), both read back,
 /// and starts the nodes. The drives stay disabled until requestEnable().
@@ -78,10 +80,34 @@ namespace hc::hal {
 
 class SdoClient;
 
+/// Where a drive's scaling value comes from at boot (DriveConfig).
+enum class DriveValue : std::uint8_t {
+  /// The configured value (a device file's). boot() reads the drive's object where
+  /// the drive has it and refuses a mismatch (naming node, object, both values);
+  /// a drive without the object (SDO abort 0x06020000 / 0x06090011) leaves the
+  /// configured value in use, and describeScaling() says so.
+  kConfigured,
+  /// The drive's value; boot() fails when the drive does not have the object.
+  kFromDrive,
+};
+const char* driveValueName(DriveValue v) noexcept;
+
 struct DriveConfig {
   std::uint8_t node_id = 1;
-  std::string joint;                 ///< name, for reports
-  cia402::Scaling scaling;           ///< rated torque is read from 0x6076 at boot
+  std::string joint;  ///< name, for reports
+  /// Counts per motor revolution, gear, rated torque, velocity unit, direction,
+  /// zero offset (cia402.hpp). Which of them the drive may contradict: the sources below.
+  cia402::Scaling scaling;
+  /// scaling.counts_per_rev against 0x608F (position encoder resolution:
+  /// sub 1 encoder increments / sub 2 motor revolutions).
+  DriveValue encoder_source = DriveValue::kConfigured;
+  /// scaling.gear_ratio against 0x6091 (gear ratio: sub 1 motor revolutions /
+  /// sub 2 shaft revolutions).
+  DriveValue gear_source = DriveValue::kConfigured;
+  /// scaling.rated_torque_mnm against 0x6076 (rated torque, mN·m); kConfigured
+  /// accepts the drive's within 0.1 % (ExoDriverConfig::read_rated_torque = false:
+  /// 0x6076 is not read at all).
+  DriveValue rated_torque_source = DriveValue::kFromDrive;
   double torque_limit_nm = 10.0;     ///< |τ| at the joint [N·m]
   double torque_rate_nm_s = 2000.0;  ///< |dτ/dt| at the joint [N·m/s]
 };
@@ -93,7 +119,9 @@ struct ExoDriverConfig {
   double heartbeat_timeout_ms = 200.0;       ///< a drive silent this long is lost [ms]
   std::int64_t sdo_timeout_ns = 200'000'000;
   std::int64_t boot_timeout_ns = 2'000'000'000;  ///< for boot-up and operational heartbeats
-  bool read_rated_torque = true;                 ///< take 0x6076 from the drive
+  /// Read 0x6076 at boot (DriveConfig::rated_torque_source says what is done with
+  /// it); false: not read, every drive's configured rated torque is used as it is.
+  bool read_rated_torque = true;
   /// The CAN budget create() checks (hal/bus_load.hpp): this driver's frames per
   /// cycle (SYNC; per drive RPDO1 4 bytes, TPDO1 and TPDO2 6 bytes; classic CAN,
   /// 11-bit ids, worst-case stuffing), the drives' heartbeats and the master's own
@@ -163,9 +191,21 @@ struct JointState {
   std::uint16_t last_emcy_code = 0;
 };
 
+/// What a drive said about one scaling value at boot.
+struct DriveValueSeen {
+  bool read = false;      ///< boot() asked the drive
+  bool on_drive = false;  ///< the drive has the object (else: the configured value is used)
+  std::uint32_t num = 0;  ///< sub 1 (0x608F increments, 0x6091 motor revs; 0x6076 the value)
+  std::uint32_t den = 1;  ///< sub 2 (0x608F motor revs, 0x6091 shaft revs; 0x6076: 1)
+  double value = 0.0;     ///< num / den
+};
+
 struct DriveIdentity {
   std::uint32_t device_type = 0, vendor = 0, product = 0, revision = 0, serial = 0;
-  std::uint32_t rated_torque_mnm = 0;
+  std::uint32_t rated_torque_mnm = 0;  ///< 0x6076 as read (0: not read or not on the drive)
+  DriveValueSeen encoder;              ///< 0x608F
+  DriveValueSeen gear;                 ///< 0x6091
+  DriveValueSeen rated_torque;         ///< 0x6076 [mN·m]
 };
 
 /// Events go to the EventRing given to setEvents() (codes kHal*, source = drive index).
@@ -199,6 +239,9 @@ class ExoDriver {
   /// accepted: frames still flow, and what it costs (late or lost frames) is caught by the
   /// heartbeat and feedback-age limits.
   Status requestEnable(std::int64_t now_ns) noexcept;
+  /// Why requestEnable(now_ns) would be refused now, or OK; changes nothing
+  /// (a device of several buses asks every bus before enabling any). RT-safe.
+  Status enableRefusal(std::int64_t now_ns) const noexcept;
   void requestDisable() noexcept;
   /// Enter the safe state now (the deadline monitor calls this). RT-safe.
   void requestSafeState(SafeReason reason, std::int64_t now_ns) noexcept;
@@ -216,7 +259,14 @@ class ExoDriver {
   /// The bus state the latest receive() (or boot()) saw.
   BusState busState() const noexcept { return bus_state_; }
   const DriveIdentity& identity(std::size_t i) const noexcept { return ids_[i]; }
+  /// Drive i's configuration; after boot() its scaling is the one in use (values
+  /// taken from the drive filled in).
   const DriveConfig& drive(std::size_t i) const noexcept { return cfg_.drives[i]; }
+  /// Drive i's scaling in use and where each value came from, e.g. "node 2 (elbow):
+  /// encoder 4096 counts/rev (0x608F agrees), gear 50 (0x6091 = 50/1 agrees), rated
+  /// torque 250 mN·m (0x6076), direction -1, zero offset 0.1 rad"; a value the drive
+  /// does not have reads "(configured; the drive has no 0x6091)". Allocates.
+  std::string describeScaling(std::size_t i) const;
   bool inSafeState() const noexcept { return safe_ != SafeReason::kNone; }
   SafeReason safeReason() const noexcept { return safe_; }
   std::size_t safeDrive() const noexcept { return safe_drive_; }  ///< which drive caused it
@@ -242,6 +292,7 @@ class ExoDriver {
   void setGoalDisabled() noexcept;
   void checkDrive(std::size_t i, std::int64_t now_ns) noexcept;
   Expected<void> watchMaster(SdoClient& sdo, const DriveConfig& dc);
+  Expected<void> checkScaling(SdoClient& sdo, std::size_t i);
 
   ExoDriverConfig cfg_;
   std::size_t n_ = 0;

@@ -45,6 +45,10 @@ class SdoClient {
 
   /// Frames exchanged so far (for reports).
   std::uint64_t requests() const noexcept { return requests_; }
+  /// The abort code of the latest transfer when the drive aborted it, else 0
+  /// (success, timeout, send failure): tells "the drive has no such object"
+  /// (0x06020000, 0x06090011) from other failures.
+  std::uint32_t lastAbort() const noexcept { return last_abort_; }
 
  private:
   Expected<CanFrame> transact(const CanFrame& request, std::uint8_t node, std::uint16_t index,
@@ -56,7 +60,14 @@ class SdoClient {
   std::function<void(const CanFrame&)> other_;
   std::function<std::int64_t()> now_;
   std::uint64_t requests_ = 0;
+  std::uint32_t last_abort_ = 0;
 };
+
+/// Whether an SDO abort code says the object or sub-index does not exist
+/// (0x06020000, 0x06090011).
+constexpr bool isNoObjectAbort(std::uint32_t code) noexcept {
+  return code == 0x06020000u || code == 0x06090011u;
+}
 
 /// "0x6060:00".
 std::string objectName(std::uint16_t index, std::uint8_t sub);

@@ -37,6 +37,8 @@
 ///    or ready to switch on). The controlword it holds does not undo a reaction
 ///    (quick stop active + enable operation would be transition 16): only a new
 ///    command moves the state machine again.
+///  - Scaling objects: 0x6076 rated torque, 0x608F position encoder resolution,
+///    0x6091 gear ratio (each optional), from the drive's scaling.
 ///  - Physics: I θ̈ = τ_motor + τ_operator − b θ̇ − τ_c sign(θ̇) (with a stiction
 ///    band), semi-implicit Euler at a fixed step; an operator arm model
 ///    τ_operator = K_op (θ_op(t) − θ) + B_op (θ̇_op(t) − θ̇), θ_op a sinusoid.
@@ -64,25 +66,29 @@ using DriveOutbox = FixedVectorBase<CanFrame>;
 
 /// One joint's mechanics, SI units at the joint (after the gear).
 struct JointPhysics {
-  double inertia_kg_m2 = 0.05;         ///< I, rotor (reflected) + link [kg·m²]
-  double viscous_n_m_s_per_rad = 0.5;  ///< b [N·m·s/rad]
-  double coulomb_n_m = 0.2;            ///< τ_c, also the breakaway torque [N·m]
-  double stiction_band_rad_s = 1e-3;   ///< |θ̇| below this counts as at rest [rad/s]
-  double torque_limit_n_m = 20.0;      ///< |τ_motor| at the joint [N·m]
-  double step_s = 0.2e-3;              ///< integration step [s]
-  double initial_position_rad = 0.0;   ///< θ at power-on [rad]
+  double inertia_kg_m2 = 0.05;        ///< I, rotor (reflected) + link [kg·m²]
+  double viscous_nm_s_per_rad = 0.5;  ///< b [N·m·s/rad]
+  double coulomb_nm = 0.2;            ///< τ_c, also the breakaway torque [N·m]
+  double stiction_band_rad_s = 1e-3;  ///< |θ̇| below this counts as at rest [rad/s]
+  double torque_limit_nm = 20.0;      ///< |τ_motor| at the joint [N·m]
+  double step_s = 0.2e-3;             ///< integration step [s]
+  double initial_position_rad = 0.0;  ///< θ at power-on [rad]
 };
 
 /// The person's arm on the joint: a spring-damper to a scripted motion
 /// θ_op(t) = offset + amplitude · sin(2π f t + phase), t from power-on.
 /// stiffness = damping = 0: no operator.
 struct OperatorModel {
-  double stiffness_n_m_per_rad = 0.0;  ///< K_op [N·m/rad]
-  double damping_n_m_s_per_rad = 0.0;  ///< B_op [N·m·s/rad]
-  double amplitude_rad = 0.0;          ///< [rad]
-  double frequency_hz = 0.0;           ///< [Hz]
-  double phase_rad = 0.0;              ///< [rad]
-  double offset_rad = 0.0;             ///< [rad]
+  double stiffness_nm_per_rad = 0.0;  ///< K_op [N·m/rad]
+  double damping_nm_s_per_rad = 0.0;  ///< B_op [N·m·s/rad]
+  double amplitude_rad = 0.0;         ///< [rad]
+  double frequency_hz = 0.0;          ///< [Hz]
+  double phase_rad = 0.0;             ///< [rad]
+  double offset_rad = 0.0;            ///< [rad]
+  /// Deprecated spellings of stiffness_nm_per_rad / damping_nm_s_per_rad, kept
+  /// until coupling/ is switched over: used when the new field is 0.
+  double stiffness_n_m_per_rad = 0.0;
+  double damping_n_m_s_per_rad = 0.0;
 };
 
 /// Faults to inject. Times are from power-on [ns]; 0 = never.
@@ -106,7 +112,19 @@ struct FaultInjection {
 
 struct VirtualDriveConfig {
   std::uint8_t node_id = 1;  ///< 1..127
-  cia402::Scaling scaling;   ///< counts, gear, rated torque (0x6076)
+  /// The drive's own scaling: counts, gear, rated torque (0x6076), velocity unit,
+  /// and how it is mounted on the joint (direction, zero offset): the physics is
+  /// in the joint's angle, the drive reports counts of it by this scaling.
+  cia402::Scaling scaling;
+  /// 0x608F (position encoder resolution: sub 1 increments, sub 2 motor
+  /// revolutions) and 0x6091 (gear ratio: sub 1 motor revolutions, sub 2 shaft
+  /// revolutions), read-only: from `scaling` (cia402::toRatio) unless given here
+  /// ({0, 0}: from scaling); false: the drive has no such object (SDO abort
+  /// 0x06020000), as many drives.
+  bool encoder_resolution_object = true;
+  bool gear_ratio_object = true;
+  std::array<std::uint32_t, 2> encoder_resolution{};  ///< {increments, motor revs}; {0, 0}: scaling
+  std::array<std::uint32_t, 2> gear_ratio{};          ///< {motor revs, shaft revs}; {0, 0}: scaling
   JointPhysics physics;
   OperatorModel operator_arm;
   FaultInjection faults;
