@@ -59,7 +59,8 @@ if(TARGET hc::control)
 endif()
 
 if(TARGET hc::coupling)
-  hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp DEPS hc::coupling)
+  hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp coupling/recording_test.cpp
+              DEPS hc::coupling)
 endif()
 
 if(HC_WITH_LIBCCD)

@@ -54,13 +54,11 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   }
   // the loop's clock: the real one, or (--virtual-time) a simulated one that
   // jumps to each release: deterministic, for tests on any build and load
-  std::int64_t sim_t = 1'000'000'000;
-  coupling::LoopClock clock;
-  if (o.virtual_time) {
-    clock.now = [](void* u) noexcept { return *static_cast<std::int64_t*>(u); };
-    clock.user = &sim_t;
-  }
-  auto advance = [](void* u, std::int64_t dt) { *static_cast<std::int64_t*>(u) += dt; };
+  coupling::VirtualClock virtual_clock;
+  const coupling::LoopClock clock = o.virtual_time ? virtual_clock.clock() : coupling::LoopClock{};
+  auto advance = [](void* u, std::int64_t dt) {
+    static_cast<coupling::VirtualClock*>(u)->advance(dt);
+  };
   const sim::Model& m = *human;
   sim::DynamicsConfig dc;
   dc.gravity = o.gravity;
@@ -84,7 +82,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   xc.inertia_kg_m2 = {0.15, 0.15, 0.15, 0.05};
   xc.rate_hz = o.rate_hz;
   auto exo = coupling::SimulatedExo::create(*exo_model, xc, clock,
-                                            o.virtual_time ? +advance : nullptr, &sim_t);
+                                            o.virtual_time ? +advance : nullptr, &virtual_clock);
   if (!exo) return fail(exo.error().withContext("hc-couple"));
   coupling::SimulatedExo& sx = **exo;
 
@@ -92,26 +90,10 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   lc.rate_hz = o.rate_hz;
   lc.feedback_gain = o.feedback_gain;
   lc.clock = clock;
-  auto loop =
-      coupling::CouplingLoop::create(m, *dyn, cc, q, *exo_model, sx.driver(), sx.master(), lc);
+  auto loop = coupling::CouplingLoop::create(m, *dyn, cc, q, *exo_model, sx, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
   coupling::CouplingLoop& cl = **loop;
 
-  const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz));
-  ExecutorConfig xcfg;
-  xcfg.period_ns = period_ns;
-  xcfg.max_cycles = static_cast<std::uint64_t>(std::llround(o.duration_s * o.rate_hz));
-  struct SimClock {
-    std::int64_t* t;
-    std::int64_t now() const noexcept { return *t; }
-    void sleepUntil(std::int64_t x) const noexcept {
-      if (x > *t) *t = x;
-    }
-  };
-  auto exec = PeriodicExecutor<>::create(xcfg);
-  if (!exec) return fail(exec.error());
-  auto sim_exec = PeriodicExecutor<SimClock>::create(xcfg, SimClock{&sim_t});
-  if (!sim_exec) return fail(sim_exec.error());
   // the real-time set-up of this thread (best effort unless asked)
   RtConfig rc;
   rc.policy = o.policy;
@@ -121,72 +103,71 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   rc.lock_memory = false;
   rc.tune_malloc = false;
 #endif
-  CoupleResult res;
-  if (!o.virtual_time) {
-    auto rt = configureRealtime(rc);
-    if (!rt) return fail(rt.error());
-    for (const RtItem& it : rt->items) {
-      if (!it.applied) res.rt_notes.push_back(it.name + ": " + it.detail);
+  // what the program measures after each cycle, all sized here
+  struct Metrics {
+    const CoupleOptions* o = nullptr;
+    const coupling::SimulatedExo* sx = nullptr;
+    std::unique_ptr<LatencyHistogram> tracking = std::make_unique<LatencyHistogram>();
+    std::unique_ptr<LatencyHistogram> force = std::make_unique<LatencyHistogram>();
+    double travel = 0.0;
+    bool origin_set = false;
+    sim::Vec3 exo0 = sim::Vec3::Zero();
+    struct Row {
+      double t, target[3], hand[3], qe[4], f[3];
+    };
+    std::vector<Row> trace;  // the --csv trace: one row every 10 ms, reserved here
+    std::int64_t t_start = 0;
+    std::uint64_t trace_every = 1;
+    std::uint64_t safe_cycles = 0;
+  } mx;
+  mx.o = &o;
+  mx.sx = &sx;
+  if (!o.csv_path.empty()) mx.trace.reserve(static_cast<std::size_t>(o.duration_s * 100.0) + 2);
+  mx.t_start = clock.now();
+  mx.trace_every = static_cast<std::uint64_t>(std::max(1.0, o.rate_hz / 100.0));
+  auto after = [](const CycleInfo& c, const coupling::CouplingLoop& l, void* u) noexcept {
+    auto& x = *static_cast<Metrics*>(u);
+    const coupling::CouplingState& s = l.state();
+    if (l.inSafeState()) ++x.safe_cycles;
+    x.tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));  // µm
+    x.force->record(static_cast<std::int64_t>(s.force_n.norm() * 1e3));       // mN
+    if (!x.origin_set && s.operator_hand.p.norm() > 0.0) {
+      x.exo0 = s.operator_hand.p;
+      x.origin_set = true;
     }
-  }
-  // cycle workspace, all sized here
-  auto tracking = std::make_unique<LatencyHistogram>();
-  auto force = std::make_unique<LatencyHistogram>();
-  auto plant = std::make_unique<LatencyHistogram>();
-  double travel = 0.0;
-  bool origin_set = false;
-  sim::Vec3 exo0 = sim::Vec3::Zero();
-  // the trace (--csv): one row every 10 ms, sized here
-  struct Row {
-    double t, target[3], hand[3], qe[4], f[3];
-  };
-  std::vector<Row> trace;
-  if (!o.csv_path.empty()) trace.reserve(static_cast<std::size_t>(o.duration_s * 100.0) + 2);
-  const std::int64_t t_start = clock();
-  const auto trace_every = static_cast<std::uint64_t>(std::max(1.0, o.rate_hz / 100.0));
-  std::uint64_t safe_cycles = 0;
-
-  // ---- the cycle (noexcept, no allocation): the loop, then the plant ----
-  auto body = [&](const CycleInfo& c) noexcept {
-    const Status st = cl.cycle(c.wake_ns);
-    const std::int64_t p0 = clock();
-    sx.poll(p0);  // the simulated drives answer (on hardware: the drives themselves)
-    plant->record(clock() - p0);
-    if (!st.isOk()) ++safe_cycles;  // the safe command went out in this cycle's write
-    const coupling::CouplingState& s = cl.state();
-    tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));  // µm
-    force->record(static_cast<std::int64_t>(s.force_n.norm() * 1e3));       // mN
-    if (!origin_set && s.operator_hand.p.norm() > 0.0) {
-      exo0 = s.operator_hand.p;
-      origin_set = true;
-    }
-    if (origin_set) travel = std::max(travel, (s.operator_hand.p - exo0).norm());
-    if (!o.csv_path.empty() && c.index % trace_every == 0 && trace.size() < trace.capacity()) {
-      Row row{};
-      row.t = static_cast<double>(c.wake_ns - t_start) * 1e-9;
-      const sim::Vec3 hand = s.hand_target.pose.p - cl.controller().error[0].head<3>();
+    if (x.origin_set) x.travel = std::max(x.travel, (s.operator_hand.p - x.exo0).norm());
+    if (!x.o->csv_path.empty() && c.index % x.trace_every == 0 &&
+        x.trace.size() < x.trace.capacity()) {
+      Metrics::Row row{};
+      row.t = static_cast<double>(c.wake_ns - x.t_start) * 1e-9;
+      const sim::Vec3 hand = s.hand_target.pose.p - l.controller().error[0].head<3>();
       for (int k = 0; k < 3; ++k) {
         row.target[k] = s.hand_target.pose.p[k];
         row.hand[k] = hand[k];
         row.f[k] = s.force_n[k];
       }
-      for (std::size_t k = 0; k < kJoints; ++k) row.qe[k] = sx.driver().joint(k).position_rad;
-      trace.push_back(row);  // within the reserved capacity: no allocation
+      for (std::size_t k = 0; k < kJoints; ++k) row.qe[k] = x.sx->joint(k).position_rad;
+      x.trace.push_back(row);  // within the reserved capacity: no allocation
     }
-    return CycleAction::kContinue;
   };
-  if (o.virtual_time) {
-    sim_exec->run(body);
-  } else {
-    exec->run(body);
+  coupling::RunConfig run;
+  run.duration_s = o.duration_s;
+  if (!o.virtual_time) run.rt = rc;
+  run.after_cycle = after;
+  run.after_cycle_user = &mx;
+  CoupleResult res;
+  auto ran = cl.run(run);
+  if (!ran) return fail(ran.error());
+  for (const RtItem& it : ran->rt_items) {
+    if (!it.applied) res.rt_notes.push_back(it.name + ": " + it.detail);
   }
 
   // ---- report (setup side) ----
-  const ExecutorStats& xs = o.virtual_time ? sim_exec->stats() : exec->stats();
+  const ExecutorStats& xs = cl.executorStats();
   const DeadlineMonitorData& md = cl.monitor();
   const control::ControllerData& cd = cl.controller();
   hal::ExoDriver& drv = sx.driver();
-  res.cycles = xs.cycles;
+  res.cycles = ran->cycles;
   res.overruns = xs.overruns;
   res.missed = xs.missed_cycles;
   res.wake_us = pct(xs.wake_latency, 1e-3);
@@ -196,27 +177,28 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   res.world_us = pct(md.phase_hist[coupling::kPhaseWorld], 1e-3);
   res.haptic_us = pct(md.phase_hist[coupling::kPhaseHaptic], 1e-3);
   res.write_us = pct(md.phase_hist[coupling::kPhaseWrite], 1e-3);
-  res.plant_us = pct(*plant, 1e-3);
-  res.tracking_mm = pct(*tracking, 1e-3);
-  res.force_n = pct(*force, 1e-3);
-  res.hand_travel_mm = travel * 1e3;
+  res.plant_us = pct(cl.pollHistogram(), 1e-3);
+  res.tracking_mm = pct(*mx.tracking, 1e-3);
+  res.force_n = pct(*mx.force, 1e-3);
+  res.hand_travel_mm = mx.travel * 1e3;
   res.external_min_j = cd.ledger.external.min_energy_j;
   res.external_final_j = cd.ledger.external.energy_j;
   res.initial_storage_j = cd.ledger.initial_storage_j;
   res.dissipated_j = cd.ledger.dissipated_j;
-  res.exo_safe = drv.inSafeState();
-  res.exo_safe_reason = drv.inSafeState() ? drv.describeSafeState() : "";
-  res.loop_safe = cl.inSafeState();
-  res.loop_safe_reason = cl.inSafeState() ? cl.describeSafeState() : "";
+  // the driver's own safe state, unless it is the shutdown's request
+  res.exo_safe = drv.inSafeState() && drv.safeReason() != hal::SafeReason::kRequested;
+  res.exo_safe_reason = res.exo_safe ? drv.describeSafeState() : "";
+  res.loop_safe = ran->fault_at_end != coupling::LoopFault::kNone;  // before the shutdown
+  res.loop_safe_reason = ran->fault_description;
   for (std::size_t i = 0; i < kJoints; ++i) res.missed_pdos += drv.joint(i).missed_pdos;
   res.monitor_safe_requests = cl.state().monitor_requests;
   res.refused_targets = cl.state().refused_targets;
-  res.safe_cycles = safe_cycles;
+  res.safe_cycles = mx.safe_cycles;
   res.budget_us = static_cast<double>(cl.monitorModel().cycleBudgetNs()) * 1e-3;
   if (!o.csv_path.empty()) {
     std::string csv =
         "t_s,target_x,target_y,target_z,hand_x,hand_y,hand_z,q1,q2,q3,q4,f_x,f_y,f_z\n";
-    for (const Row& r : trace) {
+    for (const Metrics::Row& r : mx.trace) {
       csv +=
           app::strPrintf("%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.3f,%.3f,%.3f\n",
                          r.t, r.target[0], r.target[1], r.target[2], r.hand[0], r.hand[1],

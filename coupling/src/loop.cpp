@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 #include "hc/rt/clock.hpp"
 #include "hc/sim/lie.hpp"
@@ -46,11 +47,31 @@ const char* loopFaultName(LoopFault f) noexcept {
       return "non_finite_command";
     case LoopFault::kRequested:
       return "requested";
+    case LoopFault::kShutdown:
+      return "shutdown";
   }
   return "unknown";
 }
 
-std::int64_t LoopClock::operator()() const noexcept { return now ? now(user) : monotonicNs(); }
+std::int64_t LoopClock::now() const noexcept { return now_fn ? now_fn(user) : monotonicNs(); }
+
+void LoopClock::sleepUntil(std::int64_t t_ns) const noexcept {
+  if (sleep_fn) {
+    sleep_fn(user, t_ns);
+  } else {
+    sleepUntilNs(t_ns);
+  }
+}
+
+LoopClock VirtualClock::clock() noexcept {
+  LoopClock c;
+  c.now_fn = [](void* u) noexcept { return static_cast<VirtualClock*>(u)->now(); };
+  c.sleep_fn = [](void* u, std::int64_t t) noexcept {
+    static_cast<VirtualClock*>(u)->sleepUntil(t);
+  };
+  c.user = this;
+  return c;
+}
 
 /// Times one phase on the monitor (RAII: begun here, ended when the scope
 /// closes); a phase the monitor ends with kSafeState is a loop fault now, so
@@ -76,21 +97,20 @@ class PhaseSpan {
 };
 
 CouplingLoop::CouplingLoop(const sim::Model& manikin, const sim::DynamicsModel& dyn,
-                           const sim::Model& exo_model, hal::ExoDriver& exo, hal::CanTransport& bus,
+                           const sim::Model& exo_model, hal::HapticDevice& device,
                            const CouplingConfig& config, DeadlineMonitorModel monitor)
     : m_(manikin),
       dyn_(dyn),
       em_(exo_model),
-      exo_(exo),
-      bus_(bus),
+      device_(device),
       cfg_(config),
       monitor_(std::move(monitor)),
       ed_(exo_model) {}
 
 Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
     const sim::Model& manikin, const sim::DynamicsModel& dyn, control::ControllerConfig controller,
-    const sim::ConfigVector& q0, const sim::Model& exo_model, hal::ExoDriver& exo,
-    hal::CanTransport& bus, const CouplingConfig& c) {
+    const sim::ConfigVector& q0, const sim::Model& exo_model, hal::HapticDevice& device,
+    const CouplingConfig& c) {
   auto bad = [](const std::string& m) {
     return fail(StatusCode::kInvalidArgument, "coupling loop: " + m);
   };
@@ -106,9 +126,28 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   if (!in(c.cycle_budget_fraction, 0.1, 1.0))
     return bad("cycle_budget_fraction must be in [0.1, 1]");
   if (!in(c.hard_limit_periods, 1.0, 100.0)) return bad("hard_limit_periods must be in [1, 100]");
-  if (exo.driveCount() == 0 || static_cast<int>(exo.driveCount()) != exo_model.nv) {
+  // the device's joints are the model's 1-DOF joints, by name
+  const std::size_t n = device.jointCount();
+  if (n == 0 || n > kMaxDrives) {
+    return bad("the device has " + std::to_string(n) + " joints, need 1.." +
+               std::to_string(kMaxDrives));
+  }
+  std::array<int, kMaxDrives> index{};
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::string name(device.jointName(i));
+    const auto j = exo_model.findJoint(name);
+    if (!j || sim::jointNv(exo_model.joint_type[*j]) != 1) {
+      return bad("device joint '" + name + "' is not a 1-DOF joint of the exoskeleton model");
+    }
+    index[i] = exo_model.idx_v[*j];
+    for (std::size_t k = 0; k < i; ++k) {
+      if (index[k] == index[i]) return bad("device joint '" + name + "' is given twice");
+    }
+  }
+  if (static_cast<int>(n) != exo_model.nv) {
     return bad("the exoskeleton model has " + std::to_string(exo_model.nv) +
-               " joints, the driver " + std::to_string(exo.driveCount()) + " drives");
+               " degrees of freedom, the device " + std::to_string(n) +
+               " joints: every model joint needs its device joint");
   }
   const auto exo_hand = exo_model.findFrame(c.exo_hand_frame);
   if (!exo_hand) return bad("the exoskeleton model has no frame '" + c.exo_hand_frame + "'");
@@ -145,14 +184,20 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   if (!hand) return bad("the controller has no control point '" + c.hand_point + "'");
 
   std::unique_ptr<CouplingLoop> l(
-      new CouplingLoop(manikin, dyn, exo_model, exo, bus, c, std::move(*monitor)));
+      new CouplingLoop(manikin, dyn, exo_model, device, c, std::move(*monitor)));
   l->mdata_ = std::make_unique<DeadlineMonitorData>(l->monitor_);
   l->cm_ = std::make_unique<control::ControllerModel>(std::move(*cm));
   l->cd_ = std::make_unique<control::ControllerData>(manikin, dyn, *l->cm_);
   l->q_ = q0;
   l->hand_point_ = *hand;
   l->exo_hand_ = *exo_hand;
-  l->joints_ = exo.driveCount();
+  l->joints_ = n;
+  l->exo_index_ = index;
+  ExecutorConfig xc;
+  xc.period_ns = period_ns;
+  auto exec = PeriodicExecutor<ExecClock>::create(xc, ExecClock{c.clock});
+  if (!exec) return fail(exec.error().withContext("coupling loop"));
+  l->exec_ = std::make_unique<PeriodicExecutor<ExecClock>>(std::move(*exec));
   l->period_ns_ = period_ns;
   l->period_s_ = period_s;
   l->qe_ = exo_model.neutral();
@@ -207,25 +252,26 @@ Status CouplingLoop::cycle(std::int64_t wake_ns) noexcept {
   }
   const CycleVerdict v = endCycle(monitor_, *mdata_, now(), cfg_.events);
   if (v.safe_state_request) fault(LoopFault::kMonitor, static_cast<std::uint64_t>(v.reason));
+  recordCycle();
   ++state_.cycles;
   if (inSafeState()) return {StatusCode::kSafeState, "the coupling loop is in its safe state"};
   return Status::ok();
 }
 
 void CouplingLoop::readDevice() noexcept {
-  exo_.receive(bus_, now());
-  if (exo_.inSafeState()) {
-    fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(exo_.safeReason()));
+  device_.read(now());
+  if (device_.inSafeState()) {
+    fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(device_.safeReason()));
   }
 }
 
 void CouplingLoop::operatorTargets() noexcept {
   bool measured = true;  // a reading we have not received is not a reading
   for (std::size_t i = 0; i < joints_; ++i) {
-    const hal::JointState& j = exo_.joint(i);
-    qe_[static_cast<Eigen::Index>(i)] = j.position_rad;
-    qde_[static_cast<Eigen::Index>(i)] = j.velocity_rad_s;
-    measured = measured && j.tpdos > 0;
+    const hal::DeviceJointState& j = device_.joint(i);
+    qe_[exo_index_[i]] = j.position_rad;
+    qde_[exo_index_[i]] = j.velocity_rad_s;
+    measured = measured && j.valid;
   }
   if (!measured) return;  // the hand target stays where it is, the command is 0
   sim::forwardKinematics(em_, ed_, qe_);
@@ -287,7 +333,7 @@ void CouplingLoop::userHook() noexcept {
   CycleView v;
   v.index = state_.cycles;
   v.wake_ns = wake_ns_;
-  v.exo = &exo_;
+  v.device = &device_;
   v.operator_hand = &state_.operator_hand;
   v.hand_target = &state_.hand_target;
   v.world = cd_.get();
@@ -301,15 +347,16 @@ void CouplingLoop::writeDevice() noexcept {
   for (std::size_t i = 0; i < joints_; ++i) {
     if (!std::isfinite(c.torque_nm[i])) fault(LoopFault::kNonFiniteCommand, i);
   }
-  if (exo_.inSafeState())
-    fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(exo_.safeReason()));
+  if (device_.inSafeState()) {
+    fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(device_.safeReason()));
+  }
   // the gate: a fault seen in this cycle (or before) sends torque 0 + quick stop now
   if (inSafeState()) {
     for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
-    if (!exo_.inSafeState()) exo_.requestSafeState(hal::SafeReason::kRequested, now());
+    if (!device_.inSafeState()) device_.requestSafeState(now());
     ++state_.safe_cycles;
   }
-  const Status s = exo_.send(bus_, std::span<const double>(c.torque_nm.data(), joints_), now());
+  const Status s = device_.write(std::span<const double>(c.torque_nm.data(), joints_), now());
   if (!s.isOk()) ++state_.send_errors;  // a bus that refuses frames goes bus-off: read next cycle
 }
 
@@ -329,15 +376,136 @@ void CouplingLoop::fault(LoopFault f, std::uint64_t detail) noexcept {
   }
 }
 
+void CouplingLoop::recordCycle() noexcept {
+  CycleRecord& r = state_.ring[state_.ring_next];
+  r.cycle = state_.cycles;
+  r.wake_ns = wake_ns_;
+  for (std::size_t i = 0; i < joints_; ++i) {
+    const hal::DeviceJointState& j = device_.joint(i);
+    r.position_rad[i] = j.position_rad;
+    r.velocity_rad_s[i] = j.velocity_rad_s;
+    r.torque_nm[i] = state_.command.torque_nm[i];
+  }
+  r.hand_target_m = state_.hand_target.pose.p;
+  r.force_n = state_.force_n;
+  r.fault = state_.fault;
+  state_.ring_next = (state_.ring_next + 1) % kFaultLogCycles;
+  // the first fault freezes the log: the cycles before it and its own, oldest first
+  if (state_.fault != LoopFault::kNone && !state_.fault_log_frozen) {
+    const std::size_t have = std::min<std::uint64_t>(state_.cycles + 1, kFaultLogCycles);
+    const std::size_t first = (state_.ring_next + kFaultLogCycles - have) % kFaultLogCycles;
+    for (std::size_t k = 0; k < have; ++k) {
+      state_.fault_log[k] = state_.ring[(first + k) % kFaultLogCycles];
+    }
+    state_.fault_log_size = have;
+    state_.fault_log_frozen = true;
+  }
+}
+
+void CouplingLoop::publishStatus() noexcept {
+  LoopStatus& s = status_.writeSlot();
+  const ExecutorStats& x = exec_->stats();
+  s.cycles = state_.cycles;
+  s.overruns = x.overruns;
+  s.missed = x.missed_cycles;
+  s.worst_wake_ns = x.wake_latency.maxNs();
+  s.worst_cycle_ns = mdata_->cycle_hist.maxNs();
+  s.now_ns = wake_ns_;
+  s.tracking_error_m = state_.tracking_error_m;
+  s.force_n = state_.force_n.norm();
+  s.observer_j = cd_->ledger.external.energy_j;
+  s.observer_min_j = cd_->ledger.external.min_energy_j;
+  s.fault = state_.fault;
+  s.device_reason = device_.safeReason();
+  status_.publish();
+}
+
+Expected<RunReport> CouplingLoop::run(const RunConfig& rc) {
+  RunReport report;
+  if (!(rc.duration_s >= 0.0) || rc.duration_s > 1e7) {
+    return fail(StatusCode::kInvalidArgument,
+                "coupling loop run: duration_s must be in [0, 1e7] s");
+  }
+  if (rc.duration_s == 0.0 && rc.stop == nullptr && !rc.stop_on_safe_state) {
+    return fail(StatusCode::kInvalidArgument,
+                "coupling loop run: no duration, no stop flag and no stop on the safe state: it "
+                "would never return");
+  }
+  if (rc.rt) {
+    auto r = configureRealtime(*rc.rt);
+    if (!r) return fail(r.error().withContext("coupling loop run"));
+    report.rt_items = r->items;
+  }
+  const auto max_cycles =
+      static_cast<std::uint64_t>(std::llround(rc.duration_s / period_s_));  // 0: no limit
+  const std::uint64_t start = state_.cycles;
+  bool by_request = false, by_safe = false;
+  std::uint32_t safe_run = 0;
+  struct Body {
+    CouplingLoop& l;
+    const RunConfig& rc;
+    std::uint64_t start, max_cycles;
+    bool& by_request;
+    bool& by_safe;
+    std::uint32_t& safe_run;
+    CycleAction operator()(const CycleInfo& info) noexcept {
+      const Status s = l.cycle(info.wake_ns);
+      const std::int64_t p0 = l.now();
+      l.device_.poll(p0);  // simulated drives answer here; hardware by itself
+      l.poll_hist_->record(l.now() - p0);
+      l.publishStatus();
+      if (rc.after_cycle) rc.after_cycle(info, l, rc.after_cycle_user);
+      if (rc.stop != nullptr && rc.stop->load(std::memory_order_relaxed)) {
+        by_request = true;
+        return CycleAction::kStop;
+      }
+      // after a fault, a few cycles more carry the safe command (quick stop, then
+      // disable voltage) before returning
+      safe_run = s.isOk() ? 0 : safe_run + 1;
+      if (rc.stop_on_safe_state && safe_run > rc.shutdown_cycles) {
+        by_safe = true;
+        return CycleAction::kStop;
+      }
+      if (max_cycles != 0 && l.state_.cycles - start >= max_cycles) return CycleAction::kStop;
+      return CycleAction::kContinue;
+    }
+  } body{*this, rc, start, max_cycles, by_request, by_safe, safe_run};
+  exec_->run(body);
+  report.fault_at_end = state_.fault;
+  report.cycles = state_.cycles - start;
+  if (inSafeState()) report.fault_description = describeSafeState();
+  // a clean stop: the drives commanded to their safe state before returning
+  if (by_request || !inSafeState()) {
+    wake_ns_ = now();
+    fault(LoopFault::kShutdown, 0);
+    if (!device_.inSafeState()) device_.requestSafeState(wake_ns_);
+    std::uint32_t left = rc.shutdown_cycles;
+    struct Shutdown {
+      CouplingLoop& l;
+      std::uint32_t& left;
+      CycleAction operator()(const CycleInfo& info) noexcept {
+        if (l.cycle(info.wake_ns).code() != StatusCode::kSafeState) ++l.state_.send_errors;
+        l.device_.poll(l.now());
+        l.publishStatus();
+        return left-- == 0 ? CycleAction::kStop : CycleAction::kContinue;
+      }
+    } down{*this, left};
+    exec_->run(down);
+  }
+  report.stopped_by_request = by_request;
+  report.stopped_by_safe_state = by_safe;
+  return report;
+}
+
 void CouplingLoop::requestSafeState(std::int64_t now_ns) noexcept {
   wake_ns_ = now_ns;
   fault(LoopFault::kRequested, 0);
-  if (!exo_.inSafeState()) exo_.requestSafeState(hal::SafeReason::kRequested, now_ns);
+  if (!device_.inSafeState()) device_.requestSafeState(now_ns);
 }
 
 Status CouplingLoop::requestResume(std::int64_t now_ns) noexcept {
-  if (!inSafeState() && !exo_.inSafeState()) return Status::ok();
-  if (const Status s = exo_.requestEnable(now_ns); !s.isOk()) return s;
+  if (!inSafeState() && !device_.inSafeState()) return Status::ok();
+  if (const Status s = device_.requestEnable(now_ns); !s.isOk()) return s;
   clearSafeStateRequest(*mdata_);
   state_.fault = LoopFault::kNone;
   state_.faults.clearAll();  // the counts keep the history
@@ -354,7 +522,7 @@ std::string CouplingLoop::describeSafeState() const {
   std::string s = head;
   switch (state_.fault) {
     case LoopFault::kDeviceSafeState:
-      return s + ": " + exo_.describeSafeState();
+      return s + ": " + device_.describeSafeState();
     case LoopFault::kMonitor:
       return s + ": " + safeStateReasonName(static_cast<SafeStateReason>(state_.fault_detail));
     case LoopFault::kTargetTooFast:
@@ -374,6 +542,8 @@ std::string CouplingLoop::describeSafeState() const {
     case LoopFault::kNonFiniteCommand:
       return s + ": the torque of exo joint " + std::to_string(state_.fault_detail) +
              " was NaN/Inf after the hook";
+    case LoopFault::kShutdown:
+      return s + ": the run ended; the drives were commanded to their safe state";
     case LoopFault::kRequested:
     case LoopFault::kNone:
       break;

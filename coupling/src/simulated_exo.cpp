@@ -62,6 +62,7 @@ Expected<std::unique_ptr<SimulatedExo>> SimulatedExo::create(const sim::Model& e
         d.joint = em.joint_names[j];
       }
     }
+    x->names_.push_back(d.joint);
     d.torque_limit_nm = c.torque_limit_nm;
     d.torque_rate_nm_s = c.torque_rate_nm_s;
     ec.drives.push_back(d);
@@ -86,6 +87,26 @@ Expected<std::unique_ptr<SimulatedExo>> SimulatedExo::create(const sim::Model& e
     }
   }
   return x;
+}
+
+void SimulatedExo::read(std::int64_t now_ns) noexcept {
+  driver_->receive(*master_, now_ns);
+  for (std::size_t i = 0; i < n_; ++i) {
+    const hal::JointState& j = driver_->joint(i);
+    hal::DeviceJointState& d = joints_[i];
+    d.position_rad = j.position_rad;
+    d.velocity_rad_s = j.velocity_rad_s;
+    d.torque_nm = j.torque_nm;
+    d.commanded_nm = j.commanded_nm;
+    d.valid = j.tpdos > 0;
+    d.fresh = j.fresh;
+    d.age_ns = j.feedback_age_ns;
+    d.enabled = j.state == hal::cia402::State::kOperationEnabled;
+  }
+}
+
+Status SimulatedExo::write(std::span<const double> torque_nm, std::int64_t now_ns) noexcept {
+  return driver_->send(*master_, torque_nm, now_ns);
 }
 
 void SimulatedExo::poll(std::int64_t now_ns) noexcept {

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -18,6 +19,7 @@
 #include "hc/coupling/simulated_exo.hpp"
 #include "hc/hal/canopen.hpp"
 #include "hc/hal/cia402.hpp"
+#include "hc/sim/model.hpp"
 #include "hc/sim/models.hpp"
 
 namespace hc::coupling {
@@ -82,7 +84,7 @@ struct Rig {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
-    LoopClock clock{[](void* u) noexcept { return *static_cast<std::int64_t*>(u); }, &t};
+    LoopClock clock{[](void* u) noexcept { return *static_cast<std::int64_t*>(u); }, nullptr, &t};
     SimulatedExoConfig xc;
     xc.script = {{0.35, 0.20, 0.21, 0.0},
                  {0.50, 0.40, 0.17, 1.0},
@@ -108,7 +110,7 @@ struct Rig {
     plan.clock = &t;
     lc.hook = &testHook;
     lc.hook_user = &plan;
-    auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, sx->driver(), sx->master(), lc);
+    auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, *sx, lc);
     if (!l) {
       ADD_FAILURE() << l.error().message;
       return;
@@ -389,15 +391,157 @@ TEST(CouplingLoop, SetupErrorsNameTheField) {
   control::ControllerConfig cc;
   cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
   auto l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model,
-                                rig.sx->driver(), rig.sx->master(), bad);
+                                *rig.sx, bad);
   ASSERT_FALSE(l);
   EXPECT_NE(l.error().message.find("'nope'"), std::string::npos) << l.error().message;
   CouplingConfig nan_gain;
   nan_gain.feedback_gain = std::numeric_limits<double>::quiet_NaN();
-  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model,
-                           rig.sx->driver(), rig.sx->master(), nan_gain);
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx,
+                           nan_gain);
   ASSERT_FALSE(l);
   EXPECT_NE(l.error().message.find("feedback_gain"), std::string::npos) << l.error().message;
+}
+
+}  // namespace
+}  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// run() on a VirtualClock: the loop owns the timing; the cycles between the
+// first and the last after_cycle allocate nothing; the run ends with the
+// drives brought to their safe state.
+struct RunProbe {
+  std::uint64_t calls = 0;
+  test::AllocCounts first{}, last{};
+  std::uint64_t stop_at = ~0ULL;
+  std::atomic<bool>* stop = nullptr;
+  std::uint64_t nan_at = ~0ULL;
+  HookPlan* plan = nullptr;
+};
+void probeAfterCycle(const CycleInfo&, const CouplingLoop&, void* u) noexcept {
+  auto* p = static_cast<RunProbe*>(u);
+  if (p->calls == 0) p->first = test::threadAllocCounts();
+  p->last = test::threadAllocCounts();
+  ++p->calls;
+  if (p->calls == p->stop_at && p->stop) p->stop->store(true);
+}
+
+TEST(CouplingLoopRun, OwnsTheTimingAllocatesNothingAndStopsTheDrives) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  rig.drainSniffer();
+  RunProbe probe;
+  RunConfig rc;
+  rc.duration_s = 2.0;
+  rc.after_cycle = &probeAfterCycle;
+  rc.after_cycle_user = &probe;
+  auto r = rig.loop->run(rc);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->fault_at_end, LoopFault::kNone) << r->fault_description;
+  EXPECT_EQ(probe.calls, 2000u);
+  EXPECT_EQ(probe.last.allocations() - probe.first.allocations(), 0u);
+  EXPECT_EQ(probe.last.free + probe.last.deletes - probe.first.free - probe.first.deletes, 0u);
+  EXPECT_EQ(rig.loop->executorStats().cycles, 2000u + rc.shutdown_cycles + 1);
+  // after run(): the loop and the drives are in the safe state, no drive enabled
+  EXPECT_TRUE(rig.loop->inSafeState());
+  EXPECT_EQ(rig.loop->state().fault, LoopFault::kShutdown);
+  EXPECT_FALSE(rig.sx->allEnabled());
+  std::vector<hal::CanFrame> frames(256);
+  std::size_t got = 0, safe = 0, torque = 0;
+  while ((got = rig.sniffer->receive(frames)) > 0) {
+    for (std::size_t k = 0; k < got; ++k) {
+      if (frames[k].id >= 0x201 && frames[k].id <= 0x204) {
+        const auto cw = static_cast<std::uint16_t>(frames[k].data[0] | (frames[k].data[1] << 8));
+        const auto tq = static_cast<std::int16_t>(frames[k].data[2] | (frames[k].data[3] << 8));
+        safe += (cw == hal::cia402::kCwQuickStop || cw == hal::cia402::kCwDisableVoltage) ? 1 : 0;
+        torque += tq != 0 ? 1 : 0;
+      }
+    }
+    if (got < frames.size()) break;
+  }
+  EXPECT_GT(safe, 0u) << "the shutdown sent no quick stop / disable voltage";
+}
+
+TEST(CouplingLoopRun, StopRequestAndStopOnSafeState) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  std::atomic<bool> stop{false};
+  RunProbe probe;
+  probe.stop = &stop;
+  probe.stop_at = 700;
+  RunConfig rc;
+  rc.stop = &stop;
+  rc.after_cycle = &probeAfterCycle;
+  rc.after_cycle_user = &probe;
+  auto r = rig.loop->run(rc);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->stopped_by_request);
+  EXPECT_EQ(probe.calls, 700u);
+  EXPECT_EQ(r->fault_at_end, LoopFault::kNone);
+
+  Rig rig2;
+  ASSERT_TRUE(rig2.loop);
+  rig2.plan.nan_at = 300;  // the hook poisons the command at cycle 300
+  RunConfig rs;
+  rs.stop_on_safe_state = true;
+  auto r2 = rig2.loop->run(rs);
+  ASSERT_TRUE(r2) << r2.error().message;
+  EXPECT_TRUE(r2->stopped_by_safe_state);
+  EXPECT_EQ(r2->fault_at_end, LoopFault::kNonFiniteCommand);
+  EXPECT_NE(r2->fault_description.find("non_finite_command"), std::string::npos);
+  RunConfig never;
+  EXPECT_FALSE(rig2.loop->run(never)) << "a run that cannot end is refused";
+}
+
+TEST(CouplingLoop, FaultLogHandsOverTheCyclesBeforeTheFault) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  EXPECT_TRUE(rig.loop->faultLog().empty());
+  rig.run(400);
+  rig.plan.nan_at = rig.frames.size();
+  const std::uint64_t k = rig.frames.size();
+  rig.run(100);
+  const auto log = rig.loop->faultLog();
+  ASSERT_EQ(log.size(), kFaultLogCycles);
+  EXPECT_EQ(log.back().cycle, k);
+  EXPECT_EQ(log.back().fault, LoopFault::kNonFiniteCommand);
+  for (std::size_t i = 0; i + 1 < log.size(); ++i) {
+    EXPECT_EQ(log[i].cycle + 1, log[i + 1].cycle);
+    EXPECT_EQ(log[i].fault, LoopFault::kNone) << i;
+  }
+  bool moving = false;  // the log holds the real state: the operator was moving
+  for (std::size_t i = 1; i < log.size(); ++i) {
+    moving = moving || log[i].position_rad[1] != log[0].position_rad[1];
+  }
+  EXPECT_TRUE(moving);
+  EXPECT_EQ(log.back().torque_nm[1], 0.0) << "the command the gate wrote";
+}
+
+TEST(CouplingLoop, DeviceJointsAreMappedByName) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  // a model whose joint names are not the device's is refused, naming the joint
+  sim::ModelBuilder b("other");
+  std::size_t parent = 0;
+  for (int j = 0; j < 4; ++j) {
+    sim::Inertial in;
+    in.mass_kg = 1.0;
+    in.inertia_kg_m2 = sim::Mat3::Identity() * 0.01;
+    auto body =
+        b.addJoint("j" + std::to_string(j), sim::JointType::kRevolute, parent, sim::Se3::identity(),
+                   sim::Vec3::UnitZ(), "l" + std::to_string(j), {}, in);
+    ASSERT_TRUE(body) << body.error().message;
+    parent = *body;
+  }
+  ASSERT_TRUE(b.addFrame("exo_hand", parent, sim::Se3::identity()));
+  auto other = std::move(b).build();
+  ASSERT_TRUE(other) << other.error().message;
+  control::ControllerConfig cc;
+  cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
+  auto l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), *other, *rig.sx, {});
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("device joint"), std::string::npos) << l.error().message;
 }
 
 }  // namespace

@@ -2,8 +2,8 @@
 /// The haptic coupling loop as library code. One cycle is a short driver that
 /// only calls named phases, each timed by the deadline monitor:
 ///
-///   read     the exoskeleton's joints (ExoDriver::receive: TPDOs, heartbeats,
-///            EMCYs, bus state; the driver's own safe state)
+///   read     the haptic device's joints (HapticDevice::read: on CAN, the TPDOs,
+///            heartbeats, EMCYs and bus state of every bus; the device's own safe state)
 ///   targets  the exoskeleton's forward kinematics → the operator's hand → the
 ///            target of the manikin's hand control point (by displacement from
 ///            where both started), checked against a maximum operator speed
@@ -12,7 +12,7 @@
 ///            operator, τ = −g J_exoᵀ f (linear part)
 ///   hook     the user's noexcept hook, between "state computed" and "command
 ///            written": it sees the state and may change the command
-///   write    the safety gate, then ExoDriver::send (limits, RPDOs, SYNC)
+///   write    the safety gate, then HapticDevice::write (limits, RPDOs, SYNC per bus)
 ///
 /// The safety gate: any fault seen in this cycle — a phase the monitor closed
 /// with kSafeState (hard limit crossed, N overruns in a row), a target the loop
@@ -24,27 +24,46 @@
 /// write. The loop's reason is latched (first cause, its time) and pushed to the
 /// event ring; nothing leaves it but requestResume() after the cause is gone.
 ///
-/// CouplingLoop::create() is setup (allocates, validates, may fail with a
-/// message); cycle(), requestSafeState() and requestResume() are RT-safe:
-/// noexcept, no allocation, bounded by the models.
+/// The device's joints are mapped to the exoskeleton model's joints by name
+/// (HapticDevice::jointName = the URDF joint), never by position.
+///
+/// run() owns the timing: the periodic executor on the loop's clock (the real
+/// one, a VirtualClock that jumps to each release, or a replayed one), the
+/// real-time set-up of the calling thread, overrun accounting, the device's
+/// poll() after each cycle (simulated drives), a status snapshot for a non-RT
+/// reader, and a clean stop (the drives brought to their safe state before it
+/// returns). When a fault is latched, the last kFaultLogCycles cycles' state and
+/// command are frozen in faultLog() for whoever reports it.
+///
+/// CouplingLoop::create() and run()'s set-up are setup (allocate, validate, may
+/// fail with a message); cycle(), requestSafeState() and requestResume() are
+/// RT-safe: noexcept, no allocation, bounded by the models.
 
 #include <array>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
+#include <span>
 #include <string>
+#include <vector>
 
 #include "hc/control/controller.hpp"
-#include "hc/hal/can.hpp"
-#include "hc/hal/exo_driver.hpp"
+#include "hc/hal/haptic_device.hpp"
 #include "hc/rt/deadline_monitor.hpp"
 #include "hc/rt/event_ring.hpp"
+#include "hc/rt/executor.hpp"
 #include "hc/rt/expected.hpp"
+#include "hc/rt/rt_setup.hpp"
+#include "hc/rt/triple_buffer.hpp"
 #include "hc/sim/dynamics.hpp"
 #include "hc/sim/kinematics.hpp"
 #include "hc/sim/model.hpp"
 
 namespace hc::coupling {
+
+class CouplingLoop;
 
 /// The loop's phases, in cycle order (deadline-monitor phase indices).
 enum LoopPhase : std::size_t {
@@ -61,13 +80,14 @@ const char* loopPhaseName(std::size_t phase) noexcept;
 /// Why the loop put the exoskeleton in its safe state (bits of CouplingState::faults).
 enum class LoopFault : std::uint8_t {
   kNone = 0,
-  kDeviceSafeState = 1,   ///< the exo driver entered its own (ExoDriver::describeSafeState)
+  kDeviceSafeState = 1,   ///< the device entered its own (HapticDevice::describeSafeState)
   kMonitor = 2,           ///< the deadline monitor asked (hard limit or N overruns in a row)
   kTargetTooFast = 3,     ///< the operator's hand moved faster than max_operator_speed
   kTargetRefused = 4,     ///< the controller refused the hand's target (its fault bits say why)
   kWorldStepFailed = 5,   ///< controllerStep returned non-OK (its fault bits say why)
   kNonFiniteCommand = 6,  ///< the torque command was NaN/Inf after the hook
   kRequested = 7,         ///< requestSafeState()
+  kShutdown = 8,          ///< run() ended (duration, stop request): the drives brought to rest
 };
 const char* loopFaultName(LoopFault f) noexcept;
 
@@ -75,7 +95,7 @@ const char* loopFaultName(LoopFault f) noexcept;
 struct CycleView {
   std::uint64_t index = 0;  ///< cycles since create()
   std::int64_t wake_ns = 0;
-  const hal::ExoDriver* exo = nullptr;             ///< joint states, safe state
+  const hal::HapticDevice* device = nullptr;       ///< joint states (device order), safe state
   const sim::Se3* operator_hand = nullptr;         ///< exo hand pose (device frame = world) [m]
   const control::Target* hand_target = nullptr;    ///< what the manikin's hand was given
   const control::ControllerData* world = nullptr;  ///< the manikin's controller state
@@ -84,18 +104,40 @@ struct CycleView {
 
 /// The command the write phase sends; the hook may change it.
 struct Command {
-  std::array<double, kMaxDrives> torque_nm{};  ///< per exo joint [N·m]
+  std::array<double, kMaxDrives> torque_nm{};  ///< per device joint (device order) [N·m]
   std::size_t joints = 0;
 };
 
 /// The user's hook (RT context: noexcept, no allocation, bounded).
 using CycleHook = void (*)(const CycleView& view, Command& command, void* user) noexcept;
 
-/// The loop's clock [ns] (the real monotonic clock when not set).
+/// The loop's clock: now() [ns] and sleepUntil(t) (absolute). Unset members mean
+/// the real monotonic clock and clock_nanosleep(TIMER_ABSTIME). Every time the
+/// loop and its devices read goes through it (recording and replay rely on that).
 struct LoopClock {
-  std::int64_t (*now)(void* user) noexcept = nullptr;
+  std::int64_t (*now_fn)(void* user) noexcept = nullptr;
+  void (*sleep_fn)(void* user, std::int64_t t_ns) noexcept = nullptr;
   void* user = nullptr;
-  std::int64_t operator()() const noexcept;
+  std::int64_t operator()() const noexcept { return now(); }
+  std::int64_t now() const noexcept;
+  void sleepUntil(std::int64_t t_ns) const noexcept;
+};
+
+/// A simulated clock that jumps to each release: deterministic, never sleeps
+/// (tests, --virtual-time). RT-safe.
+class VirtualClock {
+ public:
+  explicit VirtualClock(std::int64_t start_ns = 1'000'000'000) noexcept : t_(start_ns) {}
+  std::int64_t now() const noexcept { return t_; }
+  void sleepUntil(std::int64_t t_ns) noexcept {
+    if (t_ns > t_) t_ = t_ns;
+  }
+  void advance(std::int64_t dt_ns) noexcept { t_ += dt_ns > 0 ? dt_ns : 0; }
+  /// A LoopClock reading this one (valid while it lives).
+  LoopClock clock() noexcept;
+
+ private:
+  std::int64_t t_;
 };
 
 struct CouplingConfig {
@@ -120,6 +162,35 @@ struct CouplingConfig {
   EventRing* events = nullptr;  ///< loop, monitor, controller and driver events
 };
 
+/// One cycle as the fault log keeps it.
+struct CycleRecord {
+  std::uint64_t cycle = 0;
+  std::int64_t wake_ns = 0;
+  std::array<double, kMaxDrives> position_rad{};  ///< device joints (device order)
+  std::array<double, kMaxDrives> velocity_rad_s{};
+  std::array<double, kMaxDrives> torque_nm{};  ///< the command written (after the gate)
+  sim::Vec3 hand_target_m = sim::Vec3::Zero();
+  sim::Vec3 force_n = sim::Vec3::Zero();
+  LoopFault fault = LoopFault::kNone;  ///< the loop's latched cause after this cycle
+};
+inline constexpr std::size_t kFaultLogCycles = 64;
+
+/// A snapshot of the loop for a non-RT reader (status line, telemetry).
+struct LoopStatus {
+  std::uint64_t cycles = 0;
+  std::uint64_t overruns = 0;       ///< executor: cycles that ended after the next release
+  std::uint64_t missed = 0;         ///< executor: releases skipped
+  std::int64_t worst_wake_ns = 0;   ///< worst wake-up latency so far
+  std::int64_t worst_cycle_ns = 0;  ///< worst cycle compute time so far
+  std::int64_t now_ns = 0;
+  double tracking_error_m = 0.0;
+  double force_n = 0.0;
+  double observer_j = 0.0;      ///< energy in through the control points
+  double observer_min_j = 0.0;  ///< its minimum (the passivity observer)
+  LoopFault fault = LoopFault::kNone;
+  hal::SafeReason device_reason = hal::SafeReason::kNone;
+};
+
 /// What the loop latched and measured; all mutable state lives here.
 struct CouplingState {
   std::uint64_t cycles = 0;
@@ -140,22 +211,70 @@ struct CouplingState {
   sim::Vec3 force_n = sim::Vec3::Zero();  ///< the hand spring's force on the manikin [N]
   double tracking_error_m = 0.0;          ///< |hand target − manikin hand| [m]
   std::int64_t last_target_ns = 0;        ///< time of the last accepted hand target
+  // the last kFaultLogCycles cycles (a ring), frozen at the first fault
+  std::array<CycleRecord, kFaultLogCycles> ring{};
+  std::size_t ring_next = 0;
+  std::array<CycleRecord, kFaultLogCycles> fault_log{};
+  std::size_t fault_log_size = 0;
+  bool fault_log_frozen = false;
+};
+
+/// How run() runs the loop.
+struct RunConfig {
+  double duration_s = 0.0;                  ///< 0: until stop is set (or a safe state, see below)
+  const std::atomic<bool>* stop = nullptr;  ///< set from any thread (a signal handler) to stop
+  bool stop_on_safe_state = false;          ///< return soon after a fault (the safe state reached)
+  /// The calling thread's real-time set-up (SCHED_FIFO, mlockall, ...); none when empty.
+  std::optional<RtConfig> rt;
+  /// After each cycle and the device's poll (RT context: noexcept, no allocation).
+  void (*after_cycle)(const CycleInfo& info, const CouplingLoop& loop,
+                      void* user) noexcept = nullptr;
+  void* after_cycle_user = nullptr;
+  /// Cycles run after the end (duration, stop request, fault) with the safe state
+  /// requested, so the drives are commanded to quick stop then disable voltage
+  /// before run() returns.
+  std::uint32_t shutdown_cycles = 50;
+};
+
+struct RunReport {
+  std::vector<RtItem> rt_items;  ///< what the RT set-up applied or not
+  /// The loop's fault when the cycles ended, before the shutdown (kNone: none).
+  LoopFault fault_at_end = LoopFault::kNone;
+  std::string fault_description;  ///< describeSafeState() then, if any
+  bool stopped_by_request = false;
+  bool stopped_by_safe_state = false;
+  std::uint64_t cycles = 0;  ///< cycles run before the shutdown
 };
 
 class CouplingLoop {
  public:
-  /// Builds the loop over a booted exo driver on `bus`. `manikin` / `dyn` and
-  /// `exo_model` must outlive the loop; the controller is created here from
-  /// `controller` (its jump bound is derived from max_operator_speed; the hand
-  /// point must exist). `q0` is the manikin's start configuration; the hand
-  /// target starts where the manikin's hand is. Setup only.
-  static Expected<std::unique_ptr<CouplingLoop>> create(const sim::Model& manikin,
-                                                        const sim::DynamicsModel& dyn,
-                                                        control::ControllerConfig controller,
-                                                        const sim::ConfigVector& q0,
-                                                        const sim::Model& exo_model,
-                                                        hal::ExoDriver& exo, hal::CanTransport& bus,
-                                                        const CouplingConfig& config);
+  /// Builds the loop over a booted haptic device. `manikin` / `dyn`, `exo_model`
+  /// and `device` must outlive the loop; every 1-DOF joint of `exo_model` must be
+  /// one of the device's joints (by name) and the other way round. The
+  /// controller is created here from `controller` (its step is the loop's period,
+  /// its jump bound derived from max_operator_speed; the hand point must exist).
+  /// `q0` is the manikin's start configuration; the hand target starts where the
+  /// manikin's hand is. Setup only.
+  static Expected<std::unique_ptr<CouplingLoop>> create(
+      const sim::Model& manikin, const sim::DynamicsModel& dyn,
+      control::ControllerConfig controller, const sim::ConfigVector& q0,
+      const sim::Model& exo_model, hal::HapticDevice& device, const CouplingConfig& config);
+
+  /// Runs cycles on the loop's clock until the duration, a stop request or (if
+  /// asked) the safe state; then brings the drives to their safe state. Setup-side
+  /// call (it applies the RT set-up); the cycles inside are RT. See RunConfig.
+  Expected<RunReport> run(const RunConfig& config);
+  /// The executor's statistics (wake-up latency, compute, overruns) of run().
+  const ExecutorStats& executorStats() const noexcept { return exec_->stats(); }
+  /// Time of the device's poll() after each cycle in run() (the simulated drives) [ns].
+  const LatencyHistogram& pollHistogram() const noexcept { return *poll_hist_; }
+  /// The latest status snapshot (one reader thread at a time). Non-RT side.
+  LoopStatus readStatus() noexcept { return status_.read(); }
+  /// The cycles before and including the first fault, oldest first (empty
+  /// without a fault).
+  std::span<const CycleRecord> faultLog() const noexcept {
+    return {state_.fault_log.data(), state_.fault_log_size};
+  }
 
   /// One cycle released at wake_ns (see the file comment). Returns the loop's
   /// status: ok, or kUnavailable while in the safe state. RT-safe.
@@ -163,7 +282,7 @@ class CouplingLoop {
 
   /// Safe state now (from the non-RT side's stop button, a watchdog, ...). RT-safe.
   void requestSafeState(std::int64_t now_ns) noexcept;
-  /// Leaves the loop's safe state: refused while the driver refuses to enable
+  /// Leaves the loop's safe state: refused while the device refuses to enable
   /// (its cause persists). Clears the monitor's request; the hand target
   /// restarts from the manikin's hand (no jump). RT-safe.
   Status requestResume(std::int64_t now_ns) noexcept;
@@ -183,8 +302,8 @@ class CouplingLoop {
 
  private:
   CouplingLoop(const sim::Model& manikin, const sim::DynamicsModel& dyn,
-               const sim::Model& exo_model, hal::ExoDriver& exo, hal::CanTransport& bus,
-               const CouplingConfig& config, DeadlineMonitorModel monitor);
+               const sim::Model& exo_model, hal::HapticDevice& device, const CouplingConfig& config,
+               DeadlineMonitorModel monitor);
 
   // the phases
   void readDevice() noexcept;
@@ -195,14 +314,20 @@ class CouplingLoop {
   void writeDevice() noexcept;
 
   void fault(LoopFault f, std::uint64_t detail) noexcept;
-  std::int64_t now() const noexcept { return cfg_.clock(); }
+  void recordCycle() noexcept;
+  void publishStatus() noexcept;
+  std::int64_t now() const noexcept { return cfg_.clock.now(); }
+  struct ExecClock {  // the executor reads the loop's clock
+    LoopClock c;
+    std::int64_t now() const noexcept { return c.now(); }
+    void sleepUntil(std::int64_t t) const noexcept { c.sleepUntil(t); }
+  };
   friend class PhaseSpan;
 
   const sim::Model& m_;
   const sim::DynamicsModel& dyn_;
   const sim::Model& em_;
-  hal::ExoDriver& exo_;
-  hal::CanTransport& bus_;
+  hal::HapticDevice& device_;
   CouplingConfig cfg_;
   DeadlineMonitorModel monitor_;
   std::unique_ptr<DeadlineMonitorData> mdata_;
@@ -212,6 +337,7 @@ class CouplingLoop {
   std::size_t hand_point_ = 0;
   std::size_t exo_hand_ = 0;
   std::size_t joints_ = 0;
+  std::array<int, kMaxDrives> exo_index_{};  ///< device joint i → exo model velocity index
   double period_s_ = 1e-3;
   std::int64_t period_ns_ = 1'000'000;
   // exo kinematics workspace
@@ -226,6 +352,9 @@ class CouplingLoop {
   bool cycle_fault_ = false;  ///< a fault was seen in this cycle
   bool anchored_ = false;     ///< the hand mapping has its origins (a first full reading)
   CouplingState state_;
+  std::unique_ptr<PeriodicExecutor<ExecClock>> exec_;
+  TripleBuffer<LoopStatus> status_;
+  std::unique_ptr<LatencyHistogram> poll_hist_ = std::make_unique<LatencyHistogram>();
 };
 
 }  // namespace hc::coupling

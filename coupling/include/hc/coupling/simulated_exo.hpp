@@ -15,11 +15,15 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <span>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "hc/coupling/loop.hpp"
 #include "hc/hal/drive_bus.hpp"
 #include "hc/hal/exo_driver.hpp"
+#include "hc/hal/haptic_device.hpp"
 #include "hc/hal/virtual_bus.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/model.hpp"
@@ -50,7 +54,7 @@ struct SimulatedExoConfig {
   bool enable = true;  ///< requestEnable() after boot
 };
 
-class SimulatedExo {
+class SimulatedExo final : public hal::HapticDevice {
  public:
   /// `exo_model`: its 1-DOF joints in velocity order name the drives (node ids
   /// 1..n). `clock` is the loop's clock; `advance`, when set, moves a simulated
@@ -59,8 +63,25 @@ class SimulatedExo {
       const sim::Model& exo_model, const SimulatedExoConfig& config, LoopClock clock,
       void (*advance)(void*, std::int64_t) = nullptr, void* advance_user = nullptr);
 
+  // ---- HapticDevice (one bus; joint i is drive i, named after the model's joint) ----
+  std::size_t jointCount() const noexcept override { return n_; }
+  std::string_view jointName(std::size_t i) const noexcept override { return names_[i]; }
+  void read(std::int64_t now_ns) noexcept override;
+  const hal::DeviceJointState& joint(std::size_t i) const noexcept override { return joints_[i]; }
+  Status write(std::span<const double> torque_nm, std::int64_t now_ns) noexcept override;
   /// The drives answer what the master sent, at the clock's time. RT-safe.
-  void poll(std::int64_t now_ns) noexcept;
+  void poll(std::int64_t now_ns) noexcept override;
+  void requestSafeState(std::int64_t now_ns) noexcept override {
+    driver_->requestSafeState(hal::SafeReason::kRequested, now_ns);
+  }
+  Status requestEnable(std::int64_t now_ns) noexcept override {
+    return driver_->requestEnable(now_ns);
+  }
+  void requestFaultReset() noexcept override { driver_->requestFaultReset(); }
+  bool inSafeState() const noexcept override { return driver_->inSafeState(); }
+  hal::SafeReason safeReason() const noexcept override { return driver_->safeReason(); }
+  bool allEnabled() const noexcept override { return driver_->allEnabled(); }
+  std::string describeSafeState() const override { return driver_->describeSafeState(); }
 
   hal::VirtualBus& bus() noexcept { return *bus_; }
   hal::VirtualBusPort& master() noexcept { return *master_; }
@@ -79,6 +100,8 @@ class SimulatedExo {
   std::unique_ptr<hal::ExoDriver> driver_;
   std::size_t n_ = 0;
   std::array<double, kMaxDrives> initial_{};
+  std::vector<std::string> names_;  // sized at setup
+  std::array<hal::DeviceJointState, kMaxDrives> joints_{};
 };
 
 }  // namespace hc::coupling
