@@ -1,3 +1,4 @@
 hc_add_module(control
   SOURCES src/control_point.cpp src/controller.cpp src/passivity.cpp src/infeasibility.cpp src/constraints.cpp
   DEPS hc::rt hc::sim hc::contact)
+target_sources(hc_control PRIVATE src/trajectory.cpp src/joint_values.cpp)  # issue 10: trajectories, named joint values

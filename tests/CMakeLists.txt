@@ -56,6 +56,7 @@ if(TARGET hc::control)
               control/infeasibility_test.cpp control/limits_test.cpp
               control/internal_test.cpp control/faults_test.cpp control/cycle_alloc_test.cpp
               DEPS hc::control)
+  target_sources(hc_control_tests PRIVATE control/trajectory_test.cpp)
 endif()
 
 if(TARGET hc::coupling)

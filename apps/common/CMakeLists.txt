@@ -4,3 +4,14 @@ add_library(hc_app_common STATIC src/args.cpp src/file.cpp src/gnuplot.cpp src/p
 target_include_directories(hc_app_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(hc_app_common PUBLIC cxx_std_20)
 target_link_libraries(hc_app_common PUBLIC hc::rt PRIVATE hc_warnings)
+
+# hc_app_yaml: the strict YAML reader every input file goes through (hc/app/yaml.hpp).
+find_package(yaml-cpp REQUIRED)
+# yaml-cpp 0.7 (Debian 12) exports the target `yaml-cpp`; 0.8 names it yaml-cpp::yaml-cpp.
+if(TARGET yaml-cpp::yaml-cpp)
+  set(HC_YAML_CPP_TARGET yaml-cpp::yaml-cpp)
+else()
+  set(HC_YAML_CPP_TARGET yaml-cpp)
+endif()
+add_library(hc_app_yaml STATIC src/yaml.cpp)
+target_link_libraries(hc_app_yaml PUBLIC hc_app_common ${HC_YAML_CPP_TARGET} PRIVATE hc_warnings)

@@ -1,16 +1,8 @@
 # hc-scenario: runs a scene (apps/hc_scenario/SCENES.md) on the manikin.
 # hc_scenario_lib holds everything but main(), which the tests link too.
-find_package(yaml-cpp REQUIRED)
-# yaml-cpp 0.7 (Debian 12) exports the target `yaml-cpp`; 0.8 names it yaml-cpp::yaml-cpp.
-if(TARGET yaml-cpp::yaml-cpp)
-  set(HC_YAML_CPP_TARGET yaml-cpp::yaml-cpp)
-else()
-  set(HC_YAML_CPP_TARGET yaml-cpp)
-endif()
-
 add_library(hc_scenario_lib STATIC scene.cpp)
 target_include_directories(hc_scenario_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hc_scenario_lib PUBLIC hc::control hc::sim hc_app_common ${HC_YAML_CPP_TARGET}
+target_link_libraries(hc_scenario_lib PUBLIC hc::control hc::sim hc_app_common hc_app_yaml
                                       PRIVATE hc_warnings)
 
 target_sources(hc_scenario_lib PRIVATE scenarios.cpp cli.cpp)

@@ -205,7 +205,7 @@ Expected<RunResult> runScene(const Scene& scene, double duration_s) {
                  kDtWhat, [&](std::size_t i, double t) -> std::optional<Target> {
                    const TargetSpec& spec = scene.targets[i];
                    if (t < spec.start_s) return std::nullopt;
-                   return evaluateTarget(spec, initial[i], t);
+                   return control::evaluateTrajectory(spec, initial[i], t);
                  });
 }
 

@@ -1,29 +1,20 @@
 #include "scene.hpp"
 
-#include <yaml-cpp/depthguard.h>
-#include <yaml-cpp/eventhandler.h>
-#include <yaml-cpp/yaml.h>
-
 #include <Eigen/Eigenvalues>
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <exception>
 #include <filesystem>
-#include <initializer_list>
 #include <limits>
-#include <numbers>
 #include <optional>
-#include <sstream>
-#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <utility>
 #include <vector>
 
-#include "hc/app/file.hpp"
-#include "hc/app/text.hpp"
+#include "hc/app/yaml.hpp"
+#include "hc/control/joint_values.hpp"
 #include "hc/rt/capacities.hpp"
 #include "hc/sim/integrator.hpp"
 #include "hc/sim/models.hpp"
@@ -33,271 +24,35 @@ namespace hc::scenario {
 namespace {
 
 namespace fs = std::filesystem;
+namespace yaml = app::yaml;
+using yaml::At;
+using yaml::boolean;
+using yaml::choice;
+using yaml::describe;
+using yaml::entries;
+using yaml::integerIn;
+using yaml::items;
+using yaml::joinNames;
+using yaml::lineOf;
+using yaml::kNonNegative;
+using yaml::kPositive;
+using yaml::MapView;
+using yaml::nonEmptyText;
+using yaml::num;
+using yaml::number;
+using yaml::numberIn;
+using yaml::numbers;
+using yaml::printable;
+using yaml::Range;
+using yaml::Reader;
+using yaml::text;
 
+static_assert(kMaxSceneDepth == yaml::kMaxDepth);
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-/// Thrown inside the parser with the full message; caught at the boundary, so
-/// loadScene* never throw.
-struct SceneError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-/// A node and where it is: its field path and its 1-based line (0: unknown).
-struct At {
-  YAML::Node node;
-  std::string path;
-  int line = 0;
-};
-
-int lineOf(const YAML::Node& n, int fallback) {
-  if (!n.IsDefined()) return fallback;
-  const int l = n.Mark().line;
-  return l >= 0 ? l + 1 : fallback;
-}
-
-std::string num(double v) { return app::strPrintf("%g", v); }
-
-// yaml-cpp's tags: "?" a plain scalar without a tag, "!" a quoted one, else the
-// explicit tag ("!!str" resolves to "tag:yaml.org,2002:str").
-constexpr std::string_view kCoreTagPrefix = "tag:yaml.org,2002:";
-
-bool isUntaggedPlain(const YAML::Node& n) { return n.Tag() == "?"; }
-
-bool hasCoreTag(const YAML::Node& n, std::string_view type) {
-  const std::string& t = n.Tag();
-  return t.size() == kCoreTagPrefix.size() + type.size() && t.starts_with(kCoreTagPrefix) &&
-         std::string_view(t).substr(kCoreTagPrefix.size()) == type;
-}
-
-// "!!str", "!custom": an explicit tag as it was written (empty: none)
-std::string explicitTag(const YAML::Node& n) {
-  const std::string& t = n.Tag();
-  if (t.empty() || t == "?" || t == "!") return {};
-  if (t.starts_with(kCoreTagPrefix)) return "!!" + t.substr(kCoreTagPrefix.size());
-  return t;
-}
-
-std::string describe(const YAML::Node& n) {
-  switch (n.Type()) {
-    case YAML::NodeType::Undefined:
-    case YAML::NodeType::Null:
-      return "nothing (null)";
-    case YAML::NodeType::Scalar:
-      if (const std::string tag = explicitTag(n); !tag.empty()) {
-        return "'" + n.Scalar() + "' tagged " + tag + " (an explicit tag is respected)";
-      }
-      return n.Tag() == "!" ? "the quoted string \"" + n.Scalar() + "\"" : "'" + n.Scalar() + "'";
-    case YAML::NodeType::Sequence:
-      return "a list";
-    case YAML::NodeType::Map:
-      return "a map";
-  }
-  return "an unknown node";
-}
-
-std::string joinNames(const std::vector<std::string>& names) {
-  std::string s;
-  for (const std::string& n : names) s += (s.empty() ? "" : ", ") + n;
-  return s;
-}
-
-class Parser {
- public:
-  explicit Parser(std::string source) : source_(std::move(source)) {}
-
-  const std::string& source() const noexcept { return source_; }
-
-  [[noreturn]] void fail(const At& at, const std::string& what) const {
-    std::string msg = source_;
-    if (at.line > 0) msg += ":" + std::to_string(at.line);
-    msg += ": ";
-    if (!at.path.empty()) msg += at.path + ": ";
-    throw SceneError(msg + what);
-  }
-
- private:
-  std::string source_;
-};
-
-std::string childPath(const std::string& parent, const std::string& key) {
-  return parent.empty() ? key : parent + "." + key;
-}
-
-/// The entries of a map, in file order, each with its path and line. Keys must
-/// be scalars and unique. A null value's line is its key's (yaml-cpp marks an
-/// empty value at the next token).
-std::vector<std::pair<std::string, At>> entries(const Parser& p, const At& at) {
-  if (!at.node.IsMap()) p.fail(at, "expected a map, got " + describe(at.node));
-  std::vector<std::pair<std::string, At>> out;
-  std::vector<int> key_lines;
-  for (auto it = at.node.begin(); it != at.node.end(); ++it) {
-    const int key_line = lineOf(it->first, at.line);
-    if (!it->first.IsScalar()) {
-      p.fail(At{it->first, at.path, key_line},
-             "keys must be names, got " + describe(it->first) + " as a key");
-    }
-    std::string key = it->first.Scalar();
-    for (std::size_t i = 0; i < out.size(); ++i) {
-      if (out[i].first == key) {
-        p.fail(At{it->first, childPath(at.path, key), key_line},
-               "given twice (first on line " + std::to_string(key_lines[i]) + ")");
-      }
-    }
-    const int value_line = it->second.IsNull() ? key_line : lineOf(it->second, key_line);
-    At value{it->second, childPath(at.path, key), value_line};
-    key_lines.push_back(key_line);
-    out.emplace_back(std::move(key), std::move(value));
-  }
-  return out;
-}
-
-/// A map whose keys must be among `allowed`.
-class MapView {
- public:
-  MapView(const Parser& p, At at, std::initializer_list<const char*> allowed)
-      : p_(p), at_(std::move(at)) {
-    entries_ = entries(p_, at_);
-    for (const auto& [key, value] : entries_) {
-      bool known = false;
-      for (const char* a : allowed) known = known || key == a;
-      if (!known) {
-        std::string list;
-        for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-        p_.fail(value, "unknown key '" + key + "' (allowed here: " + list + ")");
-      }
-    }
-  }
-
-  const At& self() const noexcept { return at_; }
-  bool has(const char* key) const { return find(key) != nullptr; }
-
-  std::optional<At> get(const char* key) const {
-    const At* a = find(key);
-    return a ? std::optional<At>(*a) : std::nullopt;
-  }
-
-  At require(const char* key) const {
-    if (const At* a = find(key)) return *a;
-    p_.fail(At{at_.node, childPath(at_.path, key), at_.line}, "required but missing");
-  }
-
- private:
-  const At* find(const char* key) const {
-    for (const auto& e : entries_) {
-      if (e.first == key) return &e.second;
-    }
-    return nullptr;
-  }
-
-  const Parser& p_;
-  At at_;
-  std::vector<std::pair<std::string, At>> entries_;
-};
-
-std::vector<At> items(const Parser& p, const At& at) {
-  if (!at.node.IsSequence()) p.fail(at, "expected a list, got " + describe(at.node));
-  std::vector<At> out;
-  std::size_t i = 0;
-  for (auto it = at.node.begin(); it != at.node.end(); ++it, ++i) {
-    out.push_back(At{*it, at.path + "[" + std::to_string(i) + "]", lineOf(*it, at.line)});
-  }
-  return out;
-}
-
-// ---- scalars ----
-
-// A scalar of type `core` ("float", "int", "bool", "str"): plain without a tag, or
-// tagged with that type (or, for a float, !!int). A quoted number or a number
-// tagged !!str is a string, never a number.
-bool isScalarOf(const YAML::Node& n, std::string_view core) {
-  if (!n.IsScalar()) return false;
-  if (isUntaggedPlain(n)) return true;
-  return hasCoreTag(n, core) || (core == "float" && hasCoreTag(n, "int"));
-}
-
-double number(const Parser& p, const At& at) {
-  if (!isScalarOf(at.node, "float")) p.fail(at, "expected a number, got " + describe(at.node));
-  double v = 0.0;
-  if (!YAML::convert<double>::decode(at.node, v)) {
-    p.fail(at, "expected a number, got '" + at.node.Scalar() + "'");
-  }
-  if (!std::isfinite(v)) p.fail(at, "must be a finite number, got " + at.node.Scalar());
-  return v;
-}
-
-struct Range {
-  double lo = -kInf;
-  bool lo_open = true;
-  double hi = kInf;
-  bool hi_open = true;
-};
-constexpr Range kPositive{0.0, true, kInf, true};
-constexpr Range kNonNegative{0.0, false, kInf, true};
-
-std::string describeRange(const Range& r) {
-  if (r.hi == kInf) return std::string(r.lo_open ? "> " : ">= ") + num(r.lo);
-  return "in " + std::string(r.lo_open ? "(" : "[") + num(r.lo) + ", " + num(r.hi) +
-         (r.hi_open ? ")" : "]");
-}
-
-bool inRange(double v, const Range& r) {
-  return (r.lo_open ? v > r.lo : v >= r.lo) && (r.hi_open ? v < r.hi : v <= r.hi);
-}
-
-double numberIn(const Parser& p, const At& at, const Range& r) {
-  const double v = number(p, at);
-  if (!inRange(v, r)) p.fail(at, "must be " + describeRange(r) + ", got " + at.node.Scalar());
-  return v;
-}
-
-int integerIn(const Parser& p, const At& at, std::int64_t lo, std::int64_t hi) {
-  if (!isScalarOf(at.node, "int")) p.fail(at, "expected an integer, got " + describe(at.node));
-  long long v = 0;
-  if (!YAML::convert<long long>::decode(at.node, v)) {
-    p.fail(at, "expected an integer, got '" + at.node.Scalar() + "'");
-  }
-  if (v < lo || v > hi) {
-    p.fail(at, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
-                   at.node.Scalar());
-  }
-  return static_cast<int>(v);
-}
-
-bool boolean(const Parser& p, const At& at) {
-  bool v = false;
-  if (!isScalarOf(at.node, "bool") || !YAML::convert<bool>::decode(at.node, v)) {
-    p.fail(at, "expected true or false, got " + describe(at.node));
-  }
-  return v;
-}
-
-std::string text(const Parser& p, const At& at) {
-  const YAML::Node& n = at.node;
-  if (!n.IsScalar() || !(isUntaggedPlain(n) || n.Tag() == "!" || hasCoreTag(n, "str"))) {
-    p.fail(at, "expected a string, got " + describe(n));
-  }
-  return n.Scalar();
-}
-
-std::string nonEmptyText(const Parser& p, const At& at) {
-  std::string s = text(p, at);
-  if (s.empty()) p.fail(at, "must not be empty");
-  return s;
-}
-
-// `s` for a message: printable ASCII as it is, anything else as \xNN (a name may
-// hold a line break or a terminal escape)
-std::string printable(std::string_view s) {
-  std::string out;
-  for (const char c : s.substr(0, 80)) {
-    const auto u = static_cast<unsigned char>(c);
-    out += (u >= 0x20 && u < 0x7f) ? std::string(1, c) : app::strPrintf("\\x%02x", u);
-  }
-  return s.size() > 80 ? out + "..." : out;
-}
+const yaml::DocumentKind kSceneDocument{"scene", 6};
 
 /// A control point's or a wrench port's name (isSafeName).
-std::string safeName(const Parser& p, const At& at) {
+std::string safeName(const Reader& p, const At& at) {
   std::string s = nonEmptyText(p, at);
   if (s.size() > kMaxNameLength) {
     p.fail(at, "a name has at most " + std::to_string(kMaxNameLength) + " characters, got " +
@@ -311,27 +66,7 @@ std::string safeName(const Parser& p, const At& at) {
   return s;
 }
 
-template <class E>
-E choice(const Parser& p, const At& at, std::initializer_list<std::pair<const char*, E>> options) {
-  std::string list;
-  for (const auto& o : options) list += (list.empty() ? "" : ", ") + std::string(o.first);
-  if (!isScalarOf(at.node, "str") || at.node.Tag() == "!") {
-    p.fail(at, "expected one of " + list + ", got " + describe(at.node));
-  }
-  for (const auto& o : options) {
-    if (at.node.Scalar() == o.first) return o.second;
-  }
-  p.fail(at, "must be one of " + list + ", got '" + at.node.Scalar() + "'");
-}
-
-std::vector<double> numbers(const Parser& p, const At& at) {
-  if (!at.node.IsSequence()) p.fail(at, "expected a list of numbers, got " + describe(at.node));
-  std::vector<double> out;
-  for (const At& item : items(p, at)) out.push_back(number(p, item));
-  return out;
-}
-
-sim::Vec3 vec3(const Parser& p, const At& at, const char* layout) {
+sim::Vec3 vec3(const Reader& p, const At& at, const char* layout) {
   if (!at.node.IsSequence()) {
     p.fail(at,
            std::string("expected a list of 3 numbers ") + layout + ", got " + describe(at.node));
@@ -346,7 +81,7 @@ sim::Vec3 vec3(const Parser& p, const At& at, const char* layout) {
 
 /// 3 numbers in m, each within ±kMaxPositionM (further than any manikin reaches; a
 /// larger one overflows the springs' forces).
-sim::Vec3 position3(const Parser& p, const At& at) {
+sim::Vec3 position3(const Reader& p, const At& at) {
   const sim::Vec3 v = vec3(p, at, "[x, y, z] in m");
   const std::vector<At> list = items(p, at);
   for (int k = 0; k < 3; ++k) {
@@ -361,7 +96,7 @@ sim::Vec3 position3(const Parser& p, const At& at) {
 
 /// A joint value: one number, or a list of numbers (the count is checked against
 /// the model later, by initialConfiguration or the controller).
-std::vector<double> jointValue(const Parser& p, const At& at) {
+std::vector<double> jointValue(const Reader& p, const At& at) {
   if (at.node.IsSequence()) {
     if (at.node.size() == 0) p.fail(at, "expected at least one number, got an empty list");
     return numbers(p, at);
@@ -376,7 +111,7 @@ std::vector<double> jointValue(const Parser& p, const At& at) {
 
 /// Stiffness or damping: {linear, angular}, {diagonal: [6]} or a full 6 x 6
 /// matrix; checked symmetric positive definite.
-sim::Mat6 gains(const Parser& p, const At& at, const std::string& point, bool stiffness) {
+sim::Mat6 gains(const Reader& p, const At& at, const std::string& point, bool stiffness) {
   // beyond kMaxGain the solve's matrix B_a + Σ JᵀB_cJ is past what its LDLT resolves
   constexpr Range kGain{0.0, true, kMaxGain, false};
   sim::Mat6 m = sim::Mat6::Zero();
@@ -435,7 +170,7 @@ sim::Mat6 gains(const Parser& p, const At& at, const std::string& point, bool st
   return m;
 }
 
-Waypoint poseOf(const Parser& p, const MapView& m) {
+Waypoint poseOf(const Reader& p, const MapView& m) {
   Waypoint w;
   w.position_m = position3(p, m.require("position"));
   if (auto r = m.get("rpy")) {
@@ -445,7 +180,7 @@ Waypoint poseOf(const Parser& p, const MapView& m) {
   return w;
 }
 
-TargetSpec target(const Parser& p, const At& at, double dt_s) {
+TargetSpec target(const Reader& p, const At& at, double dt_s) {
   const MapView m(p, at, {"relative", "start", "hold", "pose", "waypoints", "sine"});
   TargetSpec t;
   if (auto a = m.get("relative")) t.relative = boolean(p, *a);
@@ -475,11 +210,15 @@ TargetSpec target(const Parser& p, const At& at, double dt_s) {
   } else if (kind_name == "pose") {
     const MapView pm(p, *kind, {"position", "rpy"});
     t.kind = TargetSpec::Kind::kPose;
-    t.waypoints.push_back(poseOf(p, pm));
+    (void)t.waypoints.push_back(poseOf(p, pm));  // the first of kMaxWaypoints
   } else if (kind_name == "waypoints") {
     t.kind = TargetSpec::Kind::kWaypoints;
     const std::vector<At> list = items(p, *kind);
     if (list.empty()) p.fail(*kind, "needs at least one waypoint");
+    if (list.size() > control::kMaxWaypoints) {
+      p.fail(*kind, "at most " + std::to_string(control::kMaxWaypoints) +
+                        " waypoints (control::kMaxWaypoints), got " + std::to_string(list.size()));
+    }
     for (const At& item : list) {
       const MapView wm(p, item, {"t", "position", "rpy"});
       const At t_at = wm.require("t");
@@ -489,7 +228,7 @@ TargetSpec target(const Parser& p, const At& at, double dt_s) {
         p.fail(t_at, "must be > the previous waypoint's t (" + num(t.waypoints.back().t_s) +
                          "), got " + t_at.node.Scalar());
       }
-      t.waypoints.push_back(w);
+      (void)t.waypoints.push_back(w);  // within kMaxWaypoints: checked above
     }
   } else {
     const MapView sm(p, *kind, {"amplitude", "frequency_hz", "phase", "offset"});
@@ -511,7 +250,7 @@ TargetSpec target(const Parser& p, const At& at, double dt_s) {
   return t;
 }
 
-sim::DynamicsConfig dynamics(const Parser& p, const At& at) {
+sim::DynamicsConfig dynamics(const Reader& p, const At& at) {
   const MapView m(
       p, at,
       {"gravity", "revolute", "prismatic", "spherical", "free_linear", "free_angular", "joints"});
@@ -554,7 +293,7 @@ sim::DynamicsConfig dynamics(const Parser& p, const At& at) {
   return d;
 }
 
-void controller(const Parser& p, const At& at, control::ControllerConfig& c) {
+void controller(const Reader& p, const At& at, control::ControllerConfig& c) {
   const MapView m(p, at,
                   {"integrator", "dt", "joint_limits", "limit_margin", "max_target_jump_m",
                    "max_target_jump_rad", "lcp"});
@@ -571,14 +310,16 @@ void controller(const Parser& p, const At& at, control::ControllerConfig& c) {
   if (auto a = m.get("max_target_jump_rad")) c.max_target_jump_rad = numberIn(p, *a, kPositive);
   if (auto a = m.get("lcp")) {
     const MapView l(p, *a, {"max_iterations", "tolerance", "sor", "max_pivots"});
-    if (auto b = l.get("max_iterations")) c.lcp.max_iterations = integerIn(p, *b, 1, kMaxLcpCap);
+    if (auto b = l.get("max_iterations"))
+      c.lcp.max_iterations = static_cast<int>(integerIn(p, *b, 1, kMaxLcpCap));
     if (auto b = l.get("tolerance")) c.lcp.tolerance = numberIn(p, *b, kNonNegative);
     if (auto b = l.get("sor")) c.lcp.sor = numberIn(p, *b, Range{0.0, true, 2.0, true});
-    if (auto b = l.get("max_pivots")) c.lcp.max_pivots = integerIn(p, *b, 0, kMaxLcpCap);
+    if (auto b = l.get("max_pivots"))
+      c.lcp.max_pivots = static_cast<int>(integerIn(p, *b, 0, kMaxLcpCap));
   }
 }
 
-void controlPoints(const Parser& p, const At& at, control::ControllerConfig& c,
+void controlPoints(const Reader& p, const At& at, control::ControllerConfig& c,
                    std::vector<TargetSpec>& targets) {
   const std::vector<At> list = items(p, at);
   if (list.empty()) p.fail(at, "needs at least one control point");
@@ -621,7 +362,7 @@ void controlPoints(const Parser& p, const At& at, control::ControllerConfig& c,
   }
 }
 
-void wrenchPorts(const Parser& p, const At& at, control::ControllerConfig& c) {
+void wrenchPorts(const Reader& p, const At& at, control::ControllerConfig& c) {
   const std::vector<At> list = items(p, at);
   if (list.size() > kMaxControlPoints) {
     p.fail(at, "at most " + std::to_string(kMaxControlPoints) +
@@ -643,7 +384,7 @@ void wrenchPorts(const Parser& p, const At& at, control::ControllerConfig& c) {
   }
 }
 
-std::vector<control::NamedJointValue> jointValues(const Parser& p, const At& at) {
+std::vector<control::NamedJointValue> jointValues(const Reader& p, const At& at) {
   std::vector<control::NamedJointValue> out;
   for (const auto& [joint, value] : entries(p, at)) {
     out.push_back(control::NamedJointValue{joint, jointValue(p, value)});
@@ -651,7 +392,7 @@ std::vector<control::NamedJointValue> jointValues(const Parser& p, const At& at)
   return out;
 }
 
-void internal(const Parser& p, const At& at, control::ControllerConfig& c) {
+void internal(const Reader& p, const At& at, control::ControllerConfig& c) {
   const MapView m(p, at,
                   {"rest_stiffness", "rest_posture", "alpha", "projection", "projection_damping",
                    "safeguard", "self_projective_tolerance", "tank"});
@@ -727,7 +468,7 @@ void internal(const Parser& p, const At& at, control::ControllerConfig& c) {
   }
 }
 
-control::InfeasibilityConfig infeasibility(const Parser& p, const At& at) {
+control::InfeasibilityConfig infeasibility(const Reader& p, const At& at) {
   const MapView m(p, at,
                   {"position_tolerance_m", "rotation_tolerance_rad", "stall_speed_m_s",
                    "stall_rate_rad_s", "persist_s", "energy_progress"});
@@ -749,7 +490,7 @@ control::InfeasibilityConfig infeasibility(const Parser& p, const At& at) {
 
 /// model.file: absolute as is; else relative to `base_dir` (the scene's
 /// directory, or the current one) if it exists there; else a shipped model.
-std::string resolveModel(const Parser& p, const At& at, const std::string& file,
+std::string resolveModel(const Reader& p, const At& at, const std::string& file,
                          const fs::path& base_dir, const char* base_what) {
   std::error_code ec;
   const fs::path f(file);
@@ -765,7 +506,7 @@ std::string resolveModel(const Parser& p, const At& at, const std::string& file,
                  "), and not a shipped model (" + shipped.error().message + ")");
 }
 
-Scene parseScene(const Parser& p, const YAML::Node& root, const fs::path& base_dir,
+Scene parseScene(const Reader& p, const YAML::Node& root, const fs::path& base_dir,
                  const char* base_what) {
   if (!root.IsDefined() || root.IsNull()) {
     p.fail(At{root, "", 0}, "the scene is empty (it needs at least model and control_points)");
@@ -815,134 +556,16 @@ Scene parseScene(const Parser& p, const YAML::Node& root, const fs::path& base_d
   return s;
 }
 
-std::string markPrefix(const std::string& source, const YAML::Mark& mark) {
-  return mark.line >= 0 ? source + ":" + std::to_string(mark.line + 1) : source;
-}
-
-/// A pass over the parser's events before the document is built: the nesting
-/// depth (an alias is one event, not its expansion: alias bombs stay inert) and
-/// the documents. yaml-cpp's own guard says only "bad file", and YAML::Load
-/// silently drops every document after the first.
-class Shape : public YAML::EventHandler {
- public:
-  void OnDocumentStart(const YAML::Mark&) override {}
-  void OnDocumentEnd() override {}
-  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
-  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                const std::string&) override {}
-  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
-                       YAML::EmitterStyle::value) override {
-    open(mark);
-  }
-  void OnSequenceEnd() override { --depth_; }
-  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
-                  YAML::EmitterStyle::value) override {
-    open(mark);
-  }
-  void OnMapEnd() override { --depth_; }
-
-  bool tooDeep() const noexcept { return too_deep_; }
-  const YAML::Mark& deepMark() const noexcept { return deep_mark_; }
-
- private:
-  void open(const YAML::Mark& mark) {
-    if (++depth_ > kMaxSceneDepth && !too_deep_) {
-      too_deep_ = true;
-      deep_mark_ = mark;
-    }
-  }
-  int depth_ = 0;
-  bool too_deep_ = false;
-  YAML::Mark deep_mark_;
-};
-
-std::string tooDeepMessage(const std::string& source, const YAML::Mark& mark) {
-  return markPrefix(source, mark) + ": nested deeper than " + std::to_string(kMaxSceneDepth) +
-         " levels of maps and lists (a scene needs about 6)";
-}
-
-// Fails (SceneError) on a second document or nesting beyond kMaxSceneDepth.
-void checkShape(const std::string& yaml, const std::string& source) {
-  std::istringstream in(yaml);
-  YAML::Parser parser(in);
-  Shape shape;
-  try {
-    if (!parser.HandleNextDocument(shape)) return;  // empty: parseScene says so
-  } catch (const YAML::DeepRecursion& e) {
-    // yaml-cpp's own guard is deeper than ours: name where ours was passed
-    throw SceneError(tooDeepMessage(source, shape.tooDeep() ? shape.deepMark() : e.mark));
-  }
-  if (shape.tooDeep()) throw SceneError(tooDeepMessage(source, shape.deepMark()));
-  // a second document: its first event's line
-  class First : public YAML::EventHandler {
-   public:
-    void OnDocumentStart(const YAML::Mark& m) override { mark = m; }
-    void OnDocumentEnd() override {}
-    void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
-    void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
-    void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                  const std::string&) override {}
-    void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                         YAML::EmitterStyle::value) override {}
-    void OnSequenceEnd() override {}
-    void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
-                    YAML::EmitterStyle::value) override {}
-    void OnMapEnd() override {}
-    YAML::Mark mark = YAML::Mark::null_mark();
-  } second;
-  bool more = false;
-  try {
-    more = parser.HandleNextDocument(second);
-  } catch (const YAML::Exception& e) {
-    more = true;  // something follows the first document, and it is not even valid
-    second.mark = e.mark;
-  }
-  if (more) {
-    throw SceneError(markPrefix(source, second.mark) +
-                     ": a second YAML document: a scene file holds one (remove the '---' "
-                     "and what follows, or split the file)");
-  }
-}
-
 Expected<Scene> parse(std::string_view yaml, const std::string& source, const fs::path& base_dir,
-                      const char* base_what) {
-  try {
-    YAML::Node root;
-    try {
-      const std::string text(yaml);
-      checkShape(text, source);
-      root = YAML::Load(text);
-    } catch (const YAML::DeepRecursion& e) {
-      return fail(StatusCode::kInvalidArgument, tooDeepMessage(source, e.mark));
-    } catch (const YAML::ParserException& e) {
-      const std::string column =
-          e.mark.column >= 0 ? " at column " + std::to_string(e.mark.column + 1) : "";
-      return fail(StatusCode::kInvalidArgument,
-                  markPrefix(source, e.mark) + ": YAML syntax error" + column + ": " + e.msg);
-    }
-    const Parser p(source);
-    return parseScene(p, root, base_dir, base_what);
-  } catch (const SceneError& e) {
-    return fail(StatusCode::kInvalidArgument, e.what());
-  } catch (const YAML::Exception& e) {
-    return fail(StatusCode::kInvalidArgument, markPrefix(source, e.mark) + ": " + e.msg);
-  } catch (const std::exception& e) {
-    return fail(StatusCode::kInternal, source + ": " + e.what());
-  } catch (...) {
-    return fail(StatusCode::kInternal, source + ": unknown error while reading the scene");
-  }
-}
-
-sim::Se3 waypointPose(const TargetSpec& spec, const Waypoint& w, const sim::Se3& initial) noexcept {
-  sim::Se3 x;
-  x.p = spec.relative ? Eigen::Vector3d(initial.p + w.position_m) : w.position_m;
-  if (!w.has_rpy) {
-    x.R = initial.R;
-  } else {
-    x.R = spec.relative ? Eigen::Matrix3d(rpyMatrix(w.rpy_rad) * initial.R) : rpyMatrix(w.rpy_rad);
-  }
-  return x;
+                      const char* base_what, bool from_file) {
+  Scene s;
+  auto schema = [&](const Reader& r, const At& root) {
+    s = parseScene(r, root.node, base_dir, base_what);
+  };
+  Expected<void> ok = from_file ? yaml::parseFile(source, kSceneDocument, schema)
+                                : yaml::parseDocument(yaml, source, kSceneDocument, schema);
+  if (!ok) return fail(ok.error());
+  return s;
 }
 
 }  // namespace
@@ -979,76 +602,13 @@ Expected<std::int64_t> runSteps(double duration_s, double dt_s, const std::strin
   return static_cast<std::int64_t>(n);
 }
 
-sim::Mat3 rpyMatrix(const sim::Vec3& rpy_rad) noexcept {
-  return (Eigen::AngleAxisd(rpy_rad.z(), sim::Vec3::UnitZ()) *
-          Eigen::AngleAxisd(rpy_rad.y(), sim::Vec3::UnitY()) *
-          Eigen::AngleAxisd(rpy_rad.x(), sim::Vec3::UnitX()))
-      .toRotationMatrix();
-}
-
-control::Target evaluateTarget(const TargetSpec& spec, const sim::Se3& initial,
-                               double t_s) noexcept {
-  control::Target out;
-  out.pose = initial;
-  out.twist.setZero();
-  const double t = t_s >= spec.start_s ? t_s : spec.start_s;  // NaN -> start
-  const auto& wp = spec.waypoints;
-  switch (spec.kind) {
-    case TargetSpec::Kind::kHold:
-      return out;
-    case TargetSpec::Kind::kPose:
-      if (!wp.empty()) out.pose = waypointPose(spec, wp.front(), initial);
-      return out;
-    case TargetSpec::Kind::kWaypoints: {
-      if (wp.empty()) return out;
-      if (t < wp.front().t_s) {
-        out.pose = waypointPose(spec, wp.front(), initial);
-        return out;
-      }
-      if (t >= wp.back().t_s) {
-        out.pose = waypointPose(spec, wp.back(), initial);
-        return out;
-      }
-      // wp[k].t_s <= t < wp[k + 1].t_s (t is below the last, so k + 1 exists).
-      const auto next = std::upper_bound(wp.begin(), wp.end(), t,
-                                         [](double v, const Waypoint& w) { return v < w.t_s; });
-      const std::size_t k = static_cast<std::size_t>(next - wp.begin()) - 1;
-      const sim::Se3 a = waypointPose(spec, wp[k], initial);
-      const sim::Se3 b = waypointPose(spec, wp[k + 1], initial);
-      const double dt = wp[k + 1].t_s - wp[k].t_s;
-      const double s = (t - wp[k].t_s) / dt;
-      const sim::Vec3 dp = b.p - a.p;
-      const sim::Vec3 w = sim::logSo3(b.R * a.R.transpose());
-      out.pose.p = a.p + s * dp;
-      out.pose.R = sim::expSo3(s * w) * a.R;
-      out.twist.head<3>() = dp / dt;
-      out.twist.tail<3>() = w / dt;
-      return out;
-    }
-    case TargetSpec::Kind::kSine: {
-      const double omega = 2.0 * std::numbers::pi * spec.frequency_hz;
-      const double arg = omega * t + spec.phase_rad;
-      const sim::Vec3 centre = (spec.relative ? initial.p : sim::Vec3::Zero()) + spec.offset_m;
-      out.pose.p = centre + std::sin(arg) * spec.amplitude_m;
-      out.pose.R = initial.R;
-      out.twist.head<3>() = (omega * std::cos(arg)) * spec.amplitude_m;
-      return out;
-    }
-  }
-  return out;
-}
-
 Expected<Scene> loadSceneString(std::string_view yaml, const std::string& source) {
-  return parse(yaml, source, fs::path(), "the current directory");
+  return parse(yaml, source, fs::path(), "the current directory", false);
 }
 
 Expected<Scene> loadSceneFile(const std::string& path) {
   try {
-    Expected<std::string> content = app::readFile(path);
-    if (!content) {
-      return fail(StatusCode::kInvalidArgument, "scene file: " + content.error().message);
-    }
-    return parse(*content, path, fs::path(path).parent_path(), "the scene's directory");
+    return parse({}, path, fs::path(path).parent_path(), "the scene's directory", true);
   } catch (const std::exception& e) {
     return fail(StatusCode::kInternal, path + ": " + e.what());
   }
@@ -1056,51 +616,8 @@ Expected<Scene> loadSceneFile(const std::string& path) {
 
 Expected<sim::ConfigVector> initialConfiguration(const Scene& scene, const sim::Model& model) {
   try {
-    sim::ConfigVector q = model.neutral();
-    for (const control::NamedJointValue& jv : scene.initial_q) {
-      const std::string who = scene.source + ": initial." + jv.joint + ": ";
-      const std::optional<std::size_t> j = model.findJoint(jv.joint);
-      if (!j || *j == 0) {
-        return fail(StatusCode::kInvalidArgument,
-                    who + "no joint '" + jv.joint + "' in model '" + model.name + "'");
-      }
-      const sim::JointType type = model.joint_type[*j];
-      const int nq = sim::jointNq(type);
-      if (nq == 0) {
-        return fail(StatusCode::kInvalidArgument,
-                    who + "'" + jv.joint + "' is a fixed joint: it has no coordinates");
-      }
-      if (jv.q.size() != static_cast<std::size_t>(nq)) {
-        const char* layout = type == sim::JointType::kSpherical ? " (a quaternion [x, y, z, w])"
-                             : type == sim::JointType::kFree
-                                 ? " ([x, y, z, qx, qy, qz, qw]: position [m], quaternion)"
-                             : type == sim::JointType::kPrismatic ? " (a displacement [m])"
-                                                                  : " (an angle [rad])";
-        return fail(StatusCode::kInvalidArgument, who + "a " + sim::jointTypeName(type) +
-                                                      " joint takes " + std::to_string(nq) +
-                                                      (nq == 1 ? " value" : " values") + layout +
-                                                      ", got " + std::to_string(jv.q.size()));
-      }
-      for (double v : jv.q) {
-        if (!std::isfinite(v)) {
-          return fail(StatusCode::kInvalidArgument, who + "the values must be finite");
-        }
-      }
-      const int i0 = model.idx_q[*j];
-      for (int k = 0; k < nq; ++k) q[i0 + k] = jv.q[static_cast<std::size_t>(k)];
-      const int quat = type == sim::JointType::kSpherical ? i0
-                       : type == sim::JointType::kFree    ? i0 + 3
-                                                          : -1;
-      if (quat >= 0) {
-        const double norm = q.segment<4>(quat).norm();
-        if (!(norm > 1e-9)) {
-          return fail(StatusCode::kInvalidArgument, who + "the quaternion [x, y, z, w] has norm " +
-                                                        num(norm) + ": it cannot be normalised");
-        }
-        q.segment<4>(quat) /= norm;
-      }
-    }
-    return q;
+    return control::applyJointValues(model, scene.initial_q, model.neutral(),
+                                     scene.source + ": initial");
   } catch (const std::exception& e) {
     return fail(StatusCode::kInternal, scene.source + ": " + e.what());
   }

@@ -14,9 +14,9 @@
 
 #include "hc/control/controller.hpp"
 #include "hc/control/infeasibility.hpp"
+#include "hc/control/trajectory.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/dynamics.hpp"
-#include "hc/sim/lie.hpp"
 
 namespace hc::scenario {
 
@@ -45,41 +45,9 @@ bool isSafeName(std::string_view name) noexcept;
 Expected<std::int64_t> runSteps(double duration_s, double dt_s, const std::string& duration_what,
                                 const std::string& dt_what);
 
-/// A target over time, relative to the frame's pose at t = 0 or absolute.
-struct Waypoint {
-  double t_s = 0.0;
-  sim::Vec3 position_m = sim::Vec3::Zero();
-  bool has_rpy = false;
-  sim::Vec3 rpy_rad = sim::Vec3::Zero();  ///< roll, pitch, yaw (URDF convention: R = Rz Ry Rx)
-};
-
-struct TargetSpec {
-  enum class Kind {
-    kHold,       ///< the frame's own pose at t = 0 (a still target)
-    kPose,       ///< one pose (position, optional rpy)
-    kWaypoints,  ///< piecewise linear in position, slerp in rotation, held after the last
-    kSine,       ///< p(t) = p_0 + offset + amplitude ∘ sin(2π f t + phase)
-  };
-  Kind kind = Kind::kHold;
-  bool relative = true;  ///< positions are offsets from the frame's pose at t = 0 (world axes)
-  std::vector<Waypoint> waypoints;  ///< kPose: exactly one (t ignored); kWaypoints: t ascending
-  sim::Vec3 amplitude_m = sim::Vec3::Zero();  ///< kSine
-  double frequency_hz = 0.0;                  ///< kSine, > 0
-  double phase_rad = 0.0;                     ///< kSine
-  sim::Vec3 offset_m = sim::Vec3::Zero();     ///< kSine: centre of the oscillation (absolute:
-                                              ///< the centre itself; relative: from p_0)
-  double start_s = 0.0;  ///< the target is set from this time on (before: no target)
-};
-
-/// R = Rz(yaw) Ry(pitch) Rx(roll) of rpy = [roll, pitch, yaw] [rad] (URDF's fixed-axis
-/// convention). RT-safe.
-sim::Mat3 rpyMatrix(const sim::Vec3& rpy_rad) noexcept;
-
-/// The target at time t [s] given the frame's pose at t = 0: pose and twist
-/// (the twist is the exact time derivative of the pose, world-aligned
-/// [m/s; rad/s]; 0 while held). RT-safe.
-control::Target evaluateTarget(const TargetSpec& spec, const sim::Se3& initial,
-                               double t_s) noexcept;
+/// A control point's target over time (RT-safe evaluation: control/trajectory.hpp).
+using Waypoint = control::Waypoint;
+using TargetSpec = control::TargetTrajectory;
 
 struct Scene {
   std::string source;  ///< the file it was read from ("<string>" for loadSceneString)
@@ -105,8 +73,9 @@ struct Scene {
 Expected<Scene> loadSceneFile(const std::string& path);
 Expected<Scene> loadSceneString(std::string_view yaml, const std::string& source = "<string>");
 
-/// The initial configuration: the model's neutral with `initial_q` applied;
-/// unknown joints or wrong value counts name the field. Setup only.
+/// The initial configuration: the model's neutral with `initial_q` applied
+/// (control::applyJointValues); unknown joints or wrong value counts name the
+/// field. Setup only.
 Expected<sim::ConfigVector> initialConfiguration(const Scene& scene, const sim::Model& model);
 
 }  // namespace hc::scenario

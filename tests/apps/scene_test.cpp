@@ -1,7 +1,7 @@
 // Tests of the hc-scenario scenes (apps/hc_scenario/scene.hpp, SCENES.md): the
 // shipped example loads and fits the humanoid, every key maps onto the structs,
-// every error names the source, the line and the field, targets are evaluated
-// with the exact time derivative as their twist, and the initial configuration.
+// every error names the source, the line and the field, and the initial
+// configuration. (The targets' evaluation: tests/control/trajectory_test.cpp.)
 
 #include <gtest/gtest.h>
 
@@ -704,170 +704,21 @@ TEST(SceneErrors, NothingThrows) {
   expectError("? [a, b]\n: 1\n", 1, "", "keys must be names");
 }
 
-// ---- evaluateTarget ----
-
-sim::Se3 someInitialPose() {
-  sim::Se3 x;
-  x.R = rpyMatrix(sim::Vec3(0.3, -0.4, 1.1));
-  x.p = sim::Vec3(0.2, -0.3, 1.1);
-  return x;
-}
-
-/// Twist by central differences of the pose: Δp/2h and log(R(t+h) R(t−h)ᵀ)/2h.
-sim::Vec6 finiteDifferenceTwist(const TargetSpec& spec, const sim::Se3& x0, double t) {
-  const double h = 1e-6;
-  const control::Target a = evaluateTarget(spec, x0, t - h);
-  const control::Target b = evaluateTarget(spec, x0, t + h);
-  sim::Vec6 v;
-  v.head<3>() = (b.pose.p - a.pose.p) / (2 * h);
-  v.tail<3>() = sim::logSo3(b.pose.R * a.pose.R.transpose()) / (2 * h);
-  return v;
-}
-
-TEST(EvaluateTarget, RpyIsRzRyRx) {
-  const sim::Vec3 rpy(0.1, 0.2, 0.3);
-  const sim::Mat3 expected = sim::expSo3(sim::Vec3::UnitZ() * 0.3) *
-                             sim::expSo3(sim::Vec3::UnitY() * 0.2) *
-                             sim::expSo3(sim::Vec3::UnitX() * 0.1);
-  EXPECT_TRUE(rpyMatrix(rpy).isApprox(expected, 1e-14));
-}
-
-TEST(EvaluateTarget, HoldAndPoseHaveZeroTwist) {
-  const sim::Se3 x0 = someInitialPose();
-  TargetSpec hold;
-  for (double t : {0.0, 0.5, 3.0}) {
-    const control::Target tg = evaluateTarget(hold, x0, t);
-    EXPECT_TRUE(tg.pose.isApprox(x0, 0.0));
-    EXPECT_EQ(tg.twist, sim::Vec6::Zero());
-  }
-
-  TargetSpec pose;
-  pose.kind = TargetSpec::Kind::kPose;
-  Waypoint w;
-  w.position_m = sim::Vec3(0.05, -0.02, 0.03);
-  w.has_rpy = true;
-  w.rpy_rad = sim::Vec3(0.0, 0.1, -0.2);
-  pose.waypoints = {w};
-  for (double t : {0.0, 1.0, 10.0}) {
-    const control::Target tg = evaluateTarget(pose, x0, t);
-    EXPECT_TRUE(tg.pose.p.isApprox(x0.p + w.position_m, 1e-15));
-    EXPECT_TRUE(tg.pose.R.isApprox(rpyMatrix(w.rpy_rad) * x0.R, 1e-15));
-    EXPECT_EQ(tg.twist, sim::Vec6::Zero());
-  }
-  // Absolute: the pose itself; without rpy the orientation stays the initial one.
-  pose.relative = false;
-  control::Target abs = evaluateTarget(pose, x0, 1.0);
-  EXPECT_EQ(abs.pose.p, w.position_m);
-  EXPECT_TRUE(abs.pose.R.isApprox(rpyMatrix(w.rpy_rad), 1e-15));
-  pose.waypoints[0].has_rpy = false;
-  abs = evaluateTarget(pose, x0, 1.0);
-  EXPECT_EQ(abs.pose.R, x0.R);
-}
-
-TargetSpec someWaypoints(bool relative) {
-  TargetSpec s;
-  s.kind = TargetSpec::Kind::kWaypoints;
-  s.relative = relative;
-  Waypoint a;
-  a.t_s = 0.5;
-  a.position_m = sim::Vec3(0.0, 0.0, 0.0);
-  Waypoint b;
-  b.t_s = 1.5;
-  b.position_m = sim::Vec3(0.06, -0.01, 0.04);
-  b.has_rpy = true;
-  b.rpy_rad = sim::Vec3(0.2, -0.1, 0.4);
-  Waypoint c;
-  c.t_s = 2.0;
-  c.position_m = sim::Vec3(0.1, 0.02, 0.08);
-  c.has_rpy = true;
-  c.rpy_rad = sim::Vec3(-0.3, 0.5, 1.2);
-  Waypoint d;
-  d.t_s = 3.25;
-  d.position_m = sim::Vec3(0.02, 0.0, 0.01);
-  s.waypoints = {a, b, c, d};
-  return s;
-}
-
-TEST(EvaluateTarget, WaypointsHitTheirPosesExactly) {
-  const sim::Se3 x0 = someInitialPose();
-  for (bool relative : {true, false}) {
-    const TargetSpec s = someWaypoints(relative);
-    for (const Waypoint& w : s.waypoints) {
-      const control::Target tg = evaluateTarget(s, x0, w.t_s);
-      const sim::Vec3 p = relative ? sim::Vec3(x0.p + w.position_m) : w.position_m;
-      const sim::Mat3 R = !w.has_rpy ? x0.R
-                          : relative ? sim::Mat3(rpyMatrix(w.rpy_rad) * x0.R)
-                                     : rpyMatrix(w.rpy_rad);
-      EXPECT_EQ(tg.pose.p, p) << "t = " << w.t_s;
-      EXPECT_EQ(tg.pose.R, R) << "t = " << w.t_s;
+// The targets are evaluated in the cycle from fixed storage: more waypoints than
+// it holds are refused at load, naming the line and the field.
+TEST(SceneHostile, WaypointsFitTheirFixedStorage) {
+  const auto scene = [](std::size_t n) {
+    std::string yaml = kMinimal + "    target:\n      waypoints:\n";
+    for (std::size_t i = 0; i < n; ++i) {
+      yaml += "        - {t: " + std::to_string(i) + ", position: [0, 0, 0]}\n";
     }
-    // Held before the first and after the last, still.
-    const control::Target before = evaluateTarget(s, x0, 0.1);
-    EXPECT_EQ(before.pose.p, evaluateTarget(s, x0, 0.5).pose.p);
-    EXPECT_EQ(before.twist, sim::Vec6::Zero());
-    const control::Target after = evaluateTarget(s, x0, 9.0);
-    EXPECT_EQ(after.pose.p, evaluateTarget(s, x0, 3.25).pose.p);
-    EXPECT_EQ(after.pose.R, evaluateTarget(s, x0, 3.25).pose.R);
-    EXPECT_EQ(after.twist, sim::Vec6::Zero());
-  }
-}
-
-TEST(EvaluateTarget, WaypointTwistIsTheDerivativeOfThePose) {
-  const sim::Se3 x0 = someInitialPose();
-  for (bool relative : {true, false}) {
-    const TargetSpec s = someWaypoints(relative);
-    for (double t : {0.6, 1.0, 1.49, 1.7, 1.99, 2.5, 3.2}) {
-      const control::Target tg = evaluateTarget(s, x0, t);
-      const sim::Vec6 fd = finiteDifferenceTwist(s, x0, t);
-      EXPECT_LT((tg.twist - fd).cwiseAbs().maxCoeff(), 1e-7)
-          << "t = " << t << "\ntwist " << tg.twist.transpose() << "\nfd    " << fd.transpose();
-      EXPECT_GT(tg.twist.norm(), 1e-3) << "moving at t = " << t;
-    }
-    // Linear in position: the midpoint of a segment.
-    const control::Target mid = evaluateTarget(s, x0, 1.0);
-    const sim::Vec3 base = relative ? x0.p : sim::Vec3::Zero();
-    EXPECT_TRUE(mid.pose.p.isApprox(base + 0.5 * s.waypoints[1].position_m, 1e-14));
-  }
-}
-
-TEST(EvaluateTarget, SineTwistIsTheDerivativeOfThePose) {
-  const sim::Se3 x0 = someInitialPose();
-  TargetSpec s;
-  s.kind = TargetSpec::Kind::kSine;
-  s.amplitude_m = sim::Vec3(0.02, -0.01, 0.03);
-  s.frequency_hz = 0.7;
-  s.phase_rad = 0.4;
-  s.offset_m = sim::Vec3(0.0, 0.01, -0.02);
-  for (double t : {0.0, 0.3, 1.1, 2.6, 4.9}) {
-    const control::Target tg = evaluateTarget(s, x0, t + 1e-3);
-    const sim::Vec6 fd = finiteDifferenceTwist(s, x0, t + 1e-3);
-    EXPECT_LT((tg.twist - fd).cwiseAbs().maxCoeff(), 1e-7) << "t = " << t;
-    EXPECT_EQ(tg.pose.R, x0.R);
-    EXPECT_EQ(tg.twist.tail<3>(), sim::Vec3::Zero());
-  }
-  // The crest: sin = 1 at 2π f t + φ = π/2.
-  const double t_crest = (std::numbers::pi / 2 - s.phase_rad) / (2 * std::numbers::pi * 0.7);
-  const control::Target crest = evaluateTarget(s, x0, t_crest);
-  EXPECT_TRUE(crest.pose.p.isApprox(x0.p + s.offset_m + s.amplitude_m, 1e-14));
-  EXPECT_LT(crest.twist.norm(), 1e-12);
-  s.relative = false;
-  EXPECT_TRUE(evaluateTarget(s, x0, t_crest).pose.p.isApprox(s.offset_m + s.amplitude_m, 1e-14));
-}
-
-TEST(EvaluateTarget, BeforeStartIsAsAtStart) {
-  const sim::Se3 x0 = someInitialPose();
-  TargetSpec s;
-  s.kind = TargetSpec::Kind::kSine;
-  s.amplitude_m = sim::Vec3(0.02, 0.0, 0.0);
-  s.frequency_hz = 1.0;
-  s.start_s = 1.25;
-  const control::Target at_start = evaluateTarget(s, x0, 1.25);
-  for (double t : {0.0, 1.0, std::nan("")}) {
-    const control::Target tg = evaluateTarget(s, x0, t);
-    EXPECT_EQ(tg.pose.p, at_start.pose.p);
-    EXPECT_EQ(tg.twist, at_start.twist);
-  }
-  EXPECT_NE(evaluateTarget(s, x0, 1.3).pose.p, at_start.pose.p);
+    return yaml;
+  };
+  Expected<Scene> ok = loadSceneString(scene(control::kMaxWaypoints), "test.yaml");
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_EQ(ok->targets[0].waypoints.size(), control::kMaxWaypoints);
+  expectError(scene(control::kMaxWaypoints + 1), 10, "control_points[0].target.waypoints",
+              "at most 64 waypoints");
 }
 
 // ---- initialConfiguration ----
