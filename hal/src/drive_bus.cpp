@@ -48,6 +48,7 @@ void DriveBus::poll(std::int64_t now_ns) noexcept {
     const std::size_t n = bus_->receive(std::span<CanFrame>(rx_.data(), rx_.size()));
     stats_.rx_frames += n;
     for (std::size_t k = 0; k < n; ++k) {
+      if (filter_ != nullptr && filter_(rx_[k], now_ns, filter_user_)) continue;
       for (VirtualDrive& d : drives_) d.handle(rx_[k], now_ns, out_);
     }
     if (n < rx_.size()) break;

@@ -99,20 +99,30 @@ Expected<std::unique_ptr<SimulatedExo>> SimulatedExo::create(const DeviceConfig&
   if (!exo) return fail(exo.error());
   x->exo_ = std::move(*exo);
 
-  const std::int64_t step = options.boot_step_ns;
-  auto pump = [self, now, advance, step] {
-    if (advance) advance(step);
-    self->poll(now());
+  x->boot_now_ = now;
+  x->boot_advance_ = advance;
+  x->boot_step_ns_ = options.boot_step_ns;
+  x->enable_ = options.enable;
+  if (options.boot) {
+    if (auto b = x->boot(); !b) return fail(b.error());
+  }
+  return x;
+}
+
+Expected<void> SimulatedExo::boot() {
+  auto pump = [this] {
+    if (boot_advance_) boot_advance_(boot_step_ns_);
+    poll(boot_now_());
   };
-  if (auto b = x->exo_.boot(pump, now); !b) return fail(b.error().withContext("simulated exo"));
-  x->now_ns_ = now();
-  if (options.enable) {
-    if (const Status e = x->exo_.requestEnable(now()); !e.isOk()) {
+  if (auto b = exo_.boot(pump, boot_now_); !b) return fail(b.error().withContext("simulated exo"));
+  if (boot_now_() > now_ns_) now_ns_ = boot_now_();
+  if (enable_) {
+    if (const Status e = exo_.requestEnable(now_ns_); !e.isOk()) {
       return fail(StatusCode::kUnavailable,
                   std::string("simulated exo: enable after boot refused: ") + e.what());
     }
   }
-  return x;
+  return {};
 }
 
 void SimulatedExo::read(std::int64_t now_ns) noexcept { exo_.read(now_ns); }

@@ -1,6 +1,7 @@
 #pragma once
 // The test rig of the exoskeleton driver: an ExoDriver on the in-process virtual
-// bus with N simulated CiA 402 drives, and a sniffer port on the same bus that
+// bus with N simulated CiA 402 drives (a one-bus hal::SimulatedExo, booted by
+// boot(); the driver is its bus's), and a sniffer port on the same bus that
 // logs, cycle by cycle, what the master put on the bus (RPDO1 controlword and
 // target torque of every drive, the SYNC) and what arrived for that cycle's
 // receive() (TPDO1 statusword, TPDO2, heartbeats, EMCYs). Assertions on the log
@@ -19,6 +20,7 @@
 #include <array>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -28,12 +30,14 @@
 
 #include <gtest/gtest.h>
 
+#include "hc/hal/can_exo.hpp"
 #include "hc/hal/canopen.hpp"
 #include "hc/hal/cia402.hpp"
+#include "hc/hal/device_config.hpp"
 #include "hc/hal/exo_driver.hpp"
+#include "hc/hal/simulated_exo.hpp"
 #include "hc/hal/virtual_bus.hpp"
 #include "hc/hal/virtual_drive.hpp"
-#include "hc/rt/fixed_vector.hpp"
 
 namespace hc::hal::test {
 
@@ -86,123 +90,22 @@ struct CycleLog {
   }
 };
 
-struct RigOptions {
-  int drives = 4;
-  std::uint32_t max_feedback_age_periods = 3;
-  std::uint16_t heartbeat_producer_ms = 50;
-  double heartbeat_timeout_ms = 200.0;
-  std::int64_t quick_stop_ns = 20'000'000;  ///< the simulated drives' quick stop time
-  // the drives watch the master (ExoDriverConfig's fields of the same names)
-  std::uint16_t master_heartbeat_ms = ExoDriverConfig{}.master_heartbeat_ms;
-  std::uint16_t consumer_timeout_ms = ExoDriverConfig{}.consumer_timeout_ms;
-  canopen::CommErrorReaction comm_error_reaction = ExoDriverConfig{}.comm_error_reaction;
-  /// Changes drive i's simulation before it is built (e.g. no heartbeat consumer).
-  std::function<void(VirtualDriveConfig&, int)> drive_setup;
-};
+/// Decodes what one bus's sniffer port saw into a CycleLog: the master's RPDO1
+/// and SYNC, the drives' TPDOs, heartbeats and EMCYs, the master's heartbeat.
+/// Drive i of the log is the drive with node id nodes[i].
+struct BusSniffer {
+  VirtualBusPort* port = nullptr;
+  std::array<std::uint8_t, kMaxDrives> nodes{};
+  std::size_t n = 0;
+  std::uint8_t master_node_id = 127;
+  std::array<CanFrame, 64> frames{};
 
-struct ExoRig {
-  RigOptions options;
-  std::unique_ptr<VirtualBus> bus = VirtualBus::create({}).value();
-  VirtualBusPort* master = bus->attach("master").value();
-  VirtualBusPort* field = bus->attach("drives").value();
-  VirtualBusPort* sniffer = bus->attach("sniffer").value();
-  std::vector<std::unique_ptr<VirtualDrive>> drives;
-  FixedVector<CanFrame, 256> outbox;
-  ExoDriverConfig config;
-  ExoDriver driver;
-  std::vector<CycleLog> log;  // one per cycle(), reserved: no allocation while cycling
-  bool logging = true;
-  std::array<CanFrame, 64> sniffed{};
-  std::array<CanFrame, 64> in{};
-  /// Frames for which this returns true never reach the drives (the sniffer sees them).
-  std::function<bool(const CanFrame&)> drop_to_drives;
-  /// Called after every pump of the drives with the bus time (the drives' side).
-  std::function<void(std::int64_t)> on_pump;
-  std::uint64_t master_heartbeats_to_drives = 0;  ///< delivered to the drives
-  std::int64_t last_master_heartbeat_to_drives_ns = 0;
-
-  static ExoDriverConfig makeConfig(const RigOptions& o) {
-    ExoDriverConfig c;
-    c.check_bus_load = false;  // the in-process bus has no bit rate
-    c.max_feedback_age_periods = o.max_feedback_age_periods;
-    c.heartbeat_producer_ms = o.heartbeat_producer_ms;
-    c.heartbeat_timeout_ms = o.heartbeat_timeout_ms;
-    c.master_heartbeat_ms = o.master_heartbeat_ms;
-    c.consumer_timeout_ms = o.consumer_timeout_ms;
-    c.comm_error_reaction = o.comm_error_reaction;
-    for (int i = 0; i < o.drives; ++i) {
-      DriveConfig d;
-      d.node_id = static_cast<std::uint8_t>(i + 1);
-      d.joint = "j" + std::to_string(i);
-      d.torque_limit_nm = 10.0;
-      d.torque_rate_nm_s = 5000.0;
-      c.drives.push_back(d);
-    }
-    return c;
-  }
-
-  explicit ExoRig(const RigOptions& o = {}, FaultInjection faults = {}, int faulty = -1)
-      : options(o), config(makeConfig(o)), driver(ExoDriver::create(config).value()) {
-    for (int i = 0; i < o.drives; ++i) {
-      VirtualDriveConfig dc;
-      dc.node_id = static_cast<std::uint8_t>(i + 1);
-      dc.scaling.rated_torque_mnm = 250.0 + 50.0 * i;  // the driver must read these
-      dc.quick_stop_ns = o.quick_stop_ns;
-      if (i == faulty) dc.faults = faults;
-      if (o.drive_setup) o.drive_setup(dc, i);
-      drives.push_back(std::make_unique<VirtualDrive>(dc));
-    }
-    log.reserve(1 << 16);
-  }
-
-  std::size_t n() const { return drives.size(); }
-  std::int64_t now() const { return bus->now(); }
-
-  // the drives' side, at the bus's time: deliver, tick, send what they produced
-  void pump() {
-    const std::int64_t t = bus->now();
+  // reads everything the port has, into `c` (nullptr: discards)
+  void drain(CycleLog* c) {
     while (true) {
-      const std::size_t got = field->receive(in);
-      for (std::size_t k = 0; k < got; ++k) {
-        if (drop_to_drives && drop_to_drives(in[k])) continue;
-        if (in[k].id == canopen::kHeartbeatBase + config.master_node_id && in[k].len == 1) {
-          ++master_heartbeats_to_drives;
-          last_master_heartbeat_to_drives_ns = t;
-        }
-        for (auto& d : drives) {
-          outbox.clear();
-          d->handle(in[k], t, outbox);
-          (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
-        }
-      }
-      if (got < in.size()) break;
-    }
-    for (auto& d : drives) {
-      outbox.clear();
-      d->tick(t, outbox);
-      (void)field->send(std::span<const CanFrame>(outbox.data(), outbox.size()));
-    }
-    if (on_pump) on_pump(t);
-  }
-
-  void boot() {
-    auto r = driver.boot(
-        *master,
-        [&] {
-          bus->advance(100'000);
-          pump();
-        },
-        [&] { return bus->now(); });
-    ASSERT_TRUE(r) << r.error().message;
-    drainSniffer(nullptr);  // the boot's frames
-  }
-
-  // reads everything the sniffer has, into `c` (nullptr: discards)
-  void drainSniffer(CycleLog* c) {
-    while (true) {
-      const std::size_t got = sniffer->receive(sniffed);
-      for (std::size_t k = 0; c != nullptr && k < got; ++k) note(sniffed[k], *c);
-      if (got < sniffed.size()) break;
+      const std::size_t got = port->receive(frames);
+      for (std::size_t k = 0; c != nullptr && k < got; ++k) note(frames[k], *c);
+      if (got < frames.size()) break;
     }
   }
 
@@ -212,12 +115,12 @@ struct ExoRig {
       c.sync = true;
       return;
     }
-    if (f.id == canopen::kHeartbeatBase + config.master_node_id && f.len == 1) {
+    if (f.id == canopen::kHeartbeatBase + master_node_id && f.len == 1) {
       c.master_heartbeat = true;
       return;
     }
-    for (std::size_t i = 0; i < n(); ++i) {
-      const std::uint32_t node = static_cast<std::uint32_t>(i + 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t node = nodes[i];
       if (f.id == 0x200 + node && f.len == 4) {
         c.rpdo[i].seen = true;
         c.rpdo[i].cw = static_cast<std::uint16_t>(f.data[0] | f.data[1] << 8);
@@ -237,6 +140,149 @@ struct ExoRig {
       }
     }
   }
+};
+
+struct RigOptions {
+  int drives = 4;
+  std::uint32_t max_feedback_age_periods = 3;
+  std::uint16_t heartbeat_producer_ms = 50;
+  double heartbeat_timeout_ms = 200.0;
+  std::int64_t quick_stop_ns = 20'000'000;  ///< the simulated drives' quick stop time
+  // the drives watch the master (ExoDriverConfig's fields of the same names)
+  std::uint16_t master_heartbeat_ms = ExoDriverConfig{}.master_heartbeat_ms;
+  std::uint16_t consumer_timeout_ms = ExoDriverConfig{}.consumer_timeout_ms;
+  canopen::CommErrorReaction comm_error_reaction = ExoDriverConfig{}.comm_error_reaction;
+  /// Changes drive i's simulation before it is built (e.g. no heartbeat consumer).
+  std::function<void(VirtualDriveConfig&, int)> drive_setup;
+};
+
+/// The device of an ExoRig: one in-process bus "bus", drives j0..jN-1 at node ids
+/// 1..N, 4096 counts/rev, gear 100, the drive's rated torque, torque limit 10 N·m
+/// and rate 5000 N·m/s, the simulated joints of JointPhysics{} without operator.
+inline DeviceConfig rigDevice(const RigOptions& o) {
+  DeviceConfig d;
+  d.name = "rig";
+  d.urdf = "exo4";
+  d.buses.push_back({.name = "bus", .interface = "virtual", .bitrate = 0});
+  d.heartbeat_producer_ms = o.heartbeat_producer_ms;
+  d.heartbeat_timeout_ms = o.heartbeat_timeout_ms;
+  d.max_feedback_age_periods = o.max_feedback_age_periods;
+  d.master_heartbeat_ms = o.master_heartbeat_ms;
+  d.consumer_timeout_ms = o.consumer_timeout_ms;
+  d.comm_error_reaction = o.comm_error_reaction;
+  for (int i = 0; i < o.drives; ++i) {
+    DeviceJointConfig j;
+    j.joint = "j" + std::to_string(i);
+    j.bus = "bus";
+    j.node_id = static_cast<std::uint8_t>(i + 1);
+    j.gear_ratio = 100.0;
+    j.encoder_counts_per_rev = 4096.0;
+    j.rated_torque_nm = 0.0;  // the drive's: the driver must read it
+    j.torque_limit_nm = 10.0;
+    j.torque_rate_nm_s = 5000.0;
+    d.joints.push_back(j);
+    SimulatedJointConfig s;
+    s.joint = j.joint;
+    s.operator_stiffness_nm_per_rad = 0.0;
+    s.operator_damping_nm_s_per_rad = 0.0;
+    d.simulation.push_back(s);
+  }
+  return d;
+}
+
+/// The ExoRig's SimulatedExo, not booted: its drives as the rig has them.
+inline std::unique_ptr<SimulatedExo> rigExo(const RigOptions& o, const FaultInjection& faults,
+                                            int faulty) {
+  SimulatedExoOptions so;
+  so.boot = false;
+  so.drive_setup = [&](VirtualDriveConfig& dc, std::size_t joint) {
+    const int i = static_cast<int>(joint);
+    dc.physics = JointPhysics{};  // the drives' defaults, no operator
+    dc.operator_arm = OperatorModel{};
+    dc.scaling.rated_torque_mnm = 250.0 + 50.0 * i;  // the driver must read these
+    dc.quick_stop_ns = o.quick_stop_ns;
+    if (i == faulty) dc.faults = faults;
+    if (o.drive_setup) o.drive_setup(dc, i);
+  };
+  auto x = SimulatedExo::create(rigDevice(o), so);
+  if (!x) {
+    ADD_FAILURE() << x.error().message;
+    std::abort();
+  }
+  return std::move(*x);
+}
+
+struct ExoRig {
+  RigOptions options;
+  std::unique_ptr<SimulatedExo> sim;
+  VirtualBus* bus = &sim->bus(0);
+  VirtualBusPort* master = &sim->master(0);
+  BusSniffer sniff;
+  std::vector<VirtualDrive*> drives;
+  ExoDriverConfig config;
+  ExoDriver& driver = sim->exo().driver(0);
+  std::vector<CycleLog> log;  // one per cycle(), reserved: no allocation while cycling
+  bool logging = true;
+  /// Frames for which this returns true never reach the drives (the sniffer sees them).
+  std::function<bool(const CanFrame&)> drop_to_drives;
+  /// Called after every pump of the drives with the bus time (the drives' side).
+  std::function<void(std::int64_t)> on_pump;
+  std::uint64_t master_heartbeats_to_drives = 0;  ///< delivered to the drives
+  std::int64_t last_master_heartbeat_to_drives_ns = 0;
+
+  explicit ExoRig(const RigOptions& o = {}, FaultInjection faults = {}, int faulty = -1)
+      : options(o), sim(rigExo(o, faults, faulty)), config(makeConfig(o)) {
+    sniff.port = bus->attach("sniffer").value();
+    sniff.n = static_cast<std::size_t>(o.drives);
+    sniff.master_node_id = config.master_node_id;
+    for (std::size_t i = 0; i < sniff.n; ++i) {
+      sniff.nodes[i] = static_cast<std::uint8_t>(i + 1);
+      drives.push_back(&sim->drive(i));
+    }
+    sim->drives(0).setFilter(&ExoRig::filter, this);
+    log.reserve(1 << 16);
+  }
+  ExoRig(const ExoRig&) = delete;
+  ExoRig& operator=(const ExoRig&) = delete;
+
+  /// The driver configuration the rig's device gives its bus.
+  static ExoDriverConfig makeConfig(const RigOptions& o) {
+    return exoDriverConfigFor(rigDevice(o), 0);
+  }
+
+  std::size_t n() const { return drives.size(); }
+  std::int64_t now() const { return bus->now(); }
+
+  // what the drives receive: counted, and kept from them where the test says so
+  static bool filter(const CanFrame& f, std::int64_t t, void* user) noexcept {
+    auto* r = static_cast<ExoRig*>(user);
+    if (r->drop_to_drives && r->drop_to_drives(f)) return true;
+    if (f.id == canopen::kHeartbeatBase + r->config.master_node_id && f.len == 1) {
+      ++r->master_heartbeats_to_drives;
+      r->last_master_heartbeat_to_drives_ns = t;
+    }
+    return false;
+  }
+
+  // the drives' side, at the bus's time: deliver, tick, send what they produced
+  void pump() {
+    sim->poll(bus->now());
+    if (on_pump) on_pump(bus->now());
+  }
+
+  void boot() {
+    auto r = sim->exo().boot(
+        [&] {
+          bus->advance(100'000);
+          pump();
+        },
+        [&] { return bus->now(); });
+    ASSERT_TRUE(r) << r.error().message;
+    drainSniffer(nullptr);  // the boot's frames
+  }
+
+  // reads everything the sniffer has, into `c` (nullptr: discards)
+  void drainSniffer(CycleLog* c) { sniff.drain(c); }
 
   /// One control cycle (see the file comment); returns send()'s status.
   Status cycle(std::span<const double> tau) {

@@ -380,16 +380,16 @@ TEST_P(HeartbeatPeriod, OnTheBusAtTheConfiguredPeriod) {
     if (first_send < 0) first_send = t;
     if (k == 1000) r.driver.requestSafeState(SafeReason::kRequested, t);
     while (true) {
-      const std::size_t got = r.sniffer->receive(r.sniffed);
+      const std::size_t got = r.sniff.port->receive(r.sniff.frames);
       for (std::size_t i = 0; i < got; ++i) {
-        const CanFrame& f = r.sniffed[i];
+        const CanFrame& f = r.sniff.frames[i];
         if (f.id == canopen::kHeartbeatBase + r.config.master_node_id) {
           ASSERT_EQ(f.len, 1);
           EXPECT_EQ(f.data[0], 0x05) << "state operational";
           at.push_back(f.t_ns);
         }
       }
-      if (got < r.sniffed.size()) break;
+      if (got < r.sniff.frames.size()) break;
     }
     r.bus->advance(period);
     r.pump();

@@ -27,6 +27,10 @@ struct DriveBusStats {
   std::uint64_t tx_retried = 0;  ///< frames the transport refused once, kept for the next poll
 };
 
+/// A test's filter on what reaches the drives: true keeps the frame from every
+/// drive (the master's heartbeat lost on the way, ...). RT-safe by contract.
+using DriveBusFilter = bool (*)(const CanFrame& frame, std::int64_t now_ns, void* user) noexcept;
+
 class DriveBus {
  public:
   static constexpr std::size_t kRxBatch = 64;
@@ -48,6 +52,11 @@ class DriveBus {
   const DriveBusStats& stats() const noexcept { return stats_; }
   /// Frames waiting for the transport (it refused them for lack of buffer).
   std::size_t pendingTx() const noexcept { return out_.size(); }
+  /// Every received frame goes through `filter` first (nullptr: none). Setup.
+  void setFilter(DriveBusFilter filter, void* user) noexcept {
+    filter_ = filter;
+    filter_user_ = user;
+  }
 
  private:
   DriveBus(CanTransport& bus, std::vector<VirtualDrive> drives) noexcept
@@ -59,6 +68,8 @@ class DriveBus {
   std::array<CanFrame, kRxBatch> rx_{};
   FixedVector<CanFrame, kOutCapacity> out_;
   DriveBusStats stats_;
+  DriveBusFilter filter_ = nullptr;
+  void* filter_user_ = nullptr;
 };
 
 }  // namespace hc::hal

@@ -48,6 +48,7 @@ struct SimulatedExoOptions {
   std::function<void(std::int64_t)> advance;
   std::int64_t start_ns = 0;            ///< the own clock's start [ns]
   std::int64_t boot_step_ns = 100'000;  ///< per boot poll (simulated clocks) [ns]
+  bool boot = true;                     ///< boot in create(); false: boot() later
   bool enable = false;                  ///< requestEnable() after boot
   CanExoOptions can;                    ///< SDO and boot timeouts
   /// Changes joint i's simulated drive before it is built (fault schedules, the
@@ -66,6 +67,10 @@ class SimulatedExo final : public HapticDevice {
   /// per joint. Bus interfaces are ignored: every bus is in-process. Setup only.
   static Expected<std::unique_ptr<SimulatedExo>> create(const DeviceConfig& config,
                                                         const SimulatedExoOptions& options = {});
+
+  /// Boots every bus (create() does unless SimulatedExoOptions::boot is false),
+  /// on the options' clock, then requestEnable() if they say so. Setup only.
+  Expected<void> boot();
 
   // ---- HapticDevice: CanExo's, on the in-process buses ----
   std::size_t jointCount() const noexcept override { return exo_.jointCount(); }
@@ -113,6 +118,11 @@ class SimulatedExo final : public HapticDevice {
   };
   std::vector<Bus> buses_;  // sized at setup
   CanExo exo_;
+  // the boot's clock (setup only)
+  std::function<std::int64_t()> boot_now_;
+  std::function<void(std::int64_t)> boot_advance_;
+  std::int64_t boot_step_ns_ = 100'000;
+  bool enable_ = false;
   std::int64_t now_ns_ = 0;
   std::array<double, kMaxDrives> initial_{};
 };
