@@ -96,8 +96,8 @@ class PhaseSpan {
   std::size_t phase_;
 };
 
-CouplingLoop::CouplingLoop(const sim::Model& manikin, const sim::DynamicsModel& dyn,
-                           const sim::Model& exo_model, hal::HapticDevice& device,
+CouplingLoop::CouplingLoop(const sim::Model* manikin, const sim::DynamicsModel* dyn,
+                           const sim::Model* exo_model, hal::HapticDevice& device,
                            const CouplingConfig& config, DeadlineMonitorModel monitor)
     : m_(manikin),
       dyn_(dyn),
@@ -105,12 +105,14 @@ CouplingLoop::CouplingLoop(const sim::Model& manikin, const sim::DynamicsModel& 
       device_(device),
       cfg_(config),
       monitor_(std::move(monitor)),
-      ed_(exo_model) {}
+      world_(manikin != nullptr) {
+  if (exo_model != nullptr) ed_ = std::make_unique<sim::Data>(*exo_model);
+}
 
-Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
-    const sim::Model& manikin, const sim::DynamicsModel& dyn, control::ControllerConfig controller,
-    const sim::ConfigVector& q0, const sim::Model& exo_model, hal::HapticDevice& device,
-    const CouplingConfig& c) {
+namespace {
+
+// the checks and the monitor both kinds of loop share
+Expected<DeadlineMonitorModel> loopMonitor(const CouplingConfig& c, std::int64_t* period_ns) {
   auto bad = [](const std::string& m) {
     return fail(StatusCode::kInvalidArgument, "coupling loop: " + m);
   };
@@ -123,9 +125,79 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   if (!in(c.max_operator_rate_rad_s, 1e-3, 1000.0)) {
     return bad("max_operator_rate_rad_s must be in [0.001, 1000] rad/s");
   }
-  if (!in(c.cycle_budget_fraction, 0.1, 1.0))
+  if (!in(c.cycle_budget_fraction, 0.1, 1.0)) {
     return bad("cycle_budget_fraction must be in [0.1, 1]");
+  }
   if (!in(c.hard_limit_periods, 1.0, 100.0)) return bad("hard_limit_periods must be in [1, 100]");
+  *period_ns = static_cast<std::int64_t>(std::llround(1e9 / c.rate_hz));
+  // the monitor: the cycle budget split over the phases (shares of 80 %)
+  DeadlineMonitorConfig mc;
+  const double budget = c.cycle_budget_fraction * static_cast<double>(*period_ns);
+  mc.cycle_budget_ns = static_cast<std::int64_t>(budget);
+  mc.hard_limit_ns =
+      static_cast<std::int64_t>(c.hard_limit_periods * static_cast<double>(*period_ns));
+  if (mc.hard_limit_ns <= mc.cycle_budget_ns) mc.hard_limit_ns = mc.cycle_budget_ns + 1;
+  mc.max_consecutive_overruns = c.max_consecutive_overruns;
+  constexpr double kShare[kPhaseCount] = {0.10, 0.05, 0.40, 0.05, 0.10, 0.10};
+  for (std::size_t p = 0; p < kPhaseCount; ++p) {
+    mc.phases.push_back(
+        {loopPhaseName(p),
+         std::max<std::int64_t>(1, static_cast<std::int64_t>(budget * kShare[p] / 0.80 * 0.999))});
+  }
+  auto monitor = DeadlineMonitorModel::create(mc);
+  if (!monitor) return fail(monitor.error().withContext("coupling loop"));
+  return monitor;
+}
+
+}  // namespace
+
+Status CouplingLoop::finishSetup(std::int64_t period_ns) {
+  period_ns_ = period_ns;
+  period_s_ = static_cast<double>(period_ns) * 1e-9;
+  mdata_ = std::make_unique<DeadlineMonitorData>(monitor_);
+  joints_ = device_.jointCount();
+  state_.command.joints = joints_;
+  ExecutorConfig xc;
+  xc.period_ns = period_ns;
+  auto exec = PeriodicExecutor<ExecClock>::create(xc, ExecClock{cfg_.clock});
+  if (!exec)
+    return {StatusCode::kInvalidArgument, "coupling loop: the executor refused the period"};
+  exec_ = std::make_unique<PeriodicExecutor<ExecClock>>(std::move(*exec));
+  return Status::ok();
+}
+
+Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::createDeviceLoop(hal::HapticDevice& device,
+                                                                       const CouplingConfig& c) {
+  if (c.hook == nullptr) {
+    return fail(StatusCode::kInvalidArgument,
+                "coupling loop: a device loop needs a hook: it is what commands the torques");
+  }
+  const std::size_t n = device.jointCount();
+  if (n == 0 || n > kMaxDrives) {
+    return fail(StatusCode::kInvalidArgument, "coupling loop: the device has " + std::to_string(n) +
+                                                  " joints, need 1.." + std::to_string(kMaxDrives));
+  }
+  std::int64_t period_ns = 0;
+  auto monitor = loopMonitor(c, &period_ns);
+  if (!monitor) return fail(monitor.error());
+  std::unique_ptr<CouplingLoop> l(
+      new CouplingLoop(nullptr, nullptr, nullptr, device, c, std::move(*monitor)));
+  if (const Status s = l->finishSetup(period_ns); !s.isOk()) {
+    return fail(StatusCode::kInvalidArgument, s.what());
+  }
+  return l;
+}
+
+Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
+    const sim::Model& manikin, const sim::DynamicsModel& dyn, control::ControllerConfig controller,
+    const sim::ConfigVector& q0, const sim::Model& exo_model, hal::HapticDevice& device,
+    const CouplingConfig& c) {
+  auto bad = [](const std::string& m) {
+    return fail(StatusCode::kInvalidArgument, "coupling loop: " + m);
+  };
+  std::int64_t period_ns = 0;
+  auto monitor = loopMonitor(c, &period_ns);
+  if (!monitor) return fail(monitor.error());
   // the device's joints are the model's 1-DOF joints, by name
   const std::size_t n = device.jointCount();
   if (n == 0 || n > kMaxDrives) {
@@ -153,25 +225,7 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   if (!exo_hand) return bad("the exoskeleton model has no frame '" + c.exo_hand_frame + "'");
   if (q0.size() != manikin.nq) return bad("q0 has the wrong size");
 
-  const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / c.rate_hz));
   const double period_s = static_cast<double>(period_ns) * 1e-9;
-  // the monitor: the cycle budget split over the phases (shares of 80 %)
-  DeadlineMonitorConfig mc;
-  const double budget = c.cycle_budget_fraction * static_cast<double>(period_ns);
-  mc.cycle_budget_ns = static_cast<std::int64_t>(budget);
-  mc.hard_limit_ns =
-      static_cast<std::int64_t>(c.hard_limit_periods * static_cast<double>(period_ns));
-  if (mc.hard_limit_ns <= mc.cycle_budget_ns) mc.hard_limit_ns = mc.cycle_budget_ns + 1;
-  mc.max_consecutive_overruns = c.max_consecutive_overruns;
-  constexpr double kShare[kPhaseCount] = {0.10, 0.05, 0.40, 0.05, 0.10, 0.10};
-  for (std::size_t p = 0; p < kPhaseCount; ++p) {
-    mc.phases.push_back(
-        {loopPhaseName(p),
-         std::max<std::int64_t>(1, static_cast<std::int64_t>(budget * kShare[p] / 0.80 * 0.999))});
-  }
-  auto monitor = DeadlineMonitorModel::create(mc);
-  if (!monitor) return fail(monitor.error().withContext("coupling loop"));
-
   // the controller: its step is the loop's period; its jump bound a backstop
   // at the operator's top speed over the hard limit (the loop checks the speed
   // itself against the time since the last accepted target)
@@ -184,26 +238,17 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   if (!hand) return bad("the controller has no control point '" + c.hand_point + "'");
 
   std::unique_ptr<CouplingLoop> l(
-      new CouplingLoop(manikin, dyn, exo_model, device, c, std::move(*monitor)));
-  l->mdata_ = std::make_unique<DeadlineMonitorData>(l->monitor_);
+      new CouplingLoop(&manikin, &dyn, &exo_model, device, c, std::move(*monitor)));
+  if (const Status s = l->finishSetup(period_ns); !s.isOk()) return bad(s.what());
   l->cm_ = std::make_unique<control::ControllerModel>(std::move(*cm));
   l->cd_ = std::make_unique<control::ControllerData>(manikin, dyn, *l->cm_);
   l->q_ = q0;
   l->hand_point_ = *hand;
   l->exo_hand_ = *exo_hand;
-  l->joints_ = n;
   l->exo_index_ = index;
-  ExecutorConfig xc;
-  xc.period_ns = period_ns;
-  auto exec = PeriodicExecutor<ExecClock>::create(xc, ExecClock{c.clock});
-  if (!exec) return fail(exec.error().withContext("coupling loop"));
-  l->exec_ = std::make_unique<PeriodicExecutor<ExecClock>>(std::move(*exec));
-  l->period_ns_ = period_ns;
-  l->period_s_ = period_s;
   l->qe_ = exo_model.neutral();
   l->qde_ = sim::TangentVector::Zero(exo_model.nv);
   l->Je_ = sim::Jacobian::Zero(6, exo_model.nv);
-  l->state_.command.joints = l->joints_;
   // every point starts held where it is
   sim::forwardKinematics(manikin, l->cd_->kin, l->q_);
   const std::int64_t t0 = l->now();
@@ -266,6 +311,7 @@ void CouplingLoop::readDevice() noexcept {
 }
 
 void CouplingLoop::operatorTargets() noexcept {
+  if (!world_) return;   // a device loop: the hook commands the torques
   bool measured = true;  // a reading we have not received is not a reading
   for (std::size_t i = 0; i < joints_; ++i) {
     const hal::DeviceJointState& j = device_.joint(i);
@@ -274,9 +320,9 @@ void CouplingLoop::operatorTargets() noexcept {
     measured = measured && j.valid;
   }
   if (!measured) return;  // the hand target stays where it is, the command is 0
-  sim::forwardKinematics(em_, ed_, qe_);
-  state_.operator_hand = sim::framePlacement(em_, ed_, exo_hand_);
-  sim::computeFrameJacobian(em_, ed_, exo_hand_, Je_);
+  sim::forwardKinematics(*em_, *ed_, qe_);
+  state_.operator_hand = sim::framePlacement(*em_, *ed_, exo_hand_);
+  sim::computeFrameJacobian(*em_, *ed_, exo_hand_, Je_);
   if (!anchored_) {  // the mapping starts where both are now: no jump
     exo_origin_ = state_.operator_hand;
     hand_origin_ = state_.hand_target.pose;
@@ -309,7 +355,8 @@ void CouplingLoop::operatorTargets() noexcept {
 }
 
 void CouplingLoop::worldStep() noexcept {
-  const Status s = control::controllerStep(m_, dyn_, *cm_, *cd_, q_, wake_ns_);
+  if (!world_) return;
+  const Status s = control::controllerStep(*m_, *dyn_, *cm_, *cd_, q_, wake_ns_);
   if (!s.isOk()) fault(LoopFault::kWorldStepFailed, cd_->faults.bits());
   state_.force_n = cd_->wrench[hand_point_].head<3>();
   state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
@@ -320,7 +367,7 @@ void CouplingLoop::hapticPort() noexcept {
   c.joints = joints_;
   // the hand spring pulls the manikin towards the target; its reaction, on the
   // operator, is −f at the hand: τ = −g J_exoᵀ f
-  const bool feed = anchored_ && !inSafeState();
+  const bool feed = world_ && anchored_ && !inSafeState();
   for (std::size_t i = 0; i < joints_; ++i) {
     c.torque_nm[i] = feed ? -cfg_.feedback_gain *
                                 Je_.col(static_cast<Eigen::Index>(i)).head<3>().dot(state_.force_n)
@@ -336,7 +383,7 @@ void CouplingLoop::userHook() noexcept {
   v.device = &device_;
   v.operator_hand = &state_.operator_hand;
   v.hand_target = &state_.hand_target;
-  v.world = cd_.get();
+  v.world = cd_ ? cd_.get() : nullptr;
   v.safe = inSafeState();
   cfg_.hook(v, state_.command, cfg_.hook_user);
   ++state_.hook_calls;
@@ -413,8 +460,8 @@ void CouplingLoop::publishStatus() noexcept {
   s.now_ns = wake_ns_;
   s.tracking_error_m = state_.tracking_error_m;
   s.force_n = state_.force_n.norm();
-  s.observer_j = cd_->ledger.external.energy_j;
-  s.observer_min_j = cd_->ledger.external.min_energy_j;
+  s.observer_j = cd_ ? cd_->ledger.external.energy_j : 0.0;
+  s.observer_min_j = cd_ ? cd_->ledger.external.min_energy_j : 0.0;
   s.fault = state_.fault;
   s.device_reason = device_.safeReason();
   status_.publish();

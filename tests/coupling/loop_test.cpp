@@ -546,3 +546,64 @@ TEST(CouplingLoop, DeviceJointsAreMappedByName) {
 
 }  // namespace
 }  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// A device loop (no manikin): the hook commands the torques (a commissioning
+// profile), under the same monitor, gate and run().
+struct Profile {
+  double amplitude_nm = 0.3;
+  std::uint64_t nan_at = ~0ULL;
+  std::uint64_t calls = 0;
+};
+void profileHook(const CycleView& v, Command& c, void* u) noexcept {
+  auto* p = static_cast<Profile*>(u);
+  ++p->calls;
+  for (std::size_t i = 0; i < c.joints; ++i) {
+    c.torque_nm[i] = p->amplitude_nm * std::sin(static_cast<double>(v.index) * 1e-2 + i);
+  }
+  if (v.index == p->nan_at) c.torque_nm[0] = std::numeric_limits<double>::quiet_NaN();
+}
+
+TEST(DeviceLoop, TheHookCommandsAndTheGateStillHolds) {
+  Rig rig;  // its coupling loop is not used here; the device is
+  ASSERT_TRUE(rig.loop);
+  rig.drainSniffer();
+  Profile prof;
+  CouplingConfig dc;
+  dc.clock =
+      LoopClock{[](void* u) noexcept { return *static_cast<std::int64_t*>(u); }, nullptr, &rig.t};
+  CouplingConfig no_hook = dc;
+  EXPECT_FALSE(CouplingLoop::createDeviceLoop(*rig.sx, no_hook)) << "a device loop needs a hook";
+  dc.hook = &profileHook;
+  dc.hook_user = &prof;
+  auto l = CouplingLoop::createDeviceLoop(*rig.sx, dc);
+  ASSERT_TRUE(l) << l.error().message;
+  EXPECT_FALSE((*l)->hasManikin());
+  std::size_t torque = 0;
+  std::vector<hal::CanFrame> frames(256);
+  for (int k = 0; k < 500; ++k) {
+    ASSERT_TRUE((*l)->cycle(rig.t).isOk()) << (*l)->describeSafeState();
+    const std::size_t got = rig.sniffer->receive(frames);  // this cycle's frames
+    for (std::size_t f = 0; f < got; ++f) {
+      const hal::CanFrame& x = frames[f];
+      if (x.id >= 0x201 && x.id <= 0x204 && (x.data[2] | x.data[3]) != 0) ++torque;
+    }
+    rig.sx->poll(rig.t);
+    rig.t += kPeriod;
+  }
+  EXPECT_GT(torque, 1000u) << "the profile reached the drives";
+  prof.nan_at = (*l)->state().cycles;
+  for (int k = 0; k < 5; ++k) {
+    (void)(*l)->cycle(rig.t);
+    rig.sx->poll(rig.t);
+    rig.t += kPeriod;
+  }
+  EXPECT_TRUE((*l)->inSafeState());
+  EXPECT_EQ((*l)->state().fault, LoopFault::kNonFiniteCommand);
+  EXPECT_TRUE(rig.sx->inSafeState());
+}
+
+}  // namespace
+}  // namespace hc::coupling

@@ -260,6 +260,12 @@ class CouplingLoop {
       control::ControllerConfig controller, const sim::ConfigVector& q0,
       const sim::Model& exo_model, hal::HapticDevice& device, const CouplingConfig& config);
 
+  /// A loop without a manikin: read → hook → write, under the same monitor, gate
+  /// and run() (commissioning: the hook commands the torques, e.g. a test
+  /// profile). `config.hook` is required; the hand and speed fields are unused. Setup only.
+  static Expected<std::unique_ptr<CouplingLoop>> createDeviceLoop(hal::HapticDevice& device,
+                                                                  const CouplingConfig& config);
+
   /// Runs cycles on the loop's clock until the duration, a stop request or (if
   /// asked) the safe state; then brings the drives to their safe state. Setup-side
   /// call (it applies the RT set-up); the cycles inside are RT. See RunConfig.
@@ -292,8 +298,10 @@ class CouplingLoop {
   /// "world step failed (controller: solve) at cycle 1234 (t = 1.234 s)" etc. Setup side.
   std::string describeSafeState() const;
 
+  /// The manikin's controller (a coupling loop only; not a device loop).
   const control::ControllerModel& controllerModel() const noexcept { return *cm_; }
   const control::ControllerData& controller() const noexcept { return *cd_; }
+  bool hasManikin() const noexcept { return world_; }
   /// The manikin's configuration (tests may corrupt it to inject a fault).
   sim::ConfigVector& manikinConfiguration() noexcept { return q_; }
   const DeadlineMonitorModel& monitorModel() const noexcept { return monitor_; }
@@ -301,9 +309,10 @@ class CouplingLoop {
   double periodS() const noexcept { return period_s_; }
 
  private:
-  CouplingLoop(const sim::Model& manikin, const sim::DynamicsModel& dyn,
-               const sim::Model& exo_model, hal::HapticDevice& device, const CouplingConfig& config,
+  CouplingLoop(const sim::Model* manikin, const sim::DynamicsModel* dyn,
+               const sim::Model* exo_model, hal::HapticDevice& device, const CouplingConfig& config,
                DeadlineMonitorModel monitor);
+  Status finishSetup(std::int64_t period_ns);
 
   // the phases
   void readDevice() noexcept;
@@ -324,9 +333,9 @@ class CouplingLoop {
   };
   friend class PhaseSpan;
 
-  const sim::Model& m_;
-  const sim::DynamicsModel& dyn_;
-  const sim::Model& em_;
+  const sim::Model* m_;  // null in a device loop (no manikin)
+  const sim::DynamicsModel* dyn_;
+  const sim::Model* em_;
   hal::HapticDevice& device_;
   CouplingConfig cfg_;
   DeadlineMonitorModel monitor_;
@@ -341,7 +350,7 @@ class CouplingLoop {
   double period_s_ = 1e-3;
   std::int64_t period_ns_ = 1'000'000;
   // exo kinematics workspace
-  sim::Data ed_;
+  std::unique_ptr<sim::Data> ed_;
   sim::ConfigVector qe_;
   sim::TangentVector qde_;
   sim::Jacobian Je_;
@@ -351,6 +360,7 @@ class CouplingLoop {
   std::int64_t wake_ns_ = 0;
   bool cycle_fault_ = false;  ///< a fault was seen in this cycle
   bool anchored_ = false;     ///< the hand mapping has its origins (a first full reading)
+  bool world_ = true;         ///< a manikin is coupled (false: a device loop)
   CouplingState state_;
   std::unique_ptr<PeriodicExecutor<ExecClock>> exec_;
   TripleBuffer<LoopStatus> status_;
