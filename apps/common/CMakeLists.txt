@@ -1,6 +1,6 @@
 # hc_app_common: small helpers shared by the hc-* programs (not RT code).
-add_library(hc_app_common STATIC src/args.cpp src/file.cpp src/gnuplot.cpp src/process.cpp
-                                 src/text.cpp)
+add_library(hc_app_common STATIC src/args.cpp src/can_args.cpp src/file.cpp src/gnuplot.cpp
+                                 src/process.cpp src/text.cpp)
 target_include_directories(hc_app_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(hc_app_common PUBLIC cxx_std_20)
 target_link_libraries(hc_app_common PUBLIC hc::rt PRIVATE hc_warnings)
@@ -15,3 +15,10 @@ else()
 endif()
 add_library(hc_app_yaml STATIC src/yaml.cpp)
 target_link_libraries(hc_app_yaml PUBLIC hc_app_common ${HC_YAML_CPP_TARGET} PRIVATE hc_warnings)
+
+# hc_app_device: the device file (YAML -> hal::DeviceConfig, apps/DEVICES.md).
+add_library(hc_app_device STATIC src/device_file.cpp)
+target_link_libraries(hc_app_device PUBLIC hc_app_yaml hc::hal PRIVATE hc_warnings)
+# the shipped device files (apps/devices/), next to the scenes
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/../devices/
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/haptic_coupling/devices FILES_MATCHING PATTERN "*.yaml")

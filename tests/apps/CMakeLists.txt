@@ -62,3 +62,11 @@ endif()
 if(TARGET hc_couple_lib)
   hc_add_test(hc_couple_tests SOURCES hc_couple_test.cpp DEPS hc_couple_lib)
 endif()
+
+# The device file (apps/DEVICES.md): the shipped ones in apps/devices/ load, validate
+# and build their device; bad files name the file, the line and the field.
+if(TARGET hc_app_device)
+  hc_add_test(hc_device_file_tests SOURCES device_file_test.cpp DEPS hc_app_device hc::hal)
+  target_compile_definitions(hc_device_file_tests PRIVATE
+    HC_DEVICES_DIR="${PROJECT_SOURCE_DIR}/apps/devices")
+endif()

@@ -1,6 +1,9 @@
 #include "hc/app/args.hpp"
 
 #include <charconv>
+#include <cmath>
+
+#include "hc/app/text.hpp"
 
 namespace hc::app {
 
@@ -80,6 +83,22 @@ Expected<std::int64_t> parseInteger(std::string_view option, std::string_view te
   if (ec == std::errc::result_out_of_range || v < lo || v > hi) {
     return fail(usageError("option " + std::string(option) + ": " + std::string(text) +
                            " is out of range (expected " + range + ")"));
+  }
+  return v;
+}
+
+Expected<double> parseReal(std::string_view option, std::string_view text, double lo, double hi) {
+  double v = 0.0;
+  const char* last = text.data() + text.size();
+  const auto r = std::from_chars(text.data(), last, v);
+  if (text.empty() || r.ec != std::errc() || r.ptr != last || !std::isfinite(v)) {
+    return fail(usageError("option " + std::string(option) + ": '" + std::string(text) +
+                           "' is not a number"));
+  }
+  if (v < lo || v > hi) {
+    return fail(usageError("option " + std::string(option) + ": " + std::string(text) +
+                           " is out of range [" + strPrintf("%g", lo) + ", " + strPrintf("%g", hi) +
+                           "]"));
   }
   return v;
 }

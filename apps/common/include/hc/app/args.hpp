@@ -61,6 +61,10 @@ Error usageError(std::string message);
 Expected<std::int64_t> parseInteger(std::string_view option, std::string_view text, std::int64_t lo,
                                     std::int64_t hi);
 
+/// Parses all of `text` as a finite decimal number in [lo, hi] ("1e3", "0.25"). Errors
+/// name `option` and say whether the text is not a number or out of range.
+Expected<double> parseReal(std::string_view option, std::string_view text, double lo, double hi);
+
 /// Checks that `text` is one of `choices`; returns it.
 Expected<std::string> parseChoice(std::string_view option, std::string_view text,
                                   const std::vector<std::string_view>& choices);
