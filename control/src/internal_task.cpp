@@ -1,0 +1,69 @@
+#include "controller_internal.hpp"
+
+#include <cmath>
+
+// The internal (null-space) task: the gradient of the internal potential, its
+// projection (eq. 14/15), and the safeguard (tank or self-projective only).
+
+namespace hc::control::detail {
+
+// Γ_int = −α Πᵀ ∂Uᵀ at q (FK and the point Jacobians are at q, H is factored),
+// scaled by the safeguard; adds its velocity to cd.qdot and holds it in tau_int.
+void solveInternal(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
+                   const sim::ConfigVector& q) noexcept {
+  InternalState& st = cd.internal;
+  const InternalConfig& in = cm.internal();
+  // ∂U/∂q: rest posture (exact for revolute/prismatic and isotropic SO(3) blocks)
+  sim::difference(model, cm.restPosture(), q, st.qdot);  // st.qdot as scratch: q ⊖ q_rest
+  st.gradient = cm.restStiffness().cwiseProduct(st.qdot);
+  st.potential_j = 0.5 * st.qdot.dot(st.gradient);
+  if (in.gradient != nullptr) {
+    st.projected.setZero(model.nv);
+    in.gradient(model, q, st.projected, in.user);
+    st.gradient += st.projected;
+  }
+  // the projection of eq. 14 onto Ker(J_P B_a⁻¹), J_P the stacked port Jacobians
+  Eigen::Index rows = 0;
+  if (in.projection != InternalProjection::kNone) {
+    for (std::size_t i = 0; i < cm.pointCount(); ++i) {
+      if (!cm.projectsOn(i) || !cd.has_target[i]) continue;
+      cd.A.middleRows(rows, 6).noalias() = cd.J[i] * cd.Ba_inv;
+      rows += 6;
+    }
+  }
+  if (rows > 0) {
+    const auto A = cd.A.topRows(rows);
+    cd.AAt.resize(rows, rows);
+    cd.AAt.noalias() = A * A.transpose();
+    cd.AAt.diagonal().array() += in.projection_damping;
+    cd.AAt_ldlt.compute(cd.AAt);
+    cd.y.resize(rows);
+    cd.y.noalias() = A * st.gradient;
+    cd.y = cd.AAt_ldlt.solve(cd.y);
+    st.projected = st.gradient;
+    st.projected.noalias() -= A.transpose() * cd.y;
+  } else {
+    st.projected = st.gradient;
+  }
+  const double gnorm = st.gradient.norm();
+  st.projection_residual = gnorm > 1e-300 ? (st.projected - st.gradient).norm() / gnorm : 0.0;
+  st.self_projective = st.projection_residual <= in.self_projective_tolerance;
+  st.torque = -in.alpha * st.projected;
+  st.qdot = cd.dyn.ldlt.solve(st.torque);
+  // the safeguard
+  double s = 1.0;
+  if (in.safeguard == InternalSafeguard::kTank) {
+    s = st.tank.affordableScale(st.torque.dot(cd.qdot), st.torque.dot(st.qdot), cm.dt());
+  } else if (in.safeguard == InternalSafeguard::kSelfProjectiveOnly && !st.self_projective) {
+    s = 0.0;
+  }
+  if (!std::isfinite(s) || !st.torque.allFinite()) s = 0.0;
+  if (s <= 0.0) ++st.dropped_steps;
+  st.scale = s;
+  st.torque *= s;
+  st.qdot *= s;
+  cd.tau_int = st.torque;
+  cd.qdot += st.qdot;
+}
+
+}  // namespace hc::control::detail
