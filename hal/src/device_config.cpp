@@ -32,6 +32,9 @@ std::string where(const char* list, std::size_t i, const std::string& name) {
          (name.empty() ? std::string() : " (" + name + ")");
 }
 
+// a field of the device itself: "rate_hz must be ..."
+Unexpected<Error> top(const std::string& what) { return fail(StatusCode::kInvalidArgument, what); }
+
 Unexpected<Error> bad(const std::string& field, const std::string& what) {
   return fail(StatusCode::kInvalidArgument, field + ": " + what);
 }
@@ -47,35 +50,34 @@ bool inRange(double v, double lo, double hi, bool lo_open) {
 Expected<void> validateDeviceConfig(const DeviceConfig& c) {
   // ---- the device ----
   if (!inRange(c.rate_hz, 0.0, 10000.0, true)) {
-    return bad("rate_hz", "must be in (0, 10000] Hz, is " + num(c.rate_hz));
+    return top("rate_hz must be in (0, 10000] Hz, is " + num(c.rate_hz));
   }
   if (c.heartbeat_producer_ms == 0) {
-    return bad("heartbeat_producer_ms", "must be > 0 (the drives' heartbeat period, 0x1017)");
+    return top("heartbeat_producer_ms must be > 0 (the drives' heartbeat period, 0x1017)");
   }
   if (!std::isfinite(c.heartbeat_timeout_ms) ||
       !(c.heartbeat_timeout_ms > 1.5 * c.heartbeat_producer_ms)) {
-    return bad("heartbeat_timeout_ms", "must exceed 1.5 x heartbeat_producer_ms (" +
-                                           num(1.5 * c.heartbeat_producer_ms) + " ms), is " +
-                                           num(c.heartbeat_timeout_ms));
+    return top("heartbeat_timeout_ms must exceed 1.5 x heartbeat_producer_ms (" +
+               num(1.5 * c.heartbeat_producer_ms) + " ms), is " + num(c.heartbeat_timeout_ms));
   }
   if (c.max_feedback_age_periods < 1 || c.max_feedback_age_periods > 100000) {
-    return bad("max_feedback_age_periods",
-               "must be 1..100000, is " + std::to_string(c.max_feedback_age_periods));
+    return top("max_feedback_age_periods must be 1..100000, is " +
+               std::to_string(c.max_feedback_age_periods));
   }
   if (!canopen::validNodeId(c.master_node_id)) {
-    return bad("master_node_id", "must be 1..127, is " + std::to_string(c.master_node_id));
+    return top("master_node_id must be 1..127, is " + std::to_string(c.master_node_id));
   }
   const auto reaction = static_cast<int>(c.comm_error_reaction);
   if (reaction < 0 || reaction > 3) {
-    return bad("comm_error_reaction",
-               "must be no_action, fault_signal, disable_voltage or "
-               "quick_stop (0..3), is " +
-                   std::to_string(reaction));
+    return top(
+        "comm_error_reaction must be no_action, fault_signal, disable_voltage or "
+        "quick_stop (0..3), is " +
+        std::to_string(reaction));
   }
   if (c.master_heartbeat_ms > 0 && c.consumer_timeout_ms < 2 * c.master_heartbeat_ms) {
-    return bad("consumer_timeout_ms", "must be at least 2 x master_heartbeat_ms (" +
-                                          std::to_string(2 * c.master_heartbeat_ms) + " ms), is " +
-                                          std::to_string(c.consumer_timeout_ms));
+    return top("consumer_timeout_ms must be at least 2 x master_heartbeat_ms (" +
+               std::to_string(2 * c.master_heartbeat_ms) + " ms), is " +
+               std::to_string(c.consumer_timeout_ms));
   }
 
   // ---- buses ----
@@ -146,19 +148,13 @@ Expected<void> validateDeviceConfig(const DeviceConfig& c) {
       return bad(at, "node_id " + std::to_string(j.node_id) +
                          " is the master's (master_node_id): their heartbeats would collide");
     }
-    std::size_t on_bus = 1;
     for (std::size_t k = 0; k < i; ++k) {
-      if (c.joints[k].bus != j.bus) continue;
-      ++on_bus;
-      if (c.joints[k].node_id == j.node_id) {
+      if (c.joints[k].bus == j.bus && c.joints[k].node_id == j.node_id) {
         return bad(at, "node_id " + std::to_string(j.node_id) + " is also joints[" +
                            std::to_string(k) + "] (" + c.joints[k].joint + ")'s on bus " + j.bus);
       }
     }
-    if (on_bus > kMaxDrives) {
-      return bad(at, "bus " + j.bus + " has more than kMaxDrives = " + std::to_string(kMaxDrives) +
-                         " joints");
-    }
+    // (per bus at most kMaxDrives follows from the total: one driver per bus holds kMaxDrives)
     if (!inRange(j.gear_ratio, 0.0, 1e6, true)) {
       return bad(at,
                  "gear_ratio must be > 0 (motor revolutions per joint revolution, up to "

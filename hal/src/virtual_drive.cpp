@@ -41,10 +41,6 @@ const char* validateDriveConfig(const VirtualDriveConfig& c) noexcept {
   if (!cia402::toRatio(c.scaling.counts_per_rev, num, den) ||
       !cia402::toRatio(c.scaling.gear_ratio, num, den))
     return "scaling: counts and gear must be ratios of two 32-bit integers (0x608F, 0x6091)";
-  for (const auto& r : {c.encoder_resolution, c.gear_ratio}) {
-    if ((r[0] == 0) != (r[1] == 0))
-      return "0x608F / 0x6091 values: both sub-indices 0 (from the scaling) or both > 0";
-  }
   const FaultInjection& f = c.faults;
   if (f.stop_heartbeat_at_ns < 0 || f.emcy_at_ns < 0 || f.silent_at_ns < 0 || f.pdo_delay_ns < 0 ||
       f.pdo_delay_at_ns < 0 || f.drop_out_at_ns < 0)
@@ -66,11 +62,11 @@ VirtualDrive::VirtualDrive(const VirtualDriveConfig& config) noexcept : cfg_(con
   if (o.stiffness_nm_per_rad == 0.0) o.stiffness_nm_per_rad = o.stiffness_n_m_per_rad;
   if (o.damping_nm_s_per_rad == 0.0) o.damping_nm_s_per_rad = o.damping_n_m_s_per_rad;
   // 0x608F / 0x6091 as the drive reports them (validateDriveConfig: expressible)
-  if (cfg_.encoder_resolution[0] == 0) {
+  if (cfg_.encoder_resolution[0] == 0 && cfg_.encoder_resolution[1] == 0) {
     (void)cia402::toRatio(cfg_.scaling.counts_per_rev, cfg_.encoder_resolution[0],
                           cfg_.encoder_resolution[1]);
   }
-  if (cfg_.gear_ratio[0] == 0) {
+  if (cfg_.gear_ratio[0] == 0 && cfg_.gear_ratio[1] == 0) {
     (void)cia402::toRatio(cfg_.scaling.gear_ratio, cfg_.gear_ratio[0], cfg_.gear_ratio[1]);
   }
   step_ns_ = static_cast<std::int64_t>(std::llround(cfg_.physics.step_s * 1e9));

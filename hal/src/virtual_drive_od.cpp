@@ -98,6 +98,7 @@ std::uint32_t VirtualDrive::lookup(std::uint16_t index, std::uint8_t sub, Type& 
     case canopen::kTargetTorque:
       return only0(Type::kI16, true);
     case canopen::kRatedTorque:
+      if (!cfg_.rated_torque_object) return kAbortNoObject;
       return only0(Type::kU32, false);
     case canopen::kEncoderResolution:
     case canopen::kGearRatio:

@@ -119,10 +119,13 @@ struct VirtualDriveConfig {
   /// 0x608F (position encoder resolution: sub 1 increments, sub 2 motor
   /// revolutions) and 0x6091 (gear ratio: sub 1 motor revolutions, sub 2 shaft
   /// revolutions), read-only: from `scaling` (cia402::toRatio) unless given here
-  /// ({0, 0}: from scaling); false: the drive has no such object (SDO abort
-  /// 0x06020000), as many drives.
+  /// ({0, 0}: from scaling; anything else is reported as it is, a zero too: a
+  /// broken drive); false: the drive has no such object (SDO abort 0x06020000),
+  /// as many drives.
   bool encoder_resolution_object = true;
   bool gear_ratio_object = true;
+  /// The drive has 0x6076 (rated torque); false: an SDO access aborts 0x06020000.
+  bool rated_torque_object = true;
   std::array<std::uint32_t, 2> encoder_resolution{};  ///< {increments, motor revs}; {0, 0}: scaling
   std::array<std::uint32_t, 2> gear_ratio{};          ///< {motor revs, shaft revs}; {0, 0}: scaling
   JointPhysics physics;
