@@ -1,9 +1,13 @@
 #include "couple.hpp"
 
+#include <unistd.h>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <numbers>
+#include <thread>
 
 #include "hc/app/args.hpp"
 #include "hc/app/file.hpp"
@@ -152,12 +156,31 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   };
   coupling::RunConfig run;
   run.duration_s = o.duration_s;
+  run.stop = o.stop;
   if (!o.virtual_time) run.rt = rc;
   run.after_cycle = after;
   run.after_cycle_user = &mx;
   CoupleResult res;
+  // the status line: a non-RT thread reads the loop's snapshot once a second
+  std::atomic<bool> status_done{false};
+  std::thread status;
+  if (!o.quiet && !o.virtual_time) {
+    status = std::thread([&] {
+      const bool tty = ::isatty(STDERR_FILENO) == 1;
+      int ticks = 0;
+      while (!status_done.load()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        if (++ticks % (tty ? 10 : 50) != 0) continue;  // 1 s on a terminal, 5 s in a log
+        std::fputs((statusLine(cl.readStatus(), o.rate_hz) + (tty ? "\r" : "\n")).c_str(), stderr);
+      }
+      if (tty) std::fputs("\n", stderr);
+    });
+  }
   auto ran = cl.run(run);
+  status_done.store(true);
+  if (status.joinable()) status.join();
   if (!ran) return fail(ran.error());
+  res.stopped_by_request = ran->stopped_by_request;
   for (const RtItem& it : ran->rt_items) {
     if (!it.applied) res.rt_notes.push_back(it.name + ": " + it.detail);
   }
@@ -190,6 +213,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   res.exo_safe_reason = res.exo_safe ? drv.describeSafeState() : "";
   res.loop_safe = ran->fault_at_end != coupling::LoopFault::kNone;  // before the shutdown
   res.loop_safe_reason = ran->fault_description;
+  for (const coupling::CycleRecord& c : cl.faultLog()) res.fault_log.push_back(c);
   for (std::size_t i = 0; i < kJoints; ++i) res.missed_pdos += drv.joint(i).missed_pdos;
   res.monitor_safe_requests = cl.state().monitor_requests;
   res.refused_targets = cl.state().refused_targets;
@@ -214,12 +238,46 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   return res;
 }
 
+nlohmann::json faultLogJson(const std::vector<coupling::CycleRecord>& log) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const coupling::CycleRecord& c : log) {
+    nlohmann::json q = nlohmann::json::array(), v = nlohmann::json::array(),
+                   t = nlohmann::json::array();
+    for (std::size_t i = 0; i < kJoints; ++i) {
+      q.push_back(c.position_rad[i]);
+      v.push_back(c.velocity_rad_s[i]);
+      t.push_back(c.torque_nm[i]);
+    }
+    a.push_back({{"cycle", c.cycle},
+                 {"t_s", static_cast<double>(c.wake_ns) * 1e-9},
+                 {"position_rad", q},
+                 {"velocity_rad_s", v},
+                 {"torque_nm", t},
+                 {"hand_target_m", {c.hand_target_m.x(), c.hand_target_m.y(), c.hand_target_m.z()}},
+                 {"force_n", {c.force_n.x(), c.force_n.y(), c.force_n.z()}},
+                 {"fault", coupling::loopFaultName(c.fault)}});
+  }
+  return a;
+}
+
+std::string statusLine(const coupling::LoopStatus& s, double rate_hz) {
+  return app::strPrintf(
+      "hc-couple: %.1f s, %llu cycles, overruns %llu, worst wake-up %.0f us, worst cycle %.0f us, "
+      "tracking %.1f mm, force %.1f N, observer %.3f J (min %.3f J), %s",
+      static_cast<double>(s.cycles) / rate_hz, static_cast<unsigned long long>(s.cycles),
+      static_cast<unsigned long long>(s.overruns), static_cast<double>(s.worst_wake_ns) * 1e-3,
+      static_cast<double>(s.worst_cycle_ns) * 1e-3, s.tracking_error_m * 1e3, s.force_n,
+      s.observer_j, s.observer_min_j,
+      s.fault == coupling::LoopFault::kNone ? "ok" : coupling::loopFaultName(s.fault));
+}
+
 bool goalMet(const CoupleResult& r, std::string* why) {
   auto no = [&](const std::string& s) {
     if (why) *why = s;
     return false;
   };
   if (r.cycles == 0) return no("no cycle ran");
+  if (r.stopped_by_request) return no("stopped by a signal before the end");
   if (r.loop_safe) return no("the loop went to its safe state: " + r.loop_safe_reason);
   if (r.exo_safe) return no("the exoskeleton went to its safe state: " + r.exo_safe_reason);
   if (r.refused_targets > 0) {
@@ -286,6 +344,7 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
           {"loop_safe_reason", r.loop_safe_reason},
           {"safe_cycles", r.safe_cycles},
           {"refused_targets", r.refused_targets},
+          {"fault_log", faultLogJson(r.fault_log)},
           {"missed_pdos", r.missed_pdos},
           {"rt_not_applied", r.rt_notes},
           {"goal_met", ok},
@@ -323,6 +382,20 @@ std::string report(const CoupleOptions& o, const CoupleResult& r) {
       "exoskeleton: %s, missed PDOs %llu\n",
       r.loop_safe ? ("SAFE STATE: " + r.loop_safe_reason).c_str() : "enabled throughout",
       static_cast<unsigned long long>(r.missed_pdos));
+  if (!r.fault_log.empty()) {
+    s += "the last cycles before the fault (of " + std::to_string(r.fault_log.size()) +
+         " in the JSON):\n";
+    for (std::size_t k = r.fault_log.size() > 4 ? r.fault_log.size() - 4 : 0;
+         k < r.fault_log.size(); ++k) {
+      const coupling::CycleRecord& c = r.fault_log[k];
+      s += app::strPrintf(
+          "  cycle %llu t %.4f s  q [%.4f %.4f %.4f %.4f] rad  tau [%.2f %.2f %.2f %.2f] N·m  %s\n",
+          static_cast<unsigned long long>(c.cycle), static_cast<double>(c.wake_ns) * 1e-9,
+          c.position_rad[0], c.position_rad[1], c.position_rad[2], c.position_rad[3],
+          c.torque_nm[0], c.torque_nm[1], c.torque_nm[2], c.torque_nm[3],
+          coupling::loopFaultName(c.fault));
+    }
+  }
   std::string why;
   const bool ok = goalMet(r, &why);
   s += std::string("verdict: ") + (ok ? "GOAL MET: " : "GOAL NOT MET: ") + why + "\n";
@@ -343,8 +416,12 @@ std::string usageText() {
          "  --enforce-rt          fail if the real-time set-up cannot be applied\n"
          "  --virtual-time        a simulated clock that jumps to each release: no sleeping, no\n"
          "                        timing figures, the same coupling on any machine (tests)\n"
+         "  --quiet               no status line on stderr (one a second on a terminal, every\n"
+         "                        5 s otherwise)\n"
          "  --json FILE           the figures as JSON\n"
          "  --csv FILE            a trace every 10 ms: target, manikin hand, exo joints, force\n"
+         "SIGINT/SIGTERM stop the loop cleanly: the drives are commanded to quick stop and\n"
+         "disable voltage before the program reports and exits.\n"
          "exit status: 0 goal met, 1 not met or failed, 2 bad command line\n";
 }
 
@@ -372,10 +449,13 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
       *help = true;
       return o;
     }
-    if (a.name == "--gravity" || a.name == "--enforce-rt" || a.name == "--virtual-time") {
+    if (a.name == "--gravity" || a.name == "--enforce-rt" || a.name == "--virtual-time" ||
+        a.name == "--quiet") {
       if (auto f = rd.flag(a); !f) return fail(f.error());
       if (a.name == "--gravity") {
         o.gravity = true;
+      } else if (a.name == "--quiet") {
+        o.quiet = true;
       } else if (a.name == "--virtual-time") {
         o.virtual_time = true;
       } else {

@@ -14,6 +14,7 @@
 /// fed back and the controller's energy through its ports. Setup only, except
 /// the cycle body.
 
+#include <atomic>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -21,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "hc/coupling/loop.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/rt/rt_setup.hpp"
 
@@ -38,6 +40,8 @@ struct CoupleOptions {
   std::string json_path;            ///< empty: no JSON file
   std::string csv_path;             ///< empty: no trace
   RtPolicy policy = RtPolicy::kBestEffort;
+  bool quiet = false;                       ///< no status line on stderr
+  const std::atomic<bool>* stop = nullptr;  ///< set by a signal handler: stop cleanly
 };
 
 struct Percentiles {
@@ -61,9 +65,11 @@ struct CoupleResult {
   std::uint64_t monitor_safe_requests = 0;
   bool loop_safe = false;  ///< the coupling loop's safe state (any cause)
   std::string loop_safe_reason;
-  std::uint64_t safe_cycles = 0;      ///< cycles that sent the safe command
-  std::uint64_t refused_targets = 0;  ///< operator targets refused (too fast, invalid)
-  std::vector<std::string> rt_notes;  ///< what the RT set-up could not apply
+  std::uint64_t safe_cycles = 0;                 ///< cycles that sent the safe command
+  std::uint64_t refused_targets = 0;             ///< operator targets refused (too fast, invalid)
+  bool stopped_by_request = false;               ///< a signal stopped the run
+  std::vector<coupling::CycleRecord> fault_log;  ///< the cycles up to the first fault
+  std::vector<std::string> rt_notes;             ///< what the RT set-up could not apply
   double budget_us = 0.0;
 };
 
@@ -75,6 +81,8 @@ std::string report(const CoupleOptions& o, const CoupleResult& r);
 /// passive seen from its ports (observer >= −S(0) − 0.1 % of the energy that
 /// flowed, at least 1 mJ: the observer is a rectangle-rule sum).
 bool goalMet(const CoupleResult& r, std::string* why = nullptr);
+/// The one-line status printed on stderr while the loop runs.
+std::string statusLine(const coupling::LoopStatus& s, double rate_hz);
 
 Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, bool* help);
 std::string usageText();

@@ -1,5 +1,7 @@
 // hc-couple: the haptic coupling loop on a simulated exoskeleton (couple.hpp).
 // The only place in the program that catches exceptions.
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -7,6 +9,11 @@
 
 #include "couple.hpp"
 #include "hc/app/args.hpp"
+
+namespace {
+std::atomic<bool> g_stop{false};
+extern "C" void onSignal(int) { g_stop.store(true); }  // async-signal-safe: a lock-free store
+}  // namespace
 
 int main(int argc, char** argv) {
   try {
@@ -20,6 +27,12 @@ int main(int argc, char** argv) {
       std::fputs(hc::couple::usageText().c_str(), stdout);
       return hc::app::kExitOk;
     }
+    struct sigaction sa {};
+    sa.sa_handler = onSignal;
+    sigemptyset(&sa.sa_mask);
+    ::sigaction(SIGINT, &sa, nullptr);
+    ::sigaction(SIGTERM, &sa, nullptr);
+    o->stop = &g_stop;
     auto r = hc::couple::runCouple(*o);
     if (!r) {
       std::fprintf(stderr, "hc-couple: %s\n", r.error().message.c_str());

@@ -268,6 +268,8 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
 // ---- the cycle ----
 
 Status CouplingLoop::cycle(std::int64_t wake_ns) noexcept {
+  prev_interval_ns_ = last_wake_ns_ > 0 ? wake_ns_ - last_wake_ns_ : 0;  // the cycle before this
+  last_wake_ns_ = wake_ns_;
   wake_ns_ = wake_ns;
   cycle_fault_ = false;
   beginCycle(monitor_, *mdata_, wake_ns);
@@ -334,9 +336,15 @@ void CouplingLoop::operatorTargets() noexcept {
   t.pose.p = hand_origin_.p + (state_.operator_hand.p - exo_origin_.p);
   t.pose.R = state_.operator_hand.R * exo_origin_.R.transpose() * hand_origin_.R;
   t.twist.noalias() = Je_ * qde_;  // the operator's hand velocity, fed forward (eq. 9's v_d)
-  // faster than a person moves: a sensor fault, not a motion
-  const double elapsed_s =
-      static_cast<double>(std::max(period_ns_, wake_ns_ - state_.last_target_ns)) * 1e-9;
+  // faster than a person moves: a sensor fault, not a motion. The drives sample
+  // their position when the SYNC of the previous cycle reaches them, so two
+  // readings are as far apart as the previous cycle was long, not this one: a
+  // late cycle followed by a prompt one brings a reading of the late interval.
+  // The time allowed is therefore the longer of the time since the last
+  // accepted target and the previous cycle's length, plus a period of margin.
+  const std::int64_t spacing_ns =
+      std::max(wake_ns_ - state_.last_target_ns, prev_interval_ns_) + period_ns_;
+  const double elapsed_s = static_cast<double>(spacing_ns) * 1e-9;
   const double dp = (t.pose.p - state_.hand_target.pose.p).norm();
   const double dr = sim::logSo3(t.pose.R * state_.hand_target.pose.R.transpose()).norm();
   if (!(dp <= cfg_.max_operator_speed_m_s * elapsed_s) ||

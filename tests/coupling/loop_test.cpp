@@ -80,7 +80,7 @@ struct Rig {
   std::vector<CycleFrames> frames;  // per loop cycle
   std::vector<hal::CanFrame> sniffed;
 
-  Rig() {
+  explicit Rig(double max_operator_speed_m_s = 2.0) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -107,6 +107,7 @@ struct Rig {
     q[human.idx_q[*human.findJoint("r_elbow")]] = 1.0;
     CouplingConfig lc;
     lc.clock = clock;
+    lc.max_operator_speed_m_s = max_operator_speed_m_s;
     plan.clock = &t;
     lc.hook = &testHook;
     lc.hook_user = &plan;
@@ -120,8 +121,12 @@ struct Rig {
     sniffed.resize(256);
   }
 
+  std::int64_t late_next_ns = 0;  // the next cycle wakes this much late (off the grid)
+
   // one loop cycle at the next release, then the drives answer
   Status cycle() {
+    t += late_next_ns;
+    late_next_ns = 0;
     const Status s = loop->cycle(t);
     CycleFrames f;
     const std::size_t got = sniffer->receive(sniffed);
@@ -319,6 +324,36 @@ TEST(CouplingLoop, NoFaultKeepsCoupling) {
   const auto& L = rig.loop->controller().ledger;
   EXPECT_GT(L.external.energy_j, 0.1);
   EXPECT_GE(L.external.min_energy_j, -1e-3);
+}
+
+// The drives sample at the previous cycle's SYNC: after a late cycle, a prompt
+// one reads a position that moved over the late interval. That is a person
+// moving, not a sensor fault: the speed bound must not trip (it did, under load).
+TEST(CouplingLoop, ALateCycleThenAPromptOneIsNotAFastTarget) {
+  Rig rig(0.8);  // a bound the operator's 0.3–0.5 m/s stays under, but not over 3.5 ms in 1
+  ASSERT_TRUE(rig.loop);
+  rig.run(400);
+  for (int late = 0; late < 20; ++late) {
+    // a wake-up 4.5 ms late (the VM's spikes), then the next release 0.5 ms after it:
+    // the prompt cycle reads positions sampled 5.5 ms after the previous ones
+    rig.late_next_ns = 4 * kPeriod + kPeriod / 2;
+    rig.run(60);
+  }
+  EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+  EXPECT_EQ(rig.loop->state().refused_targets, 0u);
+  // and a real glitch still trips it at that bound
+  hal::VirtualBusPort* forger = rig.sx->bus().port(2);
+  hal::canopen::ProcessImage img;
+  ASSERT_TRUE(img.declare(hal::canopen::kStatusword, 0));
+  ASSERT_TRUE(img.declare(hal::canopen::kPositionActual, 0));
+  img.setRaw(hal::canopen::kStatusword, 0, 0x0027);
+  img.setRaw(hal::canopen::kPositionActual, 0,
+             static_cast<std::uint32_t>(rig.sx->driver().drive(1).scaling.positionCounts(
+                 rig.sx->driver().joint(1).position_rad + 0.05)));
+  const hal::CanFrame f = hal::canopen::encodePdo(hal::canopen::defaultTpdo1(2), img);
+  ASSERT_EQ(forger->send(std::span<const hal::CanFrame>(&f, 1)), 1u);
+  rig.run(3);
+  EXPECT_EQ(rig.loop->state().fault, LoopFault::kTargetTooFast) << rig.loop->describeSafeState();
 }
 
 TEST(CouplingLoop, ResumeOnlyOnRequestAndAfterTheCause) {

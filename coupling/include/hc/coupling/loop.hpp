@@ -146,9 +146,11 @@ struct CouplingConfig {
   std::string exo_hand_frame = "exo_hand";  ///< the exoskeleton's frame at the operator's hand
   double feedback_gain = 1.0;               ///< share of the hand force fed back, [0, 1]
   /// The fastest hand motion the loop accepts [m/s] and [rad/s]: faster is a
-  /// sensor fault (a glitching encoder, a decoding error), not a person. The hand
-  /// target may move at most v·max(period, time since the last accepted target);
-  /// the controller's own jump bound is set to v·(hard limit) as a backstop.
+  /// sensor fault (a glitching encoder, a decoding error), not a person. Between
+  /// two readings the hand may move v·(the longer of the time since the last
+  /// accepted target and the previous cycle's length, plus one period): the
+  /// drives sample at the previous cycle's SYNC. The controller's own jump
+  /// bound is set to v·(hard limit) as a backstop.
   double max_operator_speed_m_s = 2.0;
   double max_operator_rate_rad_s = 20.0;
   /// The deadline monitor: cycle budget (share of the period), the hard limit
@@ -358,9 +360,11 @@ class CouplingLoop {
   sim::Se3 hand_origin_;  ///< manikin hand at the start (or the last resume)
   // this cycle
   std::int64_t wake_ns_ = 0;
-  bool cycle_fault_ = false;  ///< a fault was seen in this cycle
-  bool anchored_ = false;     ///< the hand mapping has its origins (a first full reading)
-  bool world_ = true;         ///< a manikin is coupled (false: a device loop)
+  bool cycle_fault_ = false;           ///< a fault was seen in this cycle
+  std::int64_t last_wake_ns_ = 0;      ///< the previous cycle's wake
+  std::int64_t prev_interval_ns_ = 0;  ///< the length of the cycle before the previous one
+  bool anchored_ = false;              ///< the hand mapping has its origins (a first full reading)
+  bool world_ = true;                  ///< a manikin is coupled (false: a device loop)
   CouplingState state_;
   std::unique_ptr<PeriodicExecutor<ExecClock>> exec_;
   TripleBuffer<LoopStatus> status_;
