@@ -297,6 +297,9 @@ TEST(CanExo, AnEnableRefusedOnOneBusEnablesNoBus) {
   const long from = rig.next();
   for (int k = 0; k < 100; ++k) {
     EXPECT_FALSE(rig.sim->requestEnable(rig.now()).isOk());
+    // nothing changed on any bus, not even until the next read (the arm is fine)
+    EXPECT_TRUE(rig.sim->exo().driver(kArm).inSafeState()) << k;
+    EXPECT_TRUE(rig.sim->exo().driver(kHand).inSafeState()) << k;
     (void)rig.cycle(kTau);
   }
   EXPECT_FALSE(rig.anyTorqueOrEnable(from, rig.next()));
