@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <numbers>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -325,6 +326,60 @@ TEST(VirtualDrive, SdoExpeditedWriteOfEachType) {
   EXPECT_TRUE(rig.takeId(0x700u + kNode).empty());
   rig.tick(kMs);
   EXPECT_EQ(rig.takeId(0x700u + kNode).size(), 1u);
+}
+
+// 0x6076, 0x608F and 0x6091 say the drive's scaling: from its config (a
+// fractional gear as a ratio), read-only, each optional.
+TEST(VirtualDrive, ScalingObjectsFromItsConfigOrAbsent) {
+  VirtualDriveConfig c = baseConfig();
+  c.scaling.counts_per_rev = 2048.0;
+  c.scaling.gear_ratio = 50.5;
+  c.scaling.rated_torque_mnm = 350.0;
+  Rig rig(c);
+  rig.powerOn();
+  EXPECT_EQ(rig.readValue(canopen::kEncoderResolution, 0), 2u);
+  EXPECT_EQ(rig.readValue(canopen::kEncoderResolution, 1), 2048u);
+  EXPECT_EQ(rig.readValue(canopen::kEncoderResolution, 2), 1u);
+  EXPECT_EQ(rig.readValue(canopen::kGearRatio, 0), 2u);
+  EXPECT_EQ(rig.readValue(canopen::kGearRatio, 1), 101u);
+  EXPECT_EQ(rig.readValue(canopen::kGearRatio, 2), 2u);
+  EXPECT_EQ(rig.readValue(canopen::kRatedTorque), 350u);
+  std::uint32_t v = 0;
+  std::size_t len = 0;
+  EXPECT_EQ(rig.read(canopen::kGearRatio, 3, v, len), VirtualDrive::kAbortNoSub);
+  EXPECT_EQ(rig.write(canopen::kGearRatio, 1, 100, 4), VirtualDrive::kAbortReadOnly);
+  EXPECT_EQ(rig.write(canopen::kEncoderResolution, 1, 4096, 4), VirtualDrive::kAbortReadOnly);
+  // given values are reported as they are
+  c.gear_ratio = {7, 3};
+  Rig given(c);
+  given.powerOn();
+  EXPECT_EQ(given.readValue(canopen::kGearRatio, 1), 7u);
+  EXPECT_EQ(given.readValue(canopen::kGearRatio, 2), 3u);
+  // a drive without them
+  c.encoder_resolution_object = false;
+  c.gear_ratio_object = false;
+  c.rated_torque_object = false;
+  Rig none(c);
+  none.powerOn();
+  EXPECT_EQ(none.read(canopen::kEncoderResolution, 1, v, len), VirtualDrive::kAbortNoObject);
+  EXPECT_EQ(none.read(canopen::kGearRatio, 1, v, len), VirtualDrive::kAbortNoObject);
+  EXPECT_EQ(none.read(canopen::kRatedTorque, 0, v, len), VirtualDrive::kAbortNoObject);
+}
+
+// Direction and zero offset: the physics is the joint's angle, the drive counts it
+// the other way round from its own zero.
+TEST(VirtualDrive, ReportsCountsByItsDirectionAndZeroOffset) {
+  VirtualDriveConfig c = baseConfig();
+  c.scaling.direction = -1;
+  c.scaling.zero_offset_rad = 0.5;
+  c.physics.initial_position_rad = 0.7;
+  Rig rig(c);
+  rig.powerOn();
+  const double counts = -(0.7 - 0.5) / (2.0 * std::numbers::pi) * 4096.0 * 100.0;
+  EXPECT_EQ(static_cast<std::int32_t>(rig.readValue(canopen::kPositionActual)),
+            static_cast<std::int32_t>(std::lround(counts)));
+  c.scaling.direction = 0;
+  EXPECT_NE(validateDriveConfig(c), nullptr);
 }
 
 TEST(VirtualDrive, SegmentedUploadOfDeviceName) {
