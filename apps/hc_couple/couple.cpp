@@ -213,7 +213,9 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   res.exo_safe_reason = res.exo_safe ? drv.describeSafeState() : "";
   res.loop_safe = ran->fault_at_end != coupling::LoopFault::kNone;  // before the shutdown
   res.loop_safe_reason = ran->fault_description;
-  for (const coupling::CycleRecord& c : cl.faultLog()) res.fault_log.push_back(c);
+  if (res.loop_safe) {  // a fault, not the shutdown's safe state
+    for (const coupling::CycleRecord& c : cl.faultLog()) res.fault_log.push_back(c);
+  }
   for (std::size_t i = 0; i < kJoints; ++i) res.missed_pdos += drv.joint(i).missed_pdos;
   res.monitor_safe_requests = cl.state().monitor_requests;
   res.refused_targets = cl.state().refused_targets;

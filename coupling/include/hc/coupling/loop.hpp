@@ -277,7 +277,10 @@ class CouplingLoop {
   /// Time of the device's poll() after each cycle in run() (the simulated drives) [ns].
   const LatencyHistogram& pollHistogram() const noexcept { return *poll_hist_; }
   /// The latest status snapshot (one reader thread at a time). Non-RT side.
-  LoopStatus readStatus() noexcept { return status_.read(); }
+  LoopStatus readStatus() noexcept {
+    (void)status_.update();  // false: nothing new since the last read, the last one stands
+    return status_.read();
+  }
   /// The cycles before and including the first fault, oldest first (empty
   /// without a fault).
   std::span<const CycleRecord> faultLog() const noexcept {
