@@ -19,6 +19,13 @@ target_link_libraries(hc_app_yaml PUBLIC hc_app_common ${HC_YAML_CPP_TARGET} PRI
 # hc_app_device: the device file (YAML -> hal::DeviceConfig, apps/DEVICES.md).
 add_library(hc_app_device STATIC src/device_file.cpp)
 target_link_libraries(hc_app_device PUBLIC hc_app_yaml hc::hal PRIVATE hc_warnings)
+# hc_app_scene: what scenes and coupling scenes share (manikin, controller, control
+# points; hc/app/scene_schema.hpp) and the coupling scene (hc/app/couple_scene.hpp).
+if(TARGET hc::control)
+  add_library(hc_app_scene STATIC src/scene_schema.cpp src/couple_scene.cpp)
+  target_link_libraries(hc_app_scene PUBLIC hc_app_yaml hc::control hc::sim PRIVATE hc_warnings)
+endif()
+
 # the shipped device files (apps/devices/), next to the scenes
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/../devices/
         DESTINATION ${CMAKE_INSTALL_DATADIR}/haptic_coupling/devices FILES_MATCHING PATTERN "*.yaml")

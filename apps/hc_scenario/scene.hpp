@@ -12,6 +12,7 @@
 #include <string_view>
 #include <vector>
 
+#include "hc/app/scene_schema.hpp"
 #include "hc/control/controller.hpp"
 #include "hc/control/infeasibility.hpp"
 #include "hc/control/trajectory.hpp"
@@ -21,23 +22,20 @@
 namespace hc::scenario {
 
 // What a scene may ask for (SCENES.md), checked when it loads, so that a run does
-// the work it claims or does not start.
+// the work it claims or does not start. The limits it shares with the coupling
+// scenes are app::scene's (hc/app/scene_schema.hpp).
 inline constexpr double kMaxSceneDurationS = 3600.0;   ///< `duration` and --duration [s]
-inline constexpr double kMinStepS = 1e-5;              ///< `controller.dt` >= 10 µs
-inline constexpr double kMaxStepS = 0.1;               ///< `controller.dt` <= 0.1 s
 inline constexpr std::int64_t kMaxSteps = 10'000'000;  ///< duration / dt, at most
-inline constexpr double kMaxGain =
-    1e9;  ///< |stiffness| [N/m, N·m/rad], |damping| [N·s/m, N·m·s/rad]
-inline constexpr double kMinJointDamping = 1e-6;  ///< `dynamics` values [N·m·s/rad, N·s/m]
-inline constexpr double kMaxJointDamping = 1e9;
-inline constexpr double kMaxPositionM = 1e3;         ///< |positions|, |amplitudes|, |offsets| [m]
-inline constexpr std::int64_t kMaxLcpCap = 100'000;  ///< lcp.max_iterations, lcp.max_pivots
-inline constexpr int kMaxSceneDepth = 32;            ///< nested maps and lists
-inline constexpr std::size_t kMaxNameLength = 64;    ///< control point and wrench port names
-
-/// Whether `name` may name a control point or a wrench port: 1 to kMaxNameLength
-/// letters, digits, '_', '-' or '.' (names end up in plots and reports).
-bool isSafeName(std::string_view name) noexcept;
+inline constexpr int kMaxSceneDepth = 32;              ///< nested maps and lists
+using app::scene::isSafeName;
+using app::scene::kMaxGain;
+using app::scene::kMaxJointDamping;
+using app::scene::kMaxLcpCap;
+using app::scene::kMaxNameLength;
+using app::scene::kMaxPositionM;
+using app::scene::kMaxStepS;
+using app::scene::kMinJointDamping;
+using app::scene::kMinStepS;
 
 /// The steps of a run: duration_s / dt_s rounded, refused (kInvalidArgument, the
 /// message naming `duration_what` and `dt_what`) unless both are finite and > 0 and

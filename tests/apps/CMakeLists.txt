@@ -70,3 +70,10 @@ if(TARGET hc_app_device)
   target_compile_definitions(hc_device_file_tests PRIVATE
     HC_DEVICES_DIR="${PROJECT_SOURCE_DIR}/apps/devices")
 endif()
+
+# The coupling scene (apps/hc_couple/SCENE.md): the shipped one is hc-couple's set-up.
+if(TARGET hc_app_scene)
+  hc_add_test(hc_couple_scene_tests SOURCES couple_scene_test.cpp DEPS hc_app_scene)
+  target_compile_definitions(hc_couple_scene_tests PRIVATE
+    HC_COUPLE_SCENES_DIR="${PROJECT_SOURCE_DIR}/apps/hc_couple/scenes")
+endif()

@@ -221,6 +221,9 @@ std::vector<At> items(const Reader& r, const At& at) {
 }
 
 MapView::MapView(const Reader& r, At at, std::initializer_list<const char*> allowed)
+    : MapView(r, std::move(at), std::vector<const char*>(allowed)) {}
+
+MapView::MapView(const Reader& r, At at, const std::vector<const char*>& allowed)
     : r_(r), at_(std::move(at)) {
   entries_ = entries(r_, at_);
   for (const auto& [key, value] : entries_) {

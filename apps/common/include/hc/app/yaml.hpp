@@ -95,6 +95,7 @@ std::vector<At> items(const Reader& r, const At& at);
 class MapView {
  public:
   MapView(const Reader& r, At at, std::initializer_list<const char*> allowed);
+  MapView(const Reader& r, At at, const std::vector<const char*>& allowed);
 
   const At& self() const noexcept { return at_; }
   bool has(const char* key) const { return find(key) != nullptr; }

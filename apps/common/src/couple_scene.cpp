@@ -1,0 +1,145 @@
+#include "hc/app/couple_scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <utility>
+
+#include "hc/app/yaml.hpp"
+#include "hc/control/joint_values.hpp"
+
+namespace hc::app {
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace y = yaml;
+using y::At;
+using y::MapView;
+using y::Reader;
+
+const y::DocumentKind kCoupleDocument{"coupling scene", 6};
+
+CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_dir,
+                        const char* base_what) {
+  if (!root.node.IsDefined() || root.node.IsNull()) {
+    r.fail(root, "the coupling scene is empty (it needs at least model, control_points and hand)");
+  }
+  const MapView m(r, root,
+                  {"name", "description", "model", "dynamics", "controller", "control_points",
+                   "hand", "initial", "coupling"});
+  CoupleScene s;
+  s.source = r.source();
+  if (auto a = m.get("name")) {
+    s.name = scene::safeName(r, *a);
+  } else {
+    s.name = r.source() == "<string>" ? "couple" : fs::path(r.source()).stem().string();
+  }
+  if (auto a = m.get("description")) s.description = y::text(r, *a);
+  s.model = scene::model(r, m.require("model"), base_dir, base_what);
+  if (auto a = m.get("dynamics")) s.dynamics = scene::dynamics(r, *a);
+  if (auto a = m.get("controller")) {
+    scene::ControllerKeys keys;
+    keys.dt = false;
+    keys.max_target_jumps = false;
+    keys.refused_why =
+        "the coupling loop steps the controller once per period of the device (its rate_hz) "
+        "and bounds the hand's target by coupling.max_operator_speed_m_s / "
+        "max_operator_rate_rad_s";
+    scene::controller(r, *a, s.controller, keys);
+  }
+  scene::controlPoints(r, m.require("control_points"), s.controller, {},
+                       [&](const MapView&, const control::ControlPointConfig&, const At& k_at) {
+                         s.stiffness_lines.push_back(k_at.line);
+                       });
+  const At hand_at = m.require("hand");
+  s.hand_point = y::nonEmptyText(r, hand_at);
+  std::vector<std::string> names;
+  for (const control::ControlPointConfig& cp : s.controller.points) names.push_back(cp.name);
+  if (std::find(names.begin(), names.end(), s.hand_point) == names.end()) {
+    r.fail(hand_at, "'" + y::printable(s.hand_point) +
+                        "' is not a control point of this scene (control points: " +
+                        y::joinNames(names) + ")");
+  }
+  if (auto a = m.get("initial")) s.initial_q = scene::jointValues(r, *a);
+  if (auto a = m.get("coupling")) {
+    const MapView c(r, *a, {"feedback_gain", "max_operator_speed_m_s", "max_operator_rate_rad_s"});
+    if (auto b = c.get("feedback_gain")) s.feedback_gain = y::numberIn(r, *b, y::closed(0.0, 1.0));
+    if (auto b = c.get("max_operator_speed_m_s")) {
+      s.max_operator_speed_m_s =
+          y::numberIn(r, *b, y::closed(kMinOperatorSpeedMS, kMaxOperatorSpeedMS));
+    }
+    if (auto b = c.get("max_operator_rate_rad_s")) {
+      s.max_operator_rate_rad_s =
+          y::numberIn(r, *b, y::closed(kMinOperatorRateRadS, kMaxOperatorRateRadS));
+    }
+  }
+  return s;
+}
+
+Expected<CoupleScene> parse(std::string_view text, const std::string& source,
+                            const fs::path& base_dir, const char* base_what, bool from_file) {
+  CoupleScene s;
+  auto schema = [&](const Reader& r, const At& root) {
+    s = coupleScene(r, root, base_dir, base_what);
+  };
+  Expected<void> ok = from_file ? y::parseFile(source, kCoupleDocument, schema)
+                                : y::parseDocument(text, source, kCoupleDocument, schema);
+  if (!ok) return fail(ok.error());
+  return s;
+}
+
+}  // namespace
+
+Expected<CoupleScene> loadCoupleSceneFile(const std::string& path) {
+  try {
+    return parse({}, path, fs::path(path).parent_path(), "the scene's directory", true);
+  } catch (const std::exception& e) {
+    return fail(StatusCode::kInternal, path + ": " + e.what());
+  }
+}
+
+Expected<CoupleScene> loadCoupleSceneString(std::string_view yaml, const std::string& source) {
+  try {
+    return parse(yaml, source, fs::path(), "the current directory", false);
+  } catch (const std::exception& e) {
+    return fail(StatusCode::kInternal, source + ": " + e.what());
+  }
+}
+
+Expected<void> checkCoupleSceneRate(const CoupleScene& s, double rate_hz) {
+  if (!std::isfinite(rate_hz) || !(rate_hz > 0.0)) {
+    return fail(StatusCode::kInvalidArgument,
+                s.source + ": the loop's rate must be finite and > 0, got " + y::num(rate_hz));
+  }
+  const double period_s = 1.0 / rate_hz;
+  for (std::size_t i = 0; i < s.controller.points.size(); ++i) {
+    const control::ControlPointConfig& cp = s.controller.points[i];
+    const double rate = scene::springRate(cp);
+    if (rate * period_s <= 1.0) continue;
+    const int line = i < s.stiffness_lines.size() ? s.stiffness_lines[i] : 0;
+    return fail(StatusCode::kInvalidArgument,
+                s.source + (line > 0 ? ":" + std::to_string(line) : std::string()) +
+                    ": control_points[" + std::to_string(i) + "].stiffness: with this damping " +
+                    "the spring's time constant (the least B_c/K) is " + y::num(1.0 / rate) +
+                    " s, shorter than one period of the loop (" + y::num(period_s) + " s at " +
+                    y::num(rate_hz) +
+                    " Hz): the manikin would diverge; lower the stiffness, raise the damping or "
+                    "run the device faster");
+  }
+  return {};
+}
+
+Expected<sim::ConfigVector> coupleStartConfiguration(const CoupleScene& s,
+                                                     const sim::Model& model) {
+  try {
+    return control::applyJointValues(model, s.initial_q, model.neutral(), s.source + ": initial");
+  } catch (const std::exception& e) {
+    return fail(StatusCode::kInternal, s.source + ": " + e.what());
+  }
+}
+
+}  // namespace hc::app

@@ -1,0 +1,225 @@
+// Tests of the coupling scene (apps/common/include/hc/app/couple_scene.hpp,
+// apps/hc_couple/SCENE.md): the shipped scenes/couple.yaml is hc-couple's
+// hard-wired set-up and fits the humanoid; every key lands in its field; bad
+// files name the file, the line and the field; the springs are checked against
+// the loop's period; the start posture goes through control::applyJointValues.
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "hc/app/couple_scene.hpp"
+#include "hc/control/controller.hpp"
+#include "hc/sim/dynamics.hpp"
+#include "hc/sim/models.hpp"
+#include "hc/sim/urdf.hpp"
+
+namespace hc::app {
+namespace {
+
+const std::string kScenesDir = HC_COUPLE_SCENES_DIR;
+
+bool contains(const std::string& s, const std::string& part) {
+  return s.find(part) != std::string::npos;
+}
+
+std::string errorOf(const std::string& yaml) {
+  Expected<CoupleScene> s = loadCoupleSceneString(yaml, "c.yaml");
+  EXPECT_FALSE(s) << "loaded, expected an error:\n" << yaml;
+  if (s) return {};
+  EXPECT_EQ(s.error().code, StatusCode::kInvalidArgument) << s.error().message;
+  return s.error().message;
+}
+
+void expectError(const std::string& yaml, int line, const std::string& field,
+                 const std::string& what) {
+  const std::string msg = errorOf(yaml);
+  const std::string where = "c.yaml:" + std::to_string(line) + ": ";
+  EXPECT_TRUE(contains(msg, where)) << "want '" << where << "' in: " << msg;
+  EXPECT_TRUE(contains(msg, field)) << "want '" << field << "' in: " << msg;
+  EXPECT_TRUE(contains(msg, what)) << "want '" << what << "' in: " << msg;
+}
+
+// A valid minimal coupling scene: 8 lines.
+const std::string kMinimal =
+    "model:\n"                                     // 1
+    "  file: humanoid.urdf\n"                      // 2
+    "control_points:\n"                            // 3
+    "  - name: r_hand\n"                           // 4
+    "    frame: r_hand\n"                          // 5
+    "    stiffness: {linear: 600, angular: 10}\n"  // 6
+    "    damping: {linear: 30, angular: 1}\n"      // 7
+    "hand: r_hand\n";                              // 8
+
+TEST(CoupleScene, TheShippedSceneIsHcCouplesSetUp) {
+  Expected<CoupleScene> s = loadCoupleSceneFile(kScenesDir + "/couple.yaml");
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->name, "couple");
+  Expected<std::string> humanoid = sim::modelPath(sim::kHumanoidUrdf);
+  ASSERT_TRUE(humanoid) << humanoid.error().message;
+  EXPECT_EQ(s->model.file, *humanoid);
+  EXPECT_EQ(s->model.scale, 1.0);
+  EXPECT_TRUE(s->model.free_floating);
+  EXPECT_FALSE(s->dynamics.gravity);
+  // apps/hc_couple/couple.cpp: the hand, pelvis and feet, the left hand
+  std::vector<control::ControlPointConfig> want = {
+      control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1)};
+  for (const char* f : {"pelvis", "l_foot", "r_foot"}) {
+    want.push_back(control::ControlPointConfig::diagonal(f, f, 3000, 300, 300, 30));
+  }
+  want.push_back(control::ControlPointConfig::diagonal("l_hand", "l_hand", 100, 10, 5, 0.5));
+  ASSERT_EQ(s->controller.points.size(), want.size());
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    const control::ControlPointConfig& p = s->controller.points[i];
+    EXPECT_EQ(p.name, want[i].name);
+    EXPECT_EQ(p.frame, want[i].frame);
+    EXPECT_EQ(p.stiffness, want[i].stiffness) << p.name;
+    EXPECT_EQ(p.damping, want[i].damping) << p.name;
+  }
+  EXPECT_EQ(s->hand_point, "r_hand");
+  EXPECT_EQ(s->feedback_gain, 1.0);
+  EXPECT_EQ(s->max_operator_speed_m_s, 2.0);
+  EXPECT_EQ(s->max_operator_rate_rad_s, 20.0);
+  const control::ControllerConfig defaults;
+  EXPECT_EQ(s->controller.integrator, defaults.integrator);
+  EXPECT_TRUE(s->controller.joint_limits);
+
+  // it fits the humanoid, at the loop's rates
+  Expected<sim::Model> m = sim::loadHumanoid(s->model.scale);
+  ASSERT_TRUE(m) << m.error().message;
+  EXPECT_TRUE(sim::DynamicsModel::create(*m, s->dynamics));
+  Expected<control::ControllerModel> cm = control::ControllerModel::create(*m, s->controller);
+  EXPECT_TRUE(cm) << cm.error().message;
+  for (double rate : {100.0, 900.0, 1000.0, 4000.0}) {
+    EXPECT_TRUE(checkCoupleSceneRate(*s, rate)) << rate;
+  }
+  // the elbow bent as the operator's, the rest neutral
+  Expected<sim::ConfigVector> q = coupleStartConfiguration(*s, *m);
+  ASSERT_TRUE(q) << q.error().message;
+  sim::ConfigVector expected = m->neutral();
+  expected[m->idx_q[*m->findJoint("r_elbow")]] = 1.0;
+  EXPECT_EQ(*q, expected);
+}
+
+TEST(CoupleScene, EveryKeyLandsInItsField) {
+  Expected<CoupleScene> s = loadCoupleSceneString(
+      "name: giant-pull\n"
+      "description: a test\n"
+      "model: {file: humanoid.urdf, scale: 1.3, free_floating: false}\n"
+      "dynamics: {gravity: true, revolute: 3}\n"
+      "controller: {integrator: rkmk2, joint_limits: false, limit_margin: 0.01,\n"
+      "             lcp: {max_iterations: 20}}\n"
+      "control_points:\n"
+      "  - {name: a, frame: l_hand, stiffness: {linear: 100, angular: 5},\n"
+      "     damping: {linear: 10, angular: 0.5}}\n"
+      "  - {name: b, frame: r_hand, stiffness: {diagonal: [1, 2, 3, 4, 5, 6]},\n"
+      "     damping: {diagonal: [1, 1, 1, 1, 1, 1]}}\n"
+      "hand: b\n"
+      "initial: {r_elbow: 0.5, l_elbow: [0.25]}\n"
+      "coupling: {feedback_gain: 0.25, max_operator_speed_m_s: 1.5,\n"
+      "           max_operator_rate_rad_s: 10}\n",
+      "c.yaml");
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->source, "c.yaml");
+  EXPECT_EQ(s->name, "giant-pull");
+  EXPECT_EQ(s->description, "a test");
+  EXPECT_EQ(s->model.scale, 1.3);
+  EXPECT_FALSE(s->model.free_floating);
+  EXPECT_TRUE(s->dynamics.gravity);
+  EXPECT_EQ(s->dynamics.revolute_n_m_s_per_rad, 3.0);
+  EXPECT_EQ(s->controller.integrator, sim::IntegratorKind::kRkmk2);
+  EXPECT_FALSE(s->controller.joint_limits);
+  EXPECT_EQ(s->controller.limit_margin, 0.01);
+  EXPECT_EQ(s->controller.lcp.max_iterations, 20);
+  ASSERT_EQ(s->controller.points.size(), 2u);
+  EXPECT_EQ(s->controller.points[1].stiffness(2, 2), 3.0);
+  EXPECT_EQ(s->hand_point, "b");
+  ASSERT_EQ(s->initial_q.size(), 2u);
+  EXPECT_EQ(s->initial_q[1].joint, "l_elbow");
+  EXPECT_EQ(s->initial_q[1].q, std::vector<double>{0.25});
+  EXPECT_EQ(s->feedback_gain, 0.25);
+  EXPECT_EQ(s->max_operator_speed_m_s, 1.5);
+  EXPECT_EQ(s->max_operator_rate_rad_s, 10.0);
+  ASSERT_EQ(s->stiffness_lines.size(), 2u);
+  EXPECT_EQ(s->stiffness_lines[0], 8);
+  EXPECT_EQ(s->stiffness_lines[1], 10);
+  // defaults
+  Expected<CoupleScene> d = loadCoupleSceneString(kMinimal, "c.yaml");
+  ASSERT_TRUE(d) << d.error().message;
+  EXPECT_EQ(d->name, "c");
+  EXPECT_EQ(d->feedback_gain, 1.0);
+  EXPECT_EQ(d->max_operator_speed_m_s, 2.0);
+  EXPECT_EQ(d->max_operator_rate_rad_s, 20.0);
+  EXPECT_TRUE(d->initial_q.empty());
+}
+
+TEST(CoupleSceneErrors, NameTheLineAndTheField) {
+  expectError(kMinimal + "controller: {dt: 0.002}\n", 9, "controller.dt",
+              "the coupling loop steps the controller once per period of the device");
+  expectError(kMinimal + "controller: {max_target_jump_m: 0.1}\n", 9,
+              "controller.max_target_jump_m", "max_operator_speed_m_s");
+  std::string yaml = kMinimal;
+  yaml.replace(yaml.find("hand: r_hand"), 12, "hand: l_hand");
+  expectError(yaml, 8, "hand",
+              "'l_hand' is not a control point of this scene (control points: "
+              "r_hand)");
+  yaml = kMinimal;
+  yaml.erase(yaml.find("hand: r_hand"));
+  expectError(yaml, 1, "hand", "required but missing");
+  expectError(kMinimal + "coupling: {feedback_gain: 1.5}\n", 9, "coupling.feedback_gain",
+              "must be in [0, 1], got 1.5");
+  expectError(kMinimal + "coupling: {max_operator_speed_m_s: 0}\n", 9,
+              "coupling.max_operator_speed_m_s", "must be in [0.001, 100]");
+  expectError(kMinimal + "coupling: {max_operator_rate_rad_s: 2000}\n", 9,
+              "coupling.max_operator_rate_rad_s", "must be in [0.001, 1000]");
+  expectError(kMinimal + "coupling: {gain: 1}\n", 9, "coupling.gain", "unknown key 'gain'");
+  expectError(kMinimal + "duration: 5\n", 9, "duration", "unknown key 'duration'");
+  yaml = kMinimal;
+  yaml.replace(yaml.find("    damping"), 0, "    target: {hold: true}\n");
+  expectError(yaml, 7, "control_points[0].target", "unknown key 'target'");
+  yaml = kMinimal;
+  yaml.replace(yaml.find("linear: 600"), 11, "linear: -600");
+  expectError(yaml, 6, "control_points[0].stiffness.linear", "must be in (0, 1e+09]");
+  expectError(kMinimal + "initial: {r_elbow: fast}\n", 9, "initial.r_elbow", "expected a number");
+  expectError("model:\n  file: no-such-manikin.urdf\n", 2, "model.file",
+              "'no-such-manikin.urdf' not found");
+  std::string msg = errorOf("");
+  EXPECT_TRUE(contains(msg, "c.yaml: the coupling scene is empty")) << msg;
+  msg = errorOf(kMinimal + "---\n");
+  EXPECT_TRUE(contains(msg, "c.yaml:9: a second YAML document: a coupling scene file holds one"))
+      << msg;
+  Expected<CoupleScene> f = loadCoupleSceneFile("/no/such/couple.yaml");
+  ASSERT_FALSE(f);
+  EXPECT_TRUE(contains(f.error().message, "coupling scene file: cannot read")) << f.error().message;
+}
+
+TEST(CoupleSceneErrors, SpringsFasterThanTheLoopAreNamed) {
+  // λ = K / B = 600 / 0.3 = 2000 /s: fine at 4 kHz, diverging at 1 kHz
+  std::string yaml = kMinimal;
+  yaml.replace(yaml.find("damping: {linear: 30"), 20, "damping: {linear: 0.3");
+  Expected<CoupleScene> s = loadCoupleSceneString(yaml, "c.yaml");
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_TRUE(checkCoupleSceneRate(*s, 4000.0));
+  auto bad = checkCoupleSceneRate(*s, 1000.0);
+  ASSERT_FALSE(bad);
+  EXPECT_TRUE(contains(bad.error().message, "c.yaml:6: control_points[0].stiffness: "))
+      << bad.error().message;
+  EXPECT_TRUE(contains(bad.error().message, "shorter than one period of the loop (0.001 s"))
+      << bad.error().message;
+  EXPECT_FALSE(checkCoupleSceneRate(*s, 0.0));
+}
+
+TEST(CoupleSceneErrors, StartPostureNamesTheJoint) {
+  Expected<CoupleScene> s = loadCoupleSceneString(kMinimal + "initial: {r_elbw: 1.0}\n", "c.yaml");
+  ASSERT_TRUE(s) << s.error().message;
+  Expected<sim::Model> m = sim::loadHumanoid();
+  ASSERT_TRUE(m) << m.error().message;
+  Expected<sim::ConfigVector> q = coupleStartConfiguration(*s, *m);
+  ASSERT_FALSE(q);
+  EXPECT_TRUE(contains(q.error().message, "c.yaml: initial.r_elbw: no joint 'r_elbw'"))
+      << q.error().message;
+}
+
+}  // namespace
+}  // namespace hc::app
