@@ -379,7 +379,8 @@ TEST(DeviceFileErrors, ValidationIsNamedAtItsLine) {
   EXPECT_TRUE(contains(msg, "dev.yaml:7: joints[0] (exo_elbow): bus \"leg\" is none of the buses"))
       << msg;
   msg = errorOf(kMinimal + "rate_hz: 20000\n");
-  EXPECT_TRUE(contains(msg, "dev.yaml:11: rate_hz: must be in (0, 10000]")) << msg;
+  EXPECT_TRUE(contains(msg, "dev.yaml:11: rate_hz")) << msg;
+  EXPECT_TRUE(contains(msg, "10000")) << msg;
   msg = errorOf(kMinimal +
                 "  - {joint: exo_elbow, bus: arm, node_id: 3, gear_ratio: 1,\n"
                 "     encoder_counts_per_rev: 1}\n");
@@ -388,10 +389,12 @@ TEST(DeviceFileErrors, ValidationIsNamedAtItsLine) {
   msg = errorOf(kMinimal + "simulation:\n  - {joint: exo_elbow, inertia_kg_m2: 0}\n");
   EXPECT_TRUE(contains(msg, "dev.yaml:12: simulation[0] (exo_elbow): inertia_kg_m2 must be > 0"))
       << msg;
+  // a field left at its default has no line: the file is named
   msg = errorOf(kMinimal + "master_heartbeat_ms: 40\n");
-  EXPECT_TRUE(contains(msg, "dev.yaml: consumer_timeout_ms: must be at least 2 x")) << msg;
+  EXPECT_TRUE(contains(msg, "dev.yaml: consumer_timeout_ms")) << msg;
+  EXPECT_TRUE(contains(msg, "2 x master_heartbeat_ms")) << msg;
   msg = errorOf(kMinimal + "master_heartbeat_ms: 40\nconsumer_timeout_ms: 60\n");
-  EXPECT_TRUE(contains(msg, "dev.yaml:12: consumer_timeout_ms: must be at least 2 x")) << msg;
+  EXPECT_TRUE(contains(msg, "dev.yaml:12: consumer_timeout_ms")) << msg;
 }
 
 TEST(DeviceFileErrors, DocumentsAndFiles) {

@@ -1,11 +1,13 @@
 #include "hc/app/device_file.hpp"
 
+#include <cctype>
 #include <cstddef>
 #include <cstdint>
 #include <exception>
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <system_error>
 #include <utility>
 #include <vector>
@@ -47,17 +49,33 @@ int lineFor(const Lines& lines, const std::string& path) {
   return 0;
 }
 
-/// The line of the field a validateDeviceConfig message names: it reads
-/// "<list>[i] (<name>): <field> must ..." or "<field>: must ...".
-int lineOfMessage(const Lines& lines, const std::string& message) {
-  const std::size_t colon = message.find(": ");
-  if (colon == std::string::npos) return 0;
-  std::string head = message.substr(0, colon);
-  if (const std::size_t paren = head.find(" ("); paren != std::string::npos) head.resize(paren);
-  const std::string rest = message.substr(colon + 2);
-  const std::string word = rest.substr(0, rest.find(' '));
-  if (const int l = lineFor(lines, y::childPath(head, word)); l > 0) return l;
-  return lineFor(lines, head);
+/// The line of the field a validateDeviceConfig message names: it begins
+/// "<list>[i] (<name>): <field> ..." or "<field> ..." / "<field>: ...".
+int lineOfMessage(const Lines& lines, std::string_view message) {
+  const auto ident = [&](std::size_t from) {
+    std::size_t to = from;
+    while (to < message.size() &&
+           (std::isalnum(static_cast<unsigned char>(message[to])) != 0 || message[to] == '_')) {
+      ++to;
+    }
+    return to;
+  };
+  std::size_t end = ident(0);
+  const std::string first(message.substr(0, end));
+  if (end >= message.size() || message[end] != '[') return lineFor(lines, first);
+  const std::size_t close = message.find(']', end);
+  if (close == std::string_view::npos) return lineFor(lines, first);
+  const std::string base(message.substr(0, close + 1));
+  std::size_t at = close + 1;
+  if (message.substr(at, 2) == " (") {
+    const std::size_t paren = message.find("): ", at);
+    if (paren == std::string_view::npos) return lineFor(lines, base);
+    at = paren + 1;
+  }
+  if (message.substr(at, 2) == ": ") at += 2;
+  const std::string field(message.substr(at, ident(at) - at));
+  if (const int l = lineFor(lines, y::childPath(base, field)); !field.empty() && l > 0) return l;
+  return lineFor(lines, base);
 }
 
 std::uint32_t u32(const Reader& r, const At& at) {
