@@ -7,3 +7,5 @@ hc_add_test(hc_hal_device_tests
                     ${CMAKE_CURRENT_SOURCE_DIR}/drive_scaling_test.cpp
                     ${CMAKE_CURRENT_SOURCE_DIR}/can_exo_test.cpp
             DEPS hc::hal)
+# hal::SimulatedExo: the scripted operator, the clocks, the unbooted start, refusals
+target_sources(hc_hal_device_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/simulated_exo_test.cpp)
