@@ -80,6 +80,11 @@ std::string usageText() {
          "1000000);\n"
          "                             the run is refused above 70 % worst-case load (hc-busload)\n"
          "  --no-bus-check             run: no load budget (a bus without a bit rate: vcan)\n"
+         "  --gear-ratio G             run: every joint's gear [motor rev / joint rev], checked\n"
+         "                             against each drive's 0x6091 (default: the drive's; a\n"
+         "                             drive without 0x6091 then needs this option)\n"
+         "  --encoder-counts N         run: encoder increments per motor revolution, checked\n"
+         "                             against 0x608F (default: the drive's)\n"
          "  --heartbeat-ms M           run: the drives' heartbeat period (default 50)\n"
          "  --heartbeat-timeout-ms M   run: a drive silent this long is lost (default 200)\n"
          "  --master-heartbeat-ms M    run: hc-exo's own heartbeat period as NMT master (default\n"
@@ -195,6 +200,10 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
       ok = number(1.0, 10000.0, o.sdo_timeout_ms);
     } else if (a.name == "--bitrate") {
       ok = number(10000.0, 1e6, o.bitrate);
+    } else if (a.name == "--gear-ratio") {
+      ok = number(1e-3, 1e6, o.gear_ratio);
+    } else if (a.name == "--encoder-counts") {
+      ok = number(1.0, 4294967295.0, o.encoder_counts);
     } else if (a.name == "--max-feedback-age-periods") {
       auto v = app::parseInteger(a.name, *text, 1, 100000);
       if (!v) return fail(v.error());

@@ -47,8 +47,13 @@ struct Options {
   double sdo_timeout_ms = 200.0;  ///< --sdo-timeout-ms, per SDO response [ms]
   bool force = false;             ///< --force: allow --torque-nm above kTorqueCapNm
   double bitrate = 1e6;           ///< run: --bitrate, the bus's nominal rate for the budget [bit/s]
-  bool bus_check = true;          ///< run: --no-bus-check turns the budget off (vcan)
-  bool json = false;              ///< --json report
+  /// run: --gear-ratio, every joint's [motor rev / joint rev], checked against each
+  /// drive's 0x6091; 0: the drive's 0x6091 (the boot fails on a drive without it)
+  double gear_ratio = 0.0;
+  /// run: --encoder-counts, [increments / motor rev] checked against 0x608F; 0: the drive's
+  double encoder_counts = 0.0;
+  bool bus_check = true;  ///< run: --no-bus-check turns the budget off (vcan)
+  bool json = false;      ///< --json report
 };
 
 std::string usageText();

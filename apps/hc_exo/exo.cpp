@@ -144,6 +144,7 @@ void fillDrives(RunReport& r, const hal::ExoDriver& drv, const std::vector<RunDr
     d.emcys = j.emcys;
     d.last_emcy_code = j.last_emcy_code;
     d.identity = drv.identity(i);
+    d.scaling = drv.describeScaling(i);
     const bool global = drv.safeReason() == hal::SafeReason::kNonFiniteCommand ||
                         drv.safeReason() == hal::SafeReason::kBusOff ||
                         drv.safeReason() == hal::SafeReason::kRequested;
@@ -178,6 +179,12 @@ RunReport run(const Options& o, hal::CanTransport& bus, const std::atomic<bool>&
     // the driver's limits as a second fence around the profile
     d.torque_limit_nm = std::max(o.torque_nm, 0.01);
     d.torque_rate_nm_s = 20.0;
+    // the scaling: the given values checked against the drive, else the drive's
+    d.gear_source = o.gear_ratio > 0.0 ? hal::DriveValue::kConfigured : hal::DriveValue::kFromDrive;
+    if (o.gear_ratio > 0.0) d.scaling.gear_ratio = o.gear_ratio;
+    d.encoder_source =
+        o.encoder_counts > 0.0 ? hal::DriveValue::kConfigured : hal::DriveValue::kFromDrive;
+    if (o.encoder_counts > 0.0) d.scaling.counts_per_rev = o.encoder_counts;
     c.drives.push_back(d);
     RunDrive rd;
     rd.node_id = ids[i];

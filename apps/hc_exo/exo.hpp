@@ -68,6 +68,7 @@ struct RunDrive {
   std::uint64_t emcys = 0;
   std::uint16_t last_emcy_code = 0;
   hal::DriveIdentity identity;
+  std::string scaling;  ///< ExoDriver::describeScaling: the values in use and where from
 };
 
 struct RunReport {

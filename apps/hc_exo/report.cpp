@@ -111,6 +111,7 @@ std::string reportText(const RunReport& r) {
                   d.position_max_rad, d.velocity_min_rad_s, d.velocity_max_rad_s, d.torque_max_nm,
                   d.tpdos, d.missed_pdos, d.emcys, d.feedback_age_max_ms);
     s += line;
+    if (!d.scaling.empty()) s += "      scaling: " + d.scaling + "\n";
     for (const std::string& f : d.faults) s += "      fault: " + f + "\n";
   }
   return s;
@@ -159,7 +160,8 @@ std::string reportJson(const RunReport& r) {
                         {"tpdos", d.tpdos},
                         {"missed_pdos", d.missed_pdos},
                         {"feedback_age_max_ms", d.feedback_age_max_ms},
-                        {"torque_max_nm", d.torque_max_nm}};
+                        {"torque_max_nm", d.torque_max_nm},
+                        {"scaling", d.scaling}};
     if (d.seen) {
       e["position_rad"] = {{"min", d.position_min_rad}, {"max", d.position_max_rad}};
       e["velocity_rad_s"] = {{"min", d.velocity_min_rad_s}, {"max", d.velocity_max_rad_s}};
