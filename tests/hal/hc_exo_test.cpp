@@ -45,6 +45,26 @@ TEST(HcExoCli, Defaults) {
   EXPECT_EQ(o->master_node_id, d.master_node_id);
   EXPECT_EQ(o->comm_error_reaction, hal::canopen::CommErrorReaction::kQuickStop);
   EXPECT_GT(o->master_heartbeat_ms, 0.0);
+  // no compiled-in gear or encoder: the drives' own 0x6091 / 0x608F
+  EXPECT_EQ(o->gear_ratio, 0.0);
+  EXPECT_EQ(o->encoder_counts, 0.0);
+}
+
+TEST(HcExoCli, ScalingOptions) {
+  auto o = parseCommandLine(
+      {"--iface", "vcan0", "run", "--gear-ratio", "50.5", "--encoder-counts", "2048"});
+  ASSERT_TRUE(o) << o.error().message;
+  EXPECT_DOUBLE_EQ(o->gear_ratio, 50.5);
+  EXPECT_DOUBLE_EQ(o->encoder_counts, 2048.0);
+  for (const char* bad : {"0", "-3", "nan", "2e6"}) {
+    auto b = parseCommandLine({"--iface", "vcan0", "run", "--gear-ratio", bad});
+    ASSERT_FALSE(b) << bad;
+    EXPECT_TRUE(contains(b.error().message, "--gear-ratio")) << b.error().message;
+  }
+  auto e = parseCommandLine({"--iface", "vcan0", "run", "--encoder-counts", "0.5"});
+  ASSERT_FALSE(e);
+  EXPECT_TRUE(contains(e.error().message, "--encoder-counts")) << e.error().message;
+  EXPECT_TRUE(contains(usageText(), "--gear-ratio"));
 }
 
 TEST(HcExoCli, MasterHeartbeatOptions) {
@@ -245,7 +265,7 @@ TEST(HcExoReport, RunJsonShape) {
   for (const json& d : j["drives"]) {
     for (const char* k : {"node_id", "joint", "state", "nmt", "faults", "emcys", "last_emcy_code",
                           "tpdos", "missed_pdos", "feedback_age_max_ms", "torque_max_nm",
-                          "position_rad", "velocity_rad_s", "identity"}) {
+                          "position_rad", "velocity_rad_s", "identity", "scaling"}) {
       EXPECT_TRUE(d.contains(k)) << k;
     }
     EXPECT_TRUE(d["faults"].is_array());
