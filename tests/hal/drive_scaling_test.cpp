@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -237,6 +238,9 @@ TEST(DriveScaling, ATorqueProfileMovesTheJointAsThePhysicsPredicts) {
   const double q = q0 + v_inf * (t - T * (1.0 - std::exp(-t / T)));
   const double v = v_inf * (1.0 - std::exp(-t / T));
   const DeviceJointState& js = rig.sim->joint(0);
+  std::printf(
+      "gear 50, 0.2 N*m for %.3f s: moved %.5f rad (physics %.5f), %.5f rad/s (physics %.5f)\n", t,
+      js.position_rad - q0, q - q0, js.velocity_rad_s, v);
   EXPECT_NEAR(js.position_rad, q, 0.005 * (q - q0)) << "moved " << js.position_rad - q0;
   EXPECT_NEAR(js.velocity_rad_s, v, 0.01 * v);
   EXPECT_NEAR(js.torque_nm, tau, 1e-3);                     // 0x6077 back through the same scaling
