@@ -12,11 +12,10 @@ namespace hc::busload {
 
 namespace {
 
-std::string str(std::string_view s) { return std::string(s); }
 
 Expected<double> realInRange(const app::Arg& a, const std::string& text, double lo, bool lo_open,
                              double hi) {
-  auto v = parseReal(a.name, text);
+  auto v = app::parseReal(a.name, text);
   if (!v) return v;
   if ((lo_open ? !(*v > lo) : !(*v >= lo)) || !(*v <= hi)) {
     return fail(app::usageError(app::strPrintf("option %s: %s is not in %s%g, %g]", a.name.c_str(),
@@ -26,21 +25,6 @@ Expected<double> realInRange(const app::Arg& a, const std::string& text, double 
 }
 
 }  // namespace
-
-Expected<double> parseReal(std::string_view option, std::string_view text) {
-  double v = 0.0;
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  const auto [ptr, ec] = std::from_chars(first, last, v, std::chars_format::general);
-  if (text.empty() || ec == std::errc::invalid_argument || ptr != last) {
-    return fail(app::usageError("option " + str(option) + ": '" + str(text) + "' is not a number"));
-  }
-  if (ec == std::errc::result_out_of_range || !std::isfinite(v)) {
-    return fail(
-        app::usageError("option " + str(option) + ": '" + str(text) + "' is not a finite number"));
-  }
-  return v;
-}
 
 Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
   Command cmd;

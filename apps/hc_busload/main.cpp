@@ -1,23 +1,24 @@
 // hc-busload: the CAN bus-load budget of a configuration (see cli.cpp for the
-// command line). The only place in the program that catches exceptions.
+// command line). main() is hc::app::runMain, the only place that catches.
 
 #include <cstdio>
-#include <exception>
 #include <string>
 #include <vector>
 
 #include "cli.hpp"
 #include "hc/app/args.hpp"
+#include "hc/app/main.hpp"
 #include "hc/hal/bus_load.hpp"
 #include "report.hpp"
 
 namespace {
 
+constexpr const char* kProgram = "hc-busload";
+
 int run(const std::vector<std::string>& args) {
   auto cmd = hc::busload::parseCommandLine(args);
   if (!cmd) {
-    std::fprintf(stderr, "hc-busload: %s\nTry 'hc-busload --help'.\n", cmd.error().message.c_str());
-    return hc::app::kExitUsage;
+    return hc::app::usageFailure(kProgram, cmd.error().message);
   }
   if (cmd->help) {
     std::fputs(hc::busload::usageText().c_str(), stdout);
@@ -38,13 +39,4 @@ int run(const std::vector<std::string>& args) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  try {
-    return run(std::vector<std::string>(argv + 1, argv + argc));
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hc-busload: internal error: %s\n", e.what());
-  } catch (...) {
-    std::fprintf(stderr, "hc-busload: internal error (unknown exception)\n");
-  }
-  return hc::app::kExitFailure;
-}
+int main(int argc, char** argv) { return hc::app::runMain(kProgram, argc, argv, run); }

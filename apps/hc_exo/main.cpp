@@ -1,30 +1,23 @@
-// hc-exo: the commissioning tool (see cli.cpp for the command line). The only
-// place in the program that catches.
+// hc-exo: the commissioning tool (see cli.cpp for the command line). main() is
+// hc::app::runMain, the only place that catches.
 
-#include <atomic>
-#include <csignal>
 #include <cstdio>
-#include <exception>
 #include <string>
 #include <vector>
 
 #include "cli.hpp"
 #include "exo.hpp"
 #include "hc/app/args.hpp"
+#include "hc/app/main.hpp"
 #include "hc/hal/socketcan.hpp"
 
 namespace {
 
-std::atomic<bool> g_stop{false};
-
-extern "C" void onSignal(int) { g_stop.store(true, std::memory_order_relaxed); }
+constexpr const char* kProgram = "hc-exo";
 
 int run(const std::vector<std::string>& args) {
   auto opts = hc::exo::parseCommandLine(args);
-  if (!opts) {
-    std::fprintf(stderr, "hc-exo: %s\nTry 'hc-exo --help'.\n", opts.error().message.c_str());
-    return hc::app::kExitUsage;
-  }
+  if (!opts) return hc::app::usageFailure(kProgram, opts.error().message);
   if (opts->help) {
     std::fputs(hc::exo::usageText().c_str(), stdout);
     return hc::app::kExitOk;
@@ -34,32 +27,24 @@ int run(const std::vector<std::string>& args) {
   sc.rcvbuf_bytes = 1 << 20;  // a stall of the process must not drop TPDOs
   auto transport = hc::hal::SocketCanTransport::open(sc);
   if (!transport) {
-    std::fprintf(stderr, "hc-exo: error: %s\n", transport.error().message.c_str());
-    return hc::app::kExitFailure;
+    return hc::app::errorExit(kProgram, transport.error().message, hc::app::kExitFailure);
   }
   // before any frame is sent: Ctrl-C / SIGTERM end the run with the drives disabled
-  struct sigaction sa {};
-  sa.sa_handler = onSignal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  const std::atomic<bool>& stop = hc::app::stopOnSignals();
 
   if (opts->command == hc::exo::Command::kScan) {
     auto report = hc::exo::scan(*opts, **transport);
-    if (!report) {
-      std::fprintf(stderr, "hc-exo: error: %s\n", report.error().message.c_str());
-      return hc::app::kExitFailure;
-    }
+    if (!report) return hc::app::errorExit(kProgram, report.error().message, hc::app::kExitFailure);
     const std::string out =
         opts->json ? hc::exo::reportJson(*report) : hc::exo::reportText(*report);
     std::fputs(out.c_str(), stdout);
     return hc::exo::exitCode(*report);
   }
-  const hc::exo::RunReport report = hc::exo::run(*opts, **transport, g_stop);
+  const hc::exo::RunReport report = hc::exo::run(*opts, **transport, stop);
   const std::string out = opts->json ? hc::exo::reportJson(report) : hc::exo::reportText(report);
   std::fputs(out.c_str(), stdout);
   if (hc::exo::exitCode(report) != 0) {
-    std::fprintf(stderr, "hc-exo: %s: %s\n", hc::exo::runEndName(report.ended),
+    std::fprintf(stderr, "%s: %s: %s\n", kProgram, hc::exo::runEndName(report.ended),
                  report.message.c_str());
   }
   return hc::exo::exitCode(report);
@@ -67,11 +52,4 @@ int run(const std::vector<std::string>& args) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  try {
-    return run(std::vector<std::string>(argv + 1, argv + argc));
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hc-exo: internal error: %s\n", e.what());
-    return hc::app::kExitFailure;
-  }
-}
+int main(int argc, char** argv) { return hc::app::runMain(kProgram, argc, argv, run); }

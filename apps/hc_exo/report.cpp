@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include "exo.hpp"
+#include "hc/app/text.hpp"
 
 namespace hc::exo {
 
@@ -18,9 +19,9 @@ std::string hex(std::uint32_t v, int digits) {
 
 std::string reportText(const ScanReport& r) {
   std::string s;
-  char line[512];
-  std::snprintf(line, sizeof line, "hc-exo scan on %s (listened %.2f s): %zu drive(s)\n",
-                r.iface.c_str(), r.listen_s, r.drives.size());
+  std::string line;
+  line = app::strPrintf("hc-exo scan on %s (listened %.2f s): %zu drive(s)\n", r.iface.c_str(),
+                        r.listen_s, r.drives.size());
   s += line;
   if (r.drives.empty()) {
     s += "no heartbeat heard: are the drives powered and on this bus (bit rate, termination)?\n";
@@ -29,12 +30,12 @@ std::string reportText(const ScanReport& r) {
   s += "node  nmt              device type  vendor      product     revision    serial      "
        "statusword  cia402\n";
   for (const ScanDrive& d : r.drives) {
-    std::snprintf(line, sizeof line, "%-5u %-16s %-12s %-11s %-11s %-11s %-11s %-11s %s%s\n",
-                  d.node_id, d.heard ? d.nmt.c_str() : "not heard", hex(d.device_type, 8).c_str(),
-                  hex(d.vendor, 8).c_str(), hex(d.product, 8).c_str(), hex(d.revision, 8).c_str(),
-                  hex(d.serial, 8).c_str(), d.statusword ? hex(*d.statusword, 4).c_str() : "-",
-                  d.state.c_str(),
-                  d.cia402 || d.device_type == 0 ? "" : " (not a CiA 402 servo drive)");
+    line = app::strPrintf("%-5u %-16s %-12s %-11s %-11s %-11s %-11s %-11s %s%s\n", d.node_id,
+                          d.heard ? d.nmt.c_str() : "not heard", hex(d.device_type, 8).c_str(),
+                          hex(d.vendor, 8).c_str(), hex(d.product, 8).c_str(),
+                          hex(d.revision, 8).c_str(), hex(d.serial, 8).c_str(),
+                          d.statusword ? hex(*d.statusword, 4).c_str() : "-", d.state.c_str(),
+                          d.cia402 || d.device_type == 0 ? "" : " (not a CiA 402 servo drive)");
     s += line;
     if (!d.error.empty()) s += "      error: " + d.error + "\n";
   }
@@ -68,48 +69,44 @@ std::string reportJson(const ScanReport& r) {
 
 std::string reportText(const RunReport& r) {
   std::string s;
-  char line[512];
-  std::snprintf(line, sizeof line,
-                "hc-exo run on %s: %zu drive(s), %.3g N*m at %.3g Hz for %.3g s at %.0f Hz\n",
-                r.iface.c_str(), r.drives.size(), r.torque_nm, r.frequency_hz, r.duration_s,
-                r.rate_hz);
+  std::string line;
+  line = app::strPrintf(
+      "hc-exo run on %s: %zu drive(s), %.3g N*m at %.3g Hz for %.3g s at %.0f Hz\n",
+      r.iface.c_str(), r.drives.size(), r.torque_nm, r.frequency_hz, r.duration_s, r.rate_hz);
   s += line;
-  std::snprintf(line, sizeof line,
-                "ended: %s%s%s after %.3f s of profile, %" PRIu64 " cycles (%" PRIu64
-                " late, %" PRIu64 " missed)\n",
-                runEndName(r.ended), r.message.empty() ? "" : ": ", r.message.c_str(), r.elapsed_s,
-                r.cycles, r.late_cycles, r.missed_cycles);
+  line = app::strPrintf("ended: %s%s%s after %.3f s of profile, %" PRIu64 " cycles (%" PRIu64
+                        " late, %" PRIu64 " missed)\n",
+                        runEndName(r.ended), r.message.empty() ? "" : ": ", r.message.c_str(),
+                        r.elapsed_s, r.cycles, r.late_cycles, r.missed_cycles);
   s += line;
-  std::snprintf(line, sizeof line, "feedback age limit: %u periods (%.3g ms)\n",
-                r.max_feedback_age_periods, r.max_feedback_age_ms);
+  line = app::strPrintf("feedback age limit: %u periods (%.3g ms)\n", r.max_feedback_age_periods,
+                        r.max_feedback_age_ms);
   s += line;
   if (r.drives_watch_master) {
-    std::snprintf(line, sizeof line,
-                  "the drives watch hc-exo: heartbeat of node %u every %.0f ms (%" PRIu64
-                  " sent); a drive that hears none for %.0f ms stops by itself (%s)\n",
-                  r.master_node_id, r.master_heartbeat_ms, r.master_heartbeats,
-                  r.consumer_timeout_ms, r.comm_error_reaction.c_str());
+    line = app::strPrintf("the drives watch hc-exo: heartbeat of node %u every %.0f ms (%" PRIu64
+                          " sent); a drive that hears none for %.0f ms stops by itself (%s)\n",
+                          r.master_node_id, r.master_heartbeat_ms, r.master_heartbeats,
+                          r.consumer_timeout_ms, r.comm_error_reaction.c_str());
   } else {
-    std::snprintf(line, sizeof line,
-                  "the drives do NOT watch hc-exo (--master-heartbeat-ms 0): they hold their "
-                  "last command if hc-exo dies\n");
+    line = app::strPrintf(
+        "the drives do NOT watch hc-exo (--master-heartbeat-ms 0): they hold their "
+        "last command if hc-exo dies\n");
   }
   s += line;
-  std::snprintf(line, sizeof line,
-                "bus: %s, %" PRIu64 " frames in, %" PRIu64 " out, %" PRIu64 " dropped, %" PRIu64
-                " refused, %" PRIu64 " errors\n",
-                r.bus_state.c_str(), r.bus.rx_frames, r.bus.tx_frames, r.bus.rx_dropped,
-                r.bus.tx_no_buffer, r.bus.tx_errors);
+  line = app::strPrintf("bus: %s, %" PRIu64 " frames in, %" PRIu64 " out, %" PRIu64
+                        " dropped, %" PRIu64 " refused, %" PRIu64 " errors\n",
+                        r.bus_state.c_str(), r.bus.rx_frames, r.bus.tx_frames, r.bus.rx_dropped,
+                        r.bus.tx_no_buffer, r.bus.tx_errors);
   s += line;
   s += "node  joint     state                 nmt          position [rad]         velocity "
        "[rad/s]       |tau|max  tpdo     missed emcy  age max [ms]\n";
   for (const RunDrive& d : r.drives) {
-    std::snprintf(line, sizeof line,
-                  "%-5u %-9s %-21s %-12s %+9.4f .. %+9.4f  %+9.4f .. %+9.4f  %8.3f  %-8" PRIu64
-                  " %-6" PRIu64 " %-5" PRIu64 " %.3g\n",
-                  d.node_id, d.joint.c_str(), d.state.c_str(), d.nmt.c_str(), d.position_min_rad,
-                  d.position_max_rad, d.velocity_min_rad_s, d.velocity_max_rad_s, d.torque_max_nm,
-                  d.tpdos, d.missed_pdos, d.emcys, d.feedback_age_max_ms);
+    line = app::strPrintf(
+        "%-5u %-9s %-21s %-12s %+9.4f .. %+9.4f  %+9.4f .. %+9.4f  %8.3f  %-8" PRIu64 " %-6" PRIu64
+        " %-5" PRIu64 " %.3g\n",
+        d.node_id, d.joint.c_str(), d.state.c_str(), d.nmt.c_str(), d.position_min_rad,
+        d.position_max_rad, d.velocity_min_rad_s, d.velocity_max_rad_s, d.torque_max_nm, d.tpdos,
+        d.missed_pdos, d.emcys, d.feedback_age_max_ms);
     s += line;
     if (!d.scaling.empty()) s += "      scaling: " + d.scaling + "\n";
     for (const std::string& f : d.faults) s += "      fault: " + f + "\n";

@@ -1,56 +1,13 @@
 #include "cli.hpp"
 
-#include <charconv>
 #include <cmath>
 #include <string_view>
 
 #include "hc/app/args.hpp"
+#include "hc/app/can_args.hpp"
 #include "hc/rt/capacities.hpp"
 
 namespace hc::exosim {
-
-namespace {
-
-Expected<double> parseNumber(std::string_view option, const std::string& text, double lo,
-                             double hi) {
-  double v = 0.0;
-  const char* end = text.data() + text.size();
-  const auto r = std::from_chars(text.data(), end, v);
-  if (text.empty() || r.ec != std::errc() || r.ptr != end || !std::isfinite(v)) {
-    return fail(
-        app::usageError("option " + std::string(option) + ": '" + text + "' is not a number"));
-  }
-  if (v < lo || v > hi) {
-    return fail(app::usageError("option " + std::string(option) + ": " + text +
-                                " is out of range [" + std::to_string(lo) + ", " +
-                                std::to_string(hi) + "]"));
-  }
-  return v;
-}
-
-Expected<std::vector<std::uint8_t>> parseNodeIds(std::string_view option, const std::string& text) {
-  std::vector<std::uint8_t> ids;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t comma = text.find(',', start);
-    const std::string piece =
-        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-    auto id = app::parseInteger(option, piece, 1, 127);
-    if (!id) return fail(id.error());
-    for (std::uint8_t n : ids) {
-      if (n == *id) {
-        return fail(app::usageError("option " + std::string(option) + ": node id " + piece +
-                                    " is given twice"));
-      }
-    }
-    ids.push_back(static_cast<std::uint8_t>(*id));
-    if (comma == std::string::npos) break;
-    start = comma + 1;
-  }
-  return ids;
-}
-
-}  // namespace
 
 std::string usageText() {
   return "usage: hc-exo-sim --iface IFACE [options]\n"
@@ -112,22 +69,23 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
     auto text = in.value(a);
     if (!text) return fail(text.error());
     auto number = [&](double lo, double hi, double& out) -> Expected<void> {
-      auto v = parseNumber(a.name, *text, lo, hi);
+      auto v = app::parseReal(a.name, *text, lo, hi);
       if (!v) return fail(v.error());
       out = *v;
       return {};
     };
     Expected<void> ok{};
     if (a.name == "--iface") {
-      if (text->empty()) return fail(app::usageError("option --iface: empty interface name"));
-      o.iface = *text;
+      auto iface = app::parseInterfaceName(a.name, *text);
+      if (!iface) return fail(iface.error());
+      o.iface = *iface;
     } else if (a.name == "--drives") {
       auto n = app::parseInteger(a.name, *text, 1, static_cast<std::int64_t>(kMaxDrives));
       if (!n) return fail(n.error());
       o.drives = static_cast<std::size_t>(*n);
       drives_given = true;
     } else if (a.name == "--node-ids") {
-      auto ids = parseNodeIds(a.name, *text);
+      auto ids = app::parseNodeIds(a.name, *text, kMaxDrives);
       if (!ids) return fail(ids.error());
       o.node_ids = *ids;
       ids_given = true;
@@ -178,10 +136,6 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
     if (drives_given && o.node_ids.size() != o.drives) {
       return fail(app::usageError("option --node-ids: " + std::to_string(o.node_ids.size()) +
                                   " ids for --drives " + std::to_string(o.drives)));
-    }
-    if (o.node_ids.size() > kMaxDrives) {
-      return fail(
-          app::usageError("option --node-ids: at most " + std::to_string(kMaxDrives) + " drives"));
     }
     o.drives = o.node_ids.size();
   } else {

@@ -67,7 +67,7 @@ Expected<Command> parseSubcommand(CommandKind kind, const std::vector<std::strin
     } else if (a.name == "--scale") {
       auto text = in.value(a);
       if (!text) return fail(text.error());
-      auto s = parseReal(a.name, *text);
+      auto s = app::parseReal(a.name, *text);
       if (!s) return fail(s.error());
       // checked here, on the value given: 1e-300 makes every mass 0, 1e9 every inertia inf
       if (!(*s >= sim::kUrdfMinScale && *s <= sim::kUrdfMaxScale)) {
@@ -99,22 +99,6 @@ Expected<Command> parseSubcommand(CommandKind kind, const std::vector<std::strin
 }
 
 }  // namespace
-
-Expected<double> parseReal(std::string_view option, std::string_view text) {
-  double v = 0.0;
-  const char* first = text.data();
-  const char* last = text.data() + text.size();
-  const auto [ptr, ec] = std::from_chars(first, last, v, std::chars_format::general);
-  if (text.empty() || ec == std::errc::invalid_argument || ptr != last) {
-    return fail(app::usageError("option " + std::string(option) + ": '" + std::string(text) +
-                                "' is not a number"));
-  }
-  if (ec == std::errc::result_out_of_range || !std::isfinite(v)) {
-    return fail(app::usageError("option " + std::string(option) + ": '" + std::string(text) +
-                                "' is not a finite number"));
-  }
-  return v;
-}
 
 Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
   if (args.empty()) return fail(app::usageError("no command given"));

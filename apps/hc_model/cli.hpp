@@ -33,10 +33,6 @@ struct Command {
 /// Parses the arguments after the program name.
 Expected<Command> parseCommandLine(const std::vector<std::string>& args);
 
-/// Parses all of `text` as a finite decimal number ("1", "-0.5", "2e-3"); errors name
-/// `option`.
-Expected<double> parseReal(std::string_view option, std::string_view text);
-
 std::string usageText();
 std::string infoUsageText();
 std::string fkUsageText();

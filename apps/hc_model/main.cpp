@@ -1,21 +1,22 @@
 // hc-model: inspects a URDF model as the library loads it (see cli.cpp for the
-// command line). The only place in the program that catches exceptions.
+// command line). main() is hc::app::runMain, the only place that catches.
 
 #include <cstdio>
-#include <exception>
 #include <string>
 #include <vector>
 
 #include "cli.hpp"
 #include "config.hpp"
 #include "hc/app/args.hpp"
+#include "hc/app/main.hpp"
 #include "inspect.hpp"
 
 namespace {
 
+constexpr const char* kProgram = "hc-model";
+
 int usageFailure(const std::string& message, const char* help_command) {
-  std::fprintf(stderr, "hc-model: %s\nTry '%s --help'.\n", message.c_str(), help_command);
-  return hc::app::kExitUsage;
+  return hc::app::usageFailure(kProgram, message, help_command);
 }
 
 int run(const std::vector<std::string>& args) {
@@ -45,8 +46,7 @@ int run(const std::vector<std::string>& args) {
 
   auto model = hc::inspect::loadModel(cmd->load);
   if (!model) {
-    std::fprintf(stderr, "hc-model: error: %s\n", model.error().message.c_str());
-    return hc::app::kExitFailure;
+    return hc::app::errorExit(kProgram, model.error().message, hc::app::kExitFailure);
   }
 
   if (cmd->kind == CommandKind::kInfo) {
@@ -89,13 +89,4 @@ int run(const std::vector<std::string>& args) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  try {
-    return run(std::vector<std::string>(argv + 1, argv + argc));
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hc-model: internal error: %s\n", e.what());
-  } catch (...) {
-    std::fprintf(stderr, "hc-model: internal error (unknown exception)\n");
-  }
-  return hc::app::kExitFailure;
-}
+int main(int argc, char** argv) { return hc::app::runMain(kProgram, argc, argv, run); }

@@ -1,26 +1,26 @@
-// hc-scenario: runs the paper's scenarios on the controller (see cli.hpp). The
-// only place in the program that catches exceptions.
+// hc-scenario: runs the paper's scenarios on the controller (see cli.hpp). main()
+// is hc::app::runMain, the only place that catches.
 #include <cstdio>
-#include <exception>
 #include <string>
 #include <vector>
 
 #include "cli.hpp"
 #include "hc/app/args.hpp"
+#include "hc/app/main.hpp"
 
-int main(int argc, char** argv) {
-  try {
-    const std::vector<std::string> args(argv + 1, argv + argc);
-    auto cmd = hc::scenario::parseCommandLine(args);
-    if (!cmd) {
-      if (args.empty()) std::fputs(hc::scenario::usageText().c_str(), stderr);
-      std::fprintf(stderr, "hc-scenario: %s\nTry 'hc-scenario --help'.\n",
-                   cmd.error().message.c_str());
-      return hc::app::kExitUsage;
-    }
-    return hc::scenario::run(*cmd);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "hc-scenario: %s\n", e.what());
-    return hc::app::kExitFailure;
+namespace {
+
+constexpr const char* kProgram = "hc-scenario";
+
+int run(const std::vector<std::string>& args) {
+  auto cmd = hc::scenario::parseCommandLine(args);
+  if (!cmd) {
+    if (args.empty()) std::fputs(hc::scenario::usageText().c_str(), stderr);
+    return hc::app::usageFailure(kProgram, cmd.error().message);
   }
+  return hc::scenario::run(*cmd);
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return hc::app::runMain(kProgram, argc, argv, run); }

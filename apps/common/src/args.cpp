@@ -87,15 +87,25 @@ Expected<std::int64_t> parseInteger(std::string_view option, std::string_view te
   return v;
 }
 
-Expected<double> parseReal(std::string_view option, std::string_view text, double lo, double hi) {
+Expected<double> parseReal(std::string_view option, std::string_view text) {
   double v = 0.0;
   const char* last = text.data() + text.size();
-  const auto r = std::from_chars(text.data(), last, v);
-  if (text.empty() || r.ec != std::errc() || r.ptr != last || !std::isfinite(v)) {
+  const auto [ptr, ec] = std::from_chars(text.data(), last, v, std::chars_format::general);
+  if (text.empty() || ec == std::errc::invalid_argument || ptr != last) {
     return fail(usageError("option " + std::string(option) + ": '" + std::string(text) +
                            "' is not a number"));
   }
-  if (v < lo || v > hi) {
+  if (ec == std::errc::result_out_of_range || !std::isfinite(v)) {
+    return fail(usageError("option " + std::string(option) + ": '" + std::string(text) +
+                           "' is not a finite number"));
+  }
+  return v;
+}
+
+Expected<double> parseReal(std::string_view option, std::string_view text, double lo, double hi) {
+  auto v = parseReal(option, text);
+  if (!v) return v;
+  if (*v < lo || *v > hi) {
     return fail(usageError("option " + std::string(option) + ": " + std::string(text) +
                            " is out of range [" + strPrintf("%g", lo) + ", " + strPrintf("%g", hi) +
                            "]"));

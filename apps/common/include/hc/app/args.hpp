@@ -61,8 +61,10 @@ Error usageError(std::string message);
 Expected<std::int64_t> parseInteger(std::string_view option, std::string_view text, std::int64_t lo,
                                     std::int64_t hi);
 
-/// Parses all of `text` as a finite decimal number in [lo, hi] ("1e3", "0.25"). Errors
-/// name `option` and say whether the text is not a number or out of range.
+/// Parses all of `text` as a finite decimal number ("1e3", "0.25", "-2"). Errors name
+/// `option` and say whether the text is not a number or not a finite one ("1e999").
+Expected<double> parseReal(std::string_view option, std::string_view text);
+/// The same, in [lo, hi]; a number outside is "out of range [lo, hi]".
 Expected<double> parseReal(std::string_view option, std::string_view text, double lo, double hi);
 
 /// Checks that `text` is one of `choices`; returns it.
