@@ -10,34 +10,33 @@
 #include <thread>
 
 #include "hc/app/args.hpp"
+#include "hc/app/couple_scene.hpp"
+#include "hc/app/device_file.hpp"
 #include "hc/app/file.hpp"
 #include "hc/app/text.hpp"
 #include "hc/control/controller.hpp"
 #include "hc/coupling/loop.hpp"
-#include "hc/coupling/simulated_exo.hpp"
+#include "hc/coupling/recording.hpp"
+#include "hc/hal/can_exo.hpp"
 #include "hc/hal/exo_driver.hpp"
+#include "hc/hal/simulated_exo.hpp"
+#include "hc/hal/socketcan.hpp"
 #include "hc/rt/clock.hpp"
 #include "hc/rt/deadline_monitor.hpp"
 #include "hc/rt/executor.hpp"
 #include "hc/rt/histogram.hpp"
 #include "hc/sim/kinematics.hpp"
 #include "hc/sim/models.hpp"
+#include "hc/sim/urdf.hpp"
 
 namespace hc::couple {
 
+// The shipped defaults, compiled in (CMake copies apps/devices/sim-exo4.yaml and
+// apps/hc_couple/scenes/couple.yaml into shipped.cpp): hc-couple runs without a file.
+extern const char* const kShippedDevice;
+extern const char* const kShippedScene;
+
 namespace {
-
-constexpr std::size_t kJoints = 4;
-
-// The scripted operator per exo joint: offset, amplitude [rad], frequency [Hz],
-// phase [rad] (inside exo4's joint limits: abduction, flexion, rotation, elbow).
-struct Script {
-  double offset, amplitude, frequency_hz, phase;
-};
-constexpr Script kScript[kJoints] = {{0.35, 0.20, 0.21, 0.0},
-                                     {0.50, 0.40, 0.17, 1.0},
-                                     {0.00, 0.30, 0.29, 2.0},
-                                     {1.00, 0.45, 0.23, 0.5}};
 
 Percentiles pct(const LatencyHistogram& h, double scale) {
   return {static_cast<double>(h.percentileNs(0.5)) * scale,
@@ -47,56 +46,197 @@ Percentiles pct(const LatencyHistogram& h, double scale) {
 
 }  // namespace
 
-Expected<CoupleResult> runCouple(const CoupleOptions& o) {
-  // ---- setup (allocates, may fail) ----
-  auto human = sim::loadHumanoid();
-  if (!human) return fail(human.error());
-  auto exo_model = sim::loadExo4();
-  if (!exo_model) return fail(exo_model.error());
-  if (exo_model->nv != static_cast<int>(kJoints)) {
-    return fail(StatusCode::kInvalidArgument, "hc-couple: exo4 must have 4 joints");
-  }
-  // the loop's clock: the real one, or (--virtual-time) a simulated one that
-  // jumps to each release: deterministic, for tests on any build and load
-  coupling::VirtualClock virtual_clock;
-  const coupling::LoopClock clock = o.virtual_time ? virtual_clock.clock() : coupling::LoopClock{};
-  auto advance = [](void* u, std::int64_t dt) {
-    static_cast<coupling::VirtualClock*>(u)->advance(dt);
-  };
-  const sim::Model& m = *human;
-  sim::DynamicsConfig dc;
-  dc.gravity = o.gravity;
-  auto dyn = sim::DynamicsModel::create(m, dc);
-  if (!dyn) return fail(dyn.error());
-  control::ControllerConfig cc;
-  cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
-  for (const char* f : {"pelvis", "l_foot", "r_foot"}) {
-    cc.points.push_back(control::ControlPointConfig::diagonal(f, f, 3000, 300, 300, 30));
-  }
-  cc.points.push_back(control::ControlPointConfig::diagonal("l_hand", "l_hand", 100, 10, 5, 0.5));
-  sim::ConfigVector q = m.neutral();
-  const std::size_t elbow = *m.findJoint("r_elbow");
-  q[m.idx_q[elbow]] = 1.0;  // the manikin starts with its elbow bent as the operator's
+namespace {
 
-  // the simulated exoskeleton: 4 drives with a scripted operator on the virtual bus
-  coupling::SimulatedExoConfig xc;
-  for (const Script& s : kScript) {
-    xc.script.push_back({s.offset, s.amplitude * o.operator_amplitude, s.frequency_hz, s.phase});
+// What a run was, for the recording's header: the options that shape the
+// computation and the two files' texts, so a replay rebuilds the same loop.
+nlohmann::json recordingHeader(const CoupleOptions& o, const std::string& device_yaml,
+                               const std::string& scene_yaml) {
+  return {{"program", "hc-couple"},
+          {"duration_s", o.duration_s},
+          {"rate_hz", o.rate_hz},
+          {"feedback_gain", o.feedback_gain.value_or(1.0)},
+          {"operator_amplitude", o.operator_amplitude},
+          {"gravity", o.gravity},
+          {"virtual_time", o.virtual_time},
+          {"device_source", o.device_path.empty() ? "(shipped sim-exo4)" : o.device_path},
+          {"scene_source", o.scene_path.empty() ? "(shipped couple)" : o.scene_path},
+          {"device_yaml", device_yaml},
+          {"scene_yaml", scene_yaml}};
+}
+
+Expected<std::string> readText(const std::string& path) {
+  auto t = app::readFile(path);
+  if (!t) return fail(t.error());
+  return *t;
+}
+
+}  // namespace
+
+Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
+  // ---- setup (allocates, may fail) ----
+  CoupleOptions o = opts;
+  std::unique_ptr<coupling::Replay> replay;
+  std::string device_yaml, scene_yaml, device_source, scene_source;
+  if (!o.replay_path.empty()) {
+    // the recording says what the run was: its options and files
+    auto rp = coupling::Replay::load(o.replay_path);
+    if (!rp) return fail(rp.error());
+    replay = std::move(*rp);
+    nlohmann::json h = nlohmann::json::parse(replay->header(), nullptr, false);
+    if (h.is_discarded() || !h.is_object() || h.value("program", "") != "hc-couple") {
+      return fail(StatusCode::kInvalidArgument,
+                  "hc-couple --replay: " + o.replay_path + " is not a recording of hc-couple");
+    }
+    o.duration_s = h.value("duration_s", o.duration_s);
+    o.rate_hz = h.value("rate_hz", o.rate_hz);
+    o.feedback_gain = h.value("feedback_gain", 1.0);
+    o.operator_amplitude = h.value("operator_amplitude", o.operator_amplitude);
+    o.gravity = h.value("gravity", o.gravity);
+    o.virtual_time = h.value("virtual_time", o.virtual_time);
+    device_yaml = h.value("device_yaml", "");
+    scene_yaml = h.value("scene_yaml", "");
+    device_source = o.replay_path + " (device)";
+    scene_source = o.replay_path + " (scene)";
+  } else {
+    device_source = o.device_path.empty() ? "sim-exo4.yaml (shipped)" : o.device_path;
+    scene_source = o.scene_path.empty() ? "couple.yaml (shipped)" : o.scene_path;
+    if (o.device_path.empty()) {
+      device_yaml = kShippedDevice;
+    } else if (auto t = readText(o.device_path); t) {
+      device_yaml = *t;
+    } else {
+      return fail(t.error());
+    }
+    if (o.scene_path.empty()) {
+      scene_yaml = kShippedScene;
+    } else if (auto t = readText(o.scene_path); t) {
+      scene_yaml = *t;
+    } else {
+      return fail(t.error());
+    }
   }
-  xc.inertia_kg_m2 = {0.15, 0.15, 0.15, 0.05};
-  xc.rate_hz = o.rate_hz;
-  auto exo = coupling::SimulatedExo::create(*exo_model, xc, clock,
-                                            o.virtual_time ? +advance : nullptr, &virtual_clock);
-  if (!exo) return fail(exo.error().withContext("hc-couple"));
-  coupling::SimulatedExo& sx = **exo;
+  // the files (a path read from disk keeps its directory for relative URDFs)
+  auto device = o.device_path.empty() || replay ? app::loadDeviceString(device_yaml, device_source)
+                                                : app::loadDeviceFile(o.device_path);
+  if (!device) return fail(device.error());
+  auto scene = o.scene_path.empty() || replay ? app::loadCoupleSceneString(scene_yaml, scene_source)
+                                              : app::loadCoupleSceneFile(o.scene_path);
+  if (!scene) return fail(scene.error());
+  if (o.rate_hz > 0.0) device->rate_hz = o.rate_hz;  // --rate-hz overrides the device's
+  o.rate_hz = device->rate_hz;
+  for (hal::SimulatedJointConfig& j : device->simulation) j.amplitude_rad *= o.operator_amplitude;
+  if (o.gravity) scene->dynamics.gravity = true;
+  o.gravity = scene->dynamics.gravity;
+  if (!o.feedback_gain) o.feedback_gain = scene->feedback_gain;
+  if (auto v = hal::validateDeviceConfig(*device); !v) {
+    return fail(v.error().withContext(device_source));
+  }
+  if (auto r = app::checkCoupleSceneRate(*scene, device->rate_hz); !r) return fail(r.error());
+  // the models: the manikin's from the scene, the exoskeleton's from the device
+  auto human = sim::loadUrdfFile(
+      scene->model.file,
+      {.free_floating_root = scene->model.free_floating, .scale = scene->model.scale});
+  if (!human) return fail(human.error().withContext(scene_source));
+  auto exo_model =
+      device->urdf == app::kShippedExoModel ? sim::loadExo4() : sim::loadUrdfFile(device->urdf);
+  if (!exo_model) return fail(exo_model.error().withContext(device_source));
+  const sim::Model& m = *human;
+  auto dyn = sim::DynamicsModel::create(m, scene->dynamics);
+  if (!dyn) return fail(dyn.error().withContext(scene_source));
+  auto q = app::coupleStartConfiguration(*scene, m);
+  if (!q) return fail(q.error());
+
+  // the loop's clock: the real one, or (--virtual-time) a simulated one that
+  // jumps to each release: deterministic, for tests on any build and load; a
+  // recording puts a recorder on it, a replay serves the recorded readings
+  coupling::VirtualClock virtual_clock;
+  const coupling::LoopClock inner = o.virtual_time ? virtual_clock.clock() : coupling::LoopClock{};
+  std::unique_ptr<coupling::Recorder> recorder;
+  if (!o.record_path.empty()) {
+    auto rec =
+        coupling::Recorder::open(o.record_path, recordingHeader(o, device_yaml, scene_yaml).dump());
+    if (!rec) return fail(rec.error());
+    recorder = std::move(*rec);
+  }
+  std::unique_ptr<coupling::RecordingClock> recording_clock;
+  if (recorder) recording_clock = std::make_unique<coupling::RecordingClock>(inner, *recorder);
+  const coupling::LoopClock clock = replay            ? replay->clock()
+                                    : recording_clock ? recording_clock->clock()
+                                                      : inner;
+
+  // the device: the recorded buses (replay), simulated drives, or SocketCAN
+  std::vector<std::unique_ptr<coupling::RecordingTransport>> recorded;
+  auto wrap = [&](std::size_t bus, hal::CanTransport& t) -> hal::CanTransport& {
+    if (!recorder) return t;
+    recorded.push_back(std::make_unique<coupling::RecordingTransport>(
+        t, *recorder, static_cast<std::uint8_t>(bus)));
+    return *recorded.back();
+  };
+  std::unique_ptr<hal::SimulatedExo> sim_exo;
+  std::unique_ptr<hal::CanExo> can_exo;
+  std::vector<std::unique_ptr<hal::SocketCanTransport>> sockets;
+  hal::HapticDevice* dev = nullptr;
+  auto loop_now = [clock] { return clock.now(); };
+  if (replay || device->simulation.empty()) {
+    std::vector<hal::BusTransport> buses;
+    for (std::size_t b = 0; b < device->buses.size(); ++b) {
+      const hal::DeviceBusConfig& bc = device->buses[b];
+      hal::CanTransport* t = nullptr;
+      if (replay) {
+        t = &replay->transport(static_cast<std::uint8_t>(b));
+      } else {
+        hal::SocketCanConfig sc;
+        sc.interface = bc.interface;
+        auto sock = hal::SocketCanTransport::open(sc);
+        if (!sock) return fail(sock.error().withContext("hc-couple: bus '" + bc.name + "'"));
+        sockets.push_back(std::move(*sock));
+        t = &wrap(b, *sockets.back());
+      }
+      buses.push_back({bc.name, t});
+    }
+    auto exo = hal::CanExo::create(*device, buses);
+    if (!exo) return fail(exo.error().withContext(device_source));
+    can_exo = std::make_unique<hal::CanExo>(std::move(*exo));
+    if (auto b = can_exo->boot({}, loop_now); !b) return fail(b.error());
+    dev = can_exo.get();
+  } else {
+    hal::SimulatedExoOptions so;
+    // the drives' physics run on the inner clock (what the plant does is not an
+    // input of the loop: its frames are); the master's side on the loop's clock
+    so.now = [inner] { return inner.now(); };
+    if (o.virtual_time)
+      so.advance = [&virtual_clock](std::int64_t dt) { virtual_clock.advance(dt); };
+    so.boot = false;
+    so.transport = wrap;
+    auto sx = hal::SimulatedExo::create(*device, so);
+    if (!sx) return fail(sx.error().withContext(device_source));
+    sim_exo = std::move(*sx);
+    hal::SimulatedExo* sxp = sim_exo.get();
+    const bool vt = o.virtual_time;
+    auto pump = [sxp, &virtual_clock, inner, vt] {
+      if (vt) virtual_clock.advance(100'000);
+      sxp->poll(inner.now());
+    };
+    if (auto b = sim_exo->exo().boot(pump, loop_now); !b) return fail(b.error());
+    dev = sim_exo.get();
+  }
+  if (const Status e = dev->requestEnable(clock.now()); !e.isOk()) {
+    return fail(StatusCode::kUnavailable, std::string("hc-couple: enable: ") + e.what());
+  }
 
   coupling::CouplingConfig lc;
-  lc.rate_hz = o.rate_hz;
-  lc.feedback_gain = o.feedback_gain;
+  lc.rate_hz = device->rate_hz;
+  lc.hand_point = scene->hand_point;
+  lc.exo_hand_frame = device->hand_frame;
+  lc.feedback_gain = *o.feedback_gain;
+  lc.max_operator_speed_m_s = scene->max_operator_speed_m_s;
+  lc.max_operator_rate_rad_s = scene->max_operator_rate_rad_s;
   lc.clock = clock;
-  auto loop = coupling::CouplingLoop::create(m, *dyn, cc, q, *exo_model, sx, lc);
+  auto loop = coupling::CouplingLoop::create(m, *dyn, scene->controller, *q, *exo_model, *dev, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
   coupling::CouplingLoop& cl = **loop;
+  const std::size_t joints = dev->jointCount();
 
   // the real-time set-up of this thread (best effort unless asked)
   RtConfig rc;
@@ -110,14 +250,15 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   // what the program measures after each cycle, all sized here
   struct Metrics {
     const CoupleOptions* o = nullptr;
-    const coupling::SimulatedExo* sx = nullptr;
+    const hal::HapticDevice* dev = nullptr;
+    std::size_t joints = 0;
     std::unique_ptr<LatencyHistogram> tracking = std::make_unique<LatencyHistogram>();
     std::unique_ptr<LatencyHistogram> force = std::make_unique<LatencyHistogram>();
     double travel = 0.0;
     bool origin_set = false;
     sim::Vec3 exo0 = sim::Vec3::Zero();
     struct Row {
-      double t, target[3], hand[3], qe[4], f[3];
+      double t, target[3], hand[3], qe[kMaxDrives], f[3];
     };
     std::vector<Row> trace;  // the --csv trace: one row every 10 ms, reserved here
     std::int64_t t_start = 0;
@@ -125,7 +266,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
     std::uint64_t safe_cycles = 0;
   } mx;
   mx.o = &o;
-  mx.sx = &sx;
+  mx.dev = dev;
+  mx.joints = joints;
   if (!o.csv_path.empty()) mx.trace.reserve(static_cast<std::size_t>(o.duration_s * 100.0) + 2);
   mx.t_start = clock.now();
   mx.trace_every = static_cast<std::uint64_t>(std::max(1.0, o.rate_hz / 100.0));
@@ -150,7 +292,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
         row.hand[k] = hand[k];
         row.f[k] = s.force_n[k];
       }
-      for (std::size_t k = 0; k < kJoints; ++k) row.qe[k] = x.sx->joint(k).position_rad;
+      for (std::size_t k = 0; k < x.joints; ++k) row.qe[k] = x.dev->joint(k).position_rad;
       x.trace.push_back(row);  // within the reserved capacity: no allocation
     }
   };
@@ -189,7 +331,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   const ExecutorStats& xs = cl.executorStats();
   const DeadlineMonitorData& md = cl.monitor();
   const control::ControllerData& cd = cl.controller();
-  hal::ExoDriver& drv = sx.driver();
+  const hal::CanExo& can = sim_exo ? sim_exo->exo() : *can_exo;
   res.cycles = ran->cycles;
   res.overruns = xs.overruns;
   res.missed = xs.missed_cycles;
@@ -209,26 +351,51 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   res.initial_storage_j = cd.ledger.initial_storage_j;
   res.dissipated_j = cd.ledger.dissipated_j;
   // the driver's own safe state, unless it is the shutdown's request
-  res.exo_safe = drv.inSafeState() && drv.safeReason() != hal::SafeReason::kRequested;
-  res.exo_safe_reason = res.exo_safe ? drv.describeSafeState() : "";
+  res.exo_safe = dev->inSafeState() && dev->safeReason() != hal::SafeReason::kRequested;
+  res.exo_safe_reason = res.exo_safe ? dev->describeSafeState() : "";
   res.loop_safe = ran->fault_at_end != coupling::LoopFault::kNone;  // before the shutdown
   res.loop_safe_reason = ran->fault_description;
   if (res.loop_safe) {  // a fault, not the shutdown's safe state
     for (const coupling::CycleRecord& c : cl.faultLog()) res.fault_log.push_back(c);
   }
-  for (std::size_t i = 0; i < kJoints; ++i) res.missed_pdos += drv.joint(i).missed_pdos;
+  for (std::size_t b = 0; b < can.busCount(); ++b) {
+    for (std::size_t i = 0; i < can.driver(b).driveCount(); ++i) {
+      res.missed_pdos += can.driver(b).joint(i).missed_pdos;
+    }
+  }
+  res.joints = joints;
+  res.rate_hz = device->rate_hz;
+  res.duration_s = o.duration_s;
+  res.device = device->name;
+  res.scene = scene->name;
+  if (recorder) {
+    if (auto c = recorder->close(); !c) return fail(c.error());
+    res.recorded_records = recorder->pushed();
+  }
+  if (replay) {
+    res.replayed = true;
+    res.replay_exact = replay->exact();
+    res.replay_divergences = replay->divergences();
+    res.replay_records = replay->records();
+    res.replay_consumed = replay->consumed();
+    if (replay->divergences() > 0) {
+      res.replay_first_divergence = app::strPrintf("record %zu: %s", replay->firstDivergence(),
+                                                   replay->firstDivergenceWhat());
+    }
+  }
   res.monitor_safe_requests = cl.state().monitor_requests;
   res.refused_targets = cl.state().refused_targets;
   res.safe_cycles = mx.safe_cycles;
   res.budget_us = static_cast<double>(cl.monitorModel().cycleBudgetNs()) * 1e-3;
   if (!o.csv_path.empty()) {
-    std::string csv =
-        "t_s,target_x,target_y,target_z,hand_x,hand_y,hand_z,q1,q2,q3,q4,f_x,f_y,f_z\n";
+    std::string csv = "t_s,target_x,target_y,target_z,hand_x,hand_y,hand_z";
+    for (std::size_t k = 0; k < joints; ++k) csv += ",q" + std::to_string(k + 1);
+    csv += ",f_x,f_y,f_z\n";
     for (const Metrics::Row& r : mx.trace) {
-      csv +=
-          app::strPrintf("%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.3f,%.3f,%.3f\n",
-                         r.t, r.target[0], r.target[1], r.target[2], r.hand[0], r.hand[1],
-                         r.hand[2], r.qe[0], r.qe[1], r.qe[2], r.qe[3], r.f[0], r.f[1], r.f[2]);
+      csv += app::strPrintf("%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f", r.t, r.target[0], r.target[1],
+                            r.target[2], r.hand[0], r.hand[1], r.hand[2]);
+      for (std::size_t k = 0; k < joints; ++k) csv += app::strPrintf(",%.4f", r.qe[k]);
+      csv += app::strPrintf(",%.3f,%.3f,%.3f\n", r.f[0], r.f[1], r.f[2]);
     }
     if (auto w = app::writeFile(o.csv_path, csv); !w) return fail(w.error());
   }
@@ -240,12 +407,12 @@ Expected<CoupleResult> runCouple(const CoupleOptions& o) {
   return res;
 }
 
-nlohmann::json faultLogJson(const std::vector<coupling::CycleRecord>& log) {
+nlohmann::json faultLogJson(const std::vector<coupling::CycleRecord>& log, std::size_t joints) {
   nlohmann::json a = nlohmann::json::array();
   for (const coupling::CycleRecord& c : log) {
     nlohmann::json q = nlohmann::json::array(), v = nlohmann::json::array(),
                    t = nlohmann::json::array();
-    for (std::size_t i = 0; i < kJoints; ++i) {
+    for (std::size_t i = 0; i < joints; ++i) {
       q.push_back(c.position_rad[i]);
       v.push_back(c.velocity_rad_s[i]);
       t.push_back(c.torque_nm[i]);
@@ -279,6 +446,12 @@ bool goalMet(const CoupleResult& r, std::string* why) {
     return false;
   };
   if (r.cycles == 0) return no("no cycle ran");
+  if (r.replayed && !r.replay_exact) {
+    return no("the replay diverged from the recording: " + r.replay_first_divergence + " (" +
+              std::to_string(r.replay_divergences) + " divergences, " +
+              std::to_string(r.replay_consumed) + " of " + std::to_string(r.replay_records) +
+              " records used)");
+  }
   if (r.stopped_by_request) return no("stopped by a signal before the end");
   if (r.loop_safe) return no("the loop went to its safe state: " + r.loop_safe_reason);
   if (r.exo_safe) return no("the exoskeleton went to its safe state: " + r.exo_safe_reason);
@@ -316,9 +489,9 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
   };
   std::string why;
   const bool ok = goalMet(r, &why);
-  return {{"rate_hz", o.rate_hz},
+  return {{"rate_hz", r.rate_hz},
           {"virtual_time", o.virtual_time},
-          {"duration_s", o.duration_s},
+          {"duration_s", r.duration_s},
           {"cycles", r.cycles},
           {"overruns", r.overruns},
           {"missed_cycles", r.missed},
@@ -346,19 +519,32 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
           {"loop_safe_reason", r.loop_safe_reason},
           {"safe_cycles", r.safe_cycles},
           {"refused_targets", r.refused_targets},
-          {"fault_log", faultLogJson(r.fault_log)},
+          {"fault_log", faultLogJson(r.fault_log, r.joints)},
+          {"device", r.device},
+          {"scene", r.scene},
+          {"joints", r.joints},
+          {"recorded_records", r.recorded_records},
+          {"replay",
+           {{"replayed", r.replayed},
+            {"exact", r.replay_exact},
+            {"divergences", r.replay_divergences},
+            {"records", r.replay_records},
+            {"consumed", r.replay_consumed},
+            {"first_divergence", r.replay_first_divergence}}},
           {"missed_pdos", r.missed_pdos},
           {"rt_not_applied", r.rt_notes},
           {"goal_met", ok},
           {"verdict", why}};
 }
 
-std::string report(const CoupleOptions& o, const CoupleResult& r) {
+std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
   std::string s;
   s += app::strPrintf(
-      "haptic coupling loop: %.0f Hz for %.1f s, %llu cycles, %llu overruns, %llu missed\n",
-      o.rate_hz, o.duration_s, static_cast<unsigned long long>(r.cycles),
-      static_cast<unsigned long long>(r.overruns), static_cast<unsigned long long>(r.missed));
+      "haptic coupling loop (%s, %s): %.0f Hz for %.1f s, %llu cycles, %llu overruns, %llu "
+      "missed\n",
+      r.device.c_str(), r.scene.c_str(), r.rate_hz, r.duration_s,
+      static_cast<unsigned long long>(r.cycles), static_cast<unsigned long long>(r.overruns),
+      static_cast<unsigned long long>(r.missed));
   for (const std::string& n : r.rt_notes) s += "  (not applied) " + n + "\n";
   s += app::strPrintf("%-22s %9s %9s %9s\n", "[us]", "p50", "p99", "max");
   auto row = [&](const char* name, const Percentiles& p) {
@@ -384,18 +570,31 @@ std::string report(const CoupleOptions& o, const CoupleResult& r) {
       "exoskeleton: %s, missed PDOs %llu\n",
       r.loop_safe ? ("SAFE STATE: " + r.loop_safe_reason).c_str() : "enabled throughout",
       static_cast<unsigned long long>(r.missed_pdos));
+  if (r.replayed) {
+    s += app::strPrintf("replay: %s: %zu of %zu records, %llu divergences\n",
+                        r.replay_exact ? "bit for bit" : "DIVERGED", r.replay_consumed,
+                        r.replay_records, static_cast<unsigned long long>(r.replay_divergences));
+  }
+  if (r.recorded_records > 0) {
+    s += app::strPrintf("recorded: %llu records\n",
+                        static_cast<unsigned long long>(r.recorded_records));
+  }
   if (!r.fault_log.empty()) {
     s += "the last cycles before the fault (of " + std::to_string(r.fault_log.size()) +
          " in the JSON):\n";
     for (std::size_t k = r.fault_log.size() > 4 ? r.fault_log.size() - 4 : 0;
          k < r.fault_log.size(); ++k) {
       const coupling::CycleRecord& c = r.fault_log[k];
-      s += app::strPrintf(
-          "  cycle %llu t %.4f s  q [%.4f %.4f %.4f %.4f] rad  tau [%.2f %.2f %.2f %.2f] N·m  %s\n",
-          static_cast<unsigned long long>(c.cycle), static_cast<double>(c.wake_ns) * 1e-9,
-          c.position_rad[0], c.position_rad[1], c.position_rad[2], c.position_rad[3],
-          c.torque_nm[0], c.torque_nm[1], c.torque_nm[2], c.torque_nm[3],
-          coupling::loopFaultName(c.fault));
+      s += app::strPrintf("  cycle %llu t %.4f s  q [", static_cast<unsigned long long>(c.cycle),
+                          static_cast<double>(c.wake_ns) * 1e-9);
+      for (std::size_t i = 0; i < r.joints; ++i) {
+        s += app::strPrintf(i ? " %.4f" : "%.4f", c.position_rad[i]);
+      }
+      s += "] rad  tau [";
+      for (std::size_t i = 0; i < r.joints; ++i) {
+        s += app::strPrintf(i ? " %.2f" : "%.2f", c.torque_nm[i]);
+      }
+      s += std::string("] N·m  ") + coupling::loopFaultName(c.fault) + "\n";
     }
   }
   std::string why;
@@ -406,13 +605,22 @@ std::string report(const CoupleOptions& o, const CoupleResult& r) {
 
 std::string usageText() {
   return "usage: hc-couple [options]\n"
-         "  The haptic coupling loop on a simulated 4-joint exoskeleton (see couple.hpp).\n"
+         "  The haptic coupling loop: a manikin (the scene) coupled to a haptic device (the\n"
+         "  device file): simulated drives, or CiA 402 drives on SocketCAN (see couple.hpp).\n"
+         "  --device FILE         the device file (apps/DEVICES.md; default: the shipped\n"
+         "                        sim-exo4, 4 simulated drives with a scripted operator)\n"
+         "  --scene FILE          the coupling scene (apps/hc_couple/SCENE.md; default: the\n"
+         "                        shipped couple.yaml, the humanoid's right hand follows)\n"
          "  --duration-s S        run time [s] (default 10)\n"
-         "  --rate-hz R           loop rate [Hz] (default 1000, 100..4000)\n"
+         "  --rate-hz R           loop rate [Hz], 100..4000 (default: the device file's)\n"
+         "  --record FILE         record every input of the loop (clock readings, frames\n"
+         "                        received, bus states) and its frames sent\n"
+         "  --replay FILE         replay a recording without any device: the same code on the\n"
+         "                        recorded inputs must send every frame bit for bit the same\n"
          "  --prio P              SCHED_FIFO priority 1..99 (default: none)\n"
          "  --cpu N               pin the loop to CPU N\n"
-         "  --feedback-gain G     share of the hand force fed back to the operator, 0..1 (default "
-         "1)\n"
+         "  --feedback-gain G     share of the hand force fed back to the operator, 0..1\n"
+         "                        (default: the scene's)\n"
          "  --operator-amplitude A  scale of the scripted operator motion, 0..2 (default 1)\n"
          "  --gravity             the manikin's weight on\n"
          "  --enforce-rt          fail if the real-time set-up cannot be applied\n"
@@ -488,6 +696,14 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
       auto n = app::parseInteger(a.name, *v, 0, 1023);
       if (!n) return fail(n.error());
       o.cpu = static_cast<int>(*n);
+    } else if (a.name == "--device") {
+      o.device_path = *v;
+    } else if (a.name == "--scene") {
+      o.scene_path = *v;
+    } else if (a.name == "--record") {
+      o.record_path = *v;
+    } else if (a.name == "--replay") {
+      o.replay_path = *v;
     } else if (a.name == "--json") {
       o.json_path = *v;
     } else if (a.name == "--csv") {
@@ -496,6 +712,12 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
       return fail(app::usageError("unknown option '" + a.name + "'"));
     }
     if (!x) return fail(x.error());
+  }
+  if (!o.replay_path.empty() &&
+      (!o.record_path.empty() || !o.device_path.empty() || !o.scene_path.empty())) {
+    return fail(app::usageError(
+        "--replay takes the device, the scene and the options from the recording: it cannot "
+        "be combined with --record, --device or --scene"));
   }
   return o;
 }

@@ -30,13 +30,18 @@ namespace hc::couple {
 
 struct CoupleOptions {
   double duration_s = 10.0;
-  double rate_hz = 1000.0;
-  int prio = 0;                     ///< SCHED_FIFO priority; 0: none
-  std::optional<int> cpu;           ///< pin to this CPU
-  double feedback_gain = 1.0;       ///< g: share of the hand force fed back, [0, 1]
+  double rate_hz = 0.0;    ///< loop rate [Hz]; 0: the device file's rate_hz
+  int prio = 0;            ///< SCHED_FIFO priority; 0: none
+  std::optional<int> cpu;  ///< pin to this CPU
+  std::optional<double>
+      feedback_gain;  ///< g: share of the hand force fed back, [0, 1]; empty: the scene's
   double operator_amplitude = 1.0;  ///< scales the scripted operator motion, [0, 2]
   bool gravity = false;             ///< the manikin's weight
   bool virtual_time = false;        ///< a simulated clock (deterministic; no timing figures)
+  std::string device_path;          ///< device file; empty: the shipped sim-exo4
+  std::string scene_path;           ///< coupling scene; empty: the shipped couple.yaml
+  std::string record_path;          ///< record the run's inputs here; empty: no recording
+  std::string replay_path;          ///< replay a recording instead of running a device
   std::string json_path;            ///< empty: no JSON file
   std::string csv_path;             ///< empty: no trace
   RtPolicy policy = RtPolicy::kBestEffort;
@@ -69,7 +74,16 @@ struct CoupleResult {
   std::uint64_t refused_targets = 0;             ///< operator targets refused (too fast, invalid)
   bool stopped_by_request = false;               ///< a signal stopped the run
   std::vector<coupling::CycleRecord> fault_log;  ///< the cycles up to the first fault
-  std::vector<std::string> rt_notes;             ///< what the RT set-up could not apply
+  std::size_t joints = 0;                        ///< the device's joints
+  double rate_hz = 0.0, duration_s = 0.0;  ///< what ran (a replay's from its recording)
+  std::string device, scene;           ///< their names
+  std::uint64_t recorded_records = 0;  ///< --record: records written
+  bool replayed = false;               ///< --replay: the run was a replay
+  bool replay_exact = false;           ///< ... that reproduced every frame
+  std::uint64_t replay_divergences = 0;
+  std::size_t replay_records = 0, replay_consumed = 0;
+  std::string replay_first_divergence;
+  std::vector<std::string> rt_notes;  ///< what the RT set-up could not apply
   double budget_us = 0.0;
 };
 

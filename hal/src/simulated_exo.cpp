@@ -92,7 +92,11 @@ Expected<std::unique_ptr<SimulatedExo>> SimulatedExo::create(const DeviceConfig&
     auto db = DriveBus::create(*bus.field, drives);
     if (!db) return fail(db.error().withContext(label));
     bus.drives = std::make_unique<DriveBus>(std::move(*db));
-    transports.push_back({bc.name, bus.master});
+    // the loop's transport on this bus: the master port, or what the caller puts
+    // between them (a recorder)
+    CanTransport* t = bus.master;
+    if (options.transport) t = &options.transport(b, *bus.master);
+    transports.push_back({bc.name, t});
     x->buses_.push_back(std::move(bus));
   }
   auto exo = CanExo::create(config, transports, options.can);

@@ -61,6 +61,7 @@ endif()
 # hc-couple: the coupling loop on the simulated exoskeleton
 if(TARGET hc_couple_lib)
   hc_add_test(hc_couple_tests SOURCES hc_couple_test.cpp DEPS hc_couple_lib)
+  target_compile_definitions(hc_couple_tests PRIVATE HC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
 # The device file (apps/DEVICES.md): the shipped ones in apps/devices/ load, validate

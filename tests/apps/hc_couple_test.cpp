@@ -9,7 +9,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <string>
+#include <unistd.h>
 
 namespace hc::couple {
 namespace {
@@ -22,7 +26,7 @@ TEST(HcCouple, ParsesAndRefusesWithTheOption) {
   EXPECT_FALSE(help);
   EXPECT_DOUBLE_EQ(o->duration_s, 2.0);
   EXPECT_DOUBLE_EQ(o->rate_hz, 500.0);
-  EXPECT_DOUBLE_EQ(o->feedback_gain, 0.5);
+  EXPECT_DOUBLE_EQ(*o->feedback_gain, 0.5);
   auto msg = [](std::vector<std::string> a) {
     bool h = false;
     auto r = parseCommandLine(a, &h);
@@ -74,6 +78,106 @@ TEST(HcCouple, LoopCouplesTheManikinToTheSimulatedExoskeleton) {
   ASSERT_TRUE(r1);
   EXPECT_EQ(r1->tracking_mm.max, r0->tracking_mm.max);
   EXPECT_EQ(r1->external_final_j, r0->external_final_j);
+}
+
+}  // namespace
+}  // namespace hc::couple
+
+namespace hc::couple {
+namespace {
+
+std::string tmp(const char* name) {
+  return ::testing::TempDir() + "hc_couple_" + std::to_string(::getpid()) + "_" + name;
+}
+
+// Recording, then replay without any device: the same figures, every frame sent
+// the same bit for bit; a tampered recording is caught as a divergence.
+TEST(HcCouple, RecordThenReplayIsBitExact) {
+  CoupleOptions o;
+  o.duration_s = 1.0;
+  o.virtual_time = true;
+  o.quiet = true;
+  o.record_path = tmp("rec.hcrec");
+  auto r = runCouple(o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_GT(r->recorded_records, 10000u);
+  CoupleOptions p;
+  p.replay_path = o.record_path;
+  p.quiet = true;
+  auto q = runCouple(p);
+  ASSERT_TRUE(q) << q.error().message;
+  EXPECT_TRUE(q->replay_exact) << q->replay_first_divergence;
+  EXPECT_EQ(q->replay_consumed, q->replay_records);
+  nlohmann::json a = toJson(o, *r), b = toJson(p, *q);
+  for (nlohmann::json* j : {&a, &b}) {
+    j->erase("replay");
+    j->erase("recorded_records");
+    j->erase("virtual_time");
+    j->erase("goal_met");
+    j->erase("verdict");
+  }
+  EXPECT_EQ(a.dump(), b.dump()) << "the replay computed other figures";
+  EXPECT_TRUE(goalMet(*q));
+
+  // a tampered recording: one payload byte of a frame sent late in the run
+  std::string bytes;
+  {
+    std::ifstream in(o.record_path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  constexpr std::size_t kRec = 96;
+  const std::size_t header = 12 + bytes[8] + (static_cast<unsigned char>(bytes[9]) << 8) +
+                             (static_cast<unsigned char>(bytes[10]) << 16);
+  std::size_t tampered = 0;
+  for (std::size_t off = bytes.size() - kRec; off > header; off -= kRec) {
+    if (bytes[off] == 5 /* kTxFrame */ && bytes[off + 20] == 4 /* 4-byte RPDO */) {
+      bytes[off + 32] = static_cast<char>(bytes[off + 32] ^ 0x01);  // the controlword's bit 0
+      tampered = off;
+      break;
+    }
+  }
+  ASSERT_GT(tampered, 0u);
+  const std::string bad = tmp("tampered.hcrec");
+  std::ofstream(bad, std::ios::binary) << bytes;
+  p.replay_path = bad;
+  auto t = runCouple(p);
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_FALSE(t->replay_exact);
+  EXPECT_GT(t->replay_divergences, 0u);
+  EXPECT_NE(t->replay_first_divergence.find("a frame sent differs"), std::string::npos)
+      << t->replay_first_divergence;
+  std::string why;
+  EXPECT_FALSE(goalMet(*t, &why));
+  EXPECT_NE(why.find("diverged"), std::string::npos) << why;
+  std::remove(o.record_path.c_str());
+  std::remove(bad.c_str());
+}
+
+TEST(HcCouple, DeviceAndSceneFilesAndTheirErrors) {
+  bool help = false;
+  auto both = parseCommandLine({"--replay", "x.hcrec", "--device", "d.yaml"}, &help);
+  ASSERT_FALSE(both);
+  EXPECT_NE(both.error().message.find("--replay"), std::string::npos);
+  // a device file with a bad field: the error names the file, the line and the field
+  const std::string dev = tmp("bad-device.yaml");
+  {
+    // the shipped simulated exoskeleton with one bad number in it
+    std::ifstream in(std::string(HC_SOURCE_DIR) + "/apps/devices/sim-exo4.yaml");
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t at = text.find("rate_hz: 1000");
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, 13, "rate_hz: -5");
+    std::ofstream(dev) << text;
+  }
+  CoupleOptions o;
+  o.device_path = dev;
+  o.virtual_time = true;
+  o.quiet = true;
+  auto r = runCouple(o);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find(dev), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("rate_hz"), std::string::npos) << r.error().message;
+  std::remove(dev.c_str());
 }
 
 }  // namespace

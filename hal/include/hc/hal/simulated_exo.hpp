@@ -51,6 +51,10 @@ struct SimulatedExoOptions {
   bool boot = true;                     ///< boot in create(); false: boot() later
   bool enable = false;                  ///< requestEnable() after boot
   CanExoOptions can;                    ///< SDO and boot timeouts
+  /// The transport the CanExo uses on bus b: by default the master port itself;
+  /// given, what it returns for (b, master port) — e.g. a recorder around it,
+  /// which must outlive the SimulatedExo. Setup only.
+  std::function<CanTransport&(std::size_t bus, CanTransport& master)> transport;
   /// Changes joint i's simulated drive before it is built (fault schedules, the
   /// quick stop time, absent objects, ...). Setup only.
   std::function<void(VirtualDriveConfig&, std::size_t joint)> drive_setup;
