@@ -84,27 +84,18 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
       continue;
     }
     if (a.name == "--help" || a.name == "-h") {
-      if (auto f = in.flag(a); !f) return fail(f.error());
-      o.help = true;
+      if (auto f = in.flag(a, o.help); !f) return fail(f.error());
       continue;
     }
-    if (a.name == "--json" || a.name == "--force") {
-      if (auto f = in.flag(a); !f) return fail(f.error());
-      (a.name == "--json" ? o.json : o.force) = true;
-      continue;
-    }
-    if (a.name == "--no-bus-check") {
-      if (auto f = in.flag(a); !f) return fail(f.error());
-      o.bus_check = false;
+    if (a.name == "--json" || a.name == "--force" || a.name == "--no-bus-check") {
+      bool& flag = a.name == "--json" ? o.json : a.name == "--force" ? o.force : o.bus_check;
+      if (auto f = in.flag(a, flag, a.name != "--no-bus-check"); !f) return fail(f.error());
       continue;
     }
     auto text = in.value(a);
     if (!text) return fail(text.error());
-    auto number = [&](double lo, double hi, double& out) -> Expected<void> {
-      auto v = app::parseReal(a.name, *text, lo, hi);
-      if (!v) return fail(v.error());
-      out = *v;
-      return {};
+    auto number = [&](double lo, double hi, double& out) {
+      return app::parseRealInto(a.name, *text, lo, hi, out);
     };
     Expected<void> ok{};
     if (a.name == "--iface") {

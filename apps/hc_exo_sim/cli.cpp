@@ -52,27 +52,18 @@ Expected<Options> parseCommandLine(const std::vector<std::string>& args) {
     const app::Arg a = in.next();
     if (!a.isOption()) return fail(app::usageError("unexpected argument '" + a.text + "'"));
     if (a.name == "--help" || a.name == "-h") {
-      if (auto f = in.flag(a); !f) return fail(f.error());
-      o.help = true;
+      if (auto f = in.flag(a, o.help); !f) return fail(f.error());
       continue;
     }
-    if (a.name == "--json") {
-      if (auto f = in.flag(a); !f) return fail(f.error());
-      o.json = true;
-      continue;
-    }
-    if (a.name == "--no-heartbeat-consumer") {
-      if (auto f = in.flag(a); !f) return fail(f.error());
-      o.heartbeat_consumer = false;
+    if (a.name == "--json" || a.name == "--no-heartbeat-consumer") {
+      bool& flag = a.name == "--json" ? o.json : o.heartbeat_consumer;
+      if (auto f = in.flag(a, flag, a.name == "--json"); !f) return fail(f.error());
       continue;
     }
     auto text = in.value(a);
     if (!text) return fail(text.error());
-    auto number = [&](double lo, double hi, double& out) -> Expected<void> {
-      auto v = app::parseReal(a.name, *text, lo, hi);
-      if (!v) return fail(v.error());
-      out = *v;
-      return {};
+    auto number = [&](double lo, double hi, double& out) {
+      return app::parseRealInto(a.name, *text, lo, hi, out);
     };
     Expected<void> ok{};
     if (a.name == "--iface") {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <cstdlib>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 #include "hc/app/args.hpp"
 #include "hc/app/can_args.hpp"
 #include "hc/app/main.hpp"
+#include "program_runner.hpp"
 
 namespace hc::app {
 namespace {
@@ -95,6 +97,23 @@ TEST(Args, RealNumbers) {
   EXPECT_EQ(out.error().message, "option --rate-hz: 5 is out of range [10, 4000]");
 }
 
+TEST(Args, FlagsAndNumbersInto) {
+  ArgReader in({"--off", "--on=1"});
+  bool off = true, on = false;
+  ASSERT_TRUE(in.flag(in.next(), off, false));
+  EXPECT_FALSE(off);
+  auto bad = in.flag(in.next(), on);
+  ASSERT_FALSE(bad);
+  EXPECT_TRUE(contains(bad.error().message, "takes no value")) << bad.error().message;
+  EXPECT_FALSE(on);  // unchanged on an error
+  double x = 1.0;
+  ASSERT_TRUE(parseRealInto("--x", "2.5", 0, 10, x));
+  EXPECT_EQ(x, 2.5);
+  EXPECT_FALSE(parseRealInto("--x", "11", 0, 10, x));
+  EXPECT_FALSE(parseRealInto("--x", "y", 0, 10, x));
+  EXPECT_EQ(x, 2.5);
+}
+
 TEST(Main, RunMainCatchesAndExitCodes) {
   char prog[] = "hc-test";
   char a1[] = "one";
@@ -129,6 +148,29 @@ TEST(Main, StopSignalsSetTheFlagAndTheProcessLives) {
   // back to the default, as for the other tests in this process
   std::signal(SIGTERM, SIG_DFL);
   std::signal(SIGINT, SIG_DFL);
+}
+
+// The program tests' runner (tests/apps/program_runner.hpp): output captured apart,
+// the exit code, the environment given.
+TEST(ProgramRunner, CapturesAndSetsTheEnvironment) {
+  test::ProgramRun r = test::runProgram({"sh", "-c", "echo out; echo err >&2; exit 3"});
+  EXPECT_TRUE(r.result.exited);
+  EXPECT_EQ(r.result.exit_code, 3);
+  EXPECT_EQ(r.out, "out\n");
+  EXPECT_EQ(r.err, "err\n");
+  test::ProgramOptions o;
+  o.environment = test::environmentWith("HC_RUNNER_PROBE", "a b");
+  r = test::runProgram("sh", {"-c", "printf %s \"$HC_RUNNER_PROBE\""}, o);
+  EXPECT_TRUE(r.result.success());
+  EXPECT_EQ(r.out, "a b");
+  ::setenv("HC_RUNNER_PROBE", "set", 1);
+  o.environment = test::environmentWith("HC_RUNNER_PROBE", std::nullopt);
+  r = test::runProgram("sh", {"-c", "printf %s \"${HC_RUNNER_PROBE-unset}\""}, o);
+  EXPECT_EQ(r.out, "unset");
+  ::unsetenv("HC_RUNNER_PROBE");
+  r = test::runProgram("sh", {"-c", "kill -TERM $$"});
+  EXPECT_FALSE(r.result.exited);
+  EXPECT_EQ(r.result.signal, SIGTERM);
 }
 
 }  // namespace

@@ -24,6 +24,7 @@
 #include "hc/app/process.hpp"
 #include "jitter.hpp"
 #include "plot.hpp"
+#include "program_runner.hpp"
 
 extern char** environ;
 
@@ -612,39 +613,14 @@ TEST(HcBenchAppCommon, RenderPngChecksGnuplotAndTheOutput) {
 
 // ---- the program, end to end ----
 
-struct BenchRun {
-  app::ProcessResult result;
-  std::string out;
-  std::string err;
-};
+using BenchRun = test::ProgramRun;
 
 // Runs the built hc-bench; `path` replaces PATH in its environment if given.
 BenchRun runBench(const std::vector<std::string>& args,
                   const std::optional<std::string>& path = std::nullopt) {
-  BenchRun b;
-  auto tmp = app::TempDir::create("hc-bench-test-");
-  EXPECT_TRUE(tmp) << tmp.error().message;
-  if (!tmp) return b;
-  std::vector<std::string> argv = {HC_BENCH_EXE};
-  argv.insert(argv.end(), args.begin(), args.end());
-  app::ProcessOptions o;
-  o.stdout_path = tmp->file("stdout");
-  o.stderr_path = tmp->file("stderr");
-  if (path) {
-    std::vector<std::string> env;
-    for (char** e = environ; *e != nullptr; ++e) {
-      if (!std::string(*e).starts_with("PATH=")) env.emplace_back(*e);
-    }
-    env.push_back("PATH=" + *path);
-    o.environment = env;
-  }
-  auto r = app::runProcess(argv, o);
-  EXPECT_TRUE(r) << r.error().message;
-  if (!r) return b;
-  b.result = *r;
-  if (auto out = app::readFile(o.stdout_path)) b.out = std::move(*out);
-  if (auto err = app::readFile(o.stderr_path)) b.err = std::move(*err);
-  return b;
+  test::ProgramOptions o;
+  if (path) o.environment = test::environmentWith("PATH", *path);
+  return test::runProgram(HC_BENCH_EXE, args, o);
 }
 
 json readJson(const std::string& path) {

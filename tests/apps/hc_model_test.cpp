@@ -17,6 +17,7 @@
 #include "hc/app/process.hpp"
 #include "hc/sim/urdf.hpp"
 #include "inspect.hpp"
+#include "program_runner.hpp"
 
 namespace hc::inspect {
 namespace {
@@ -452,29 +453,10 @@ TEST(HcModelReport, JsonTextPutsFlatArraysOnOneLine) {
 
 // ---- the program, end to end ----
 
-struct ModelRun {
-  app::ProcessResult result;
-  std::string out;
-  std::string err;
-};
+using ModelRun = test::ProgramRun;
 
 ModelRun runModel(const std::vector<std::string>& args) {
-  ModelRun b;
-  auto tmp = app::TempDir::create("hc-model-test-");
-  EXPECT_TRUE(tmp) << tmp.error().message;
-  if (!tmp) return b;
-  std::vector<std::string> argv = {HC_MODEL_EXE};
-  argv.insert(argv.end(), args.begin(), args.end());
-  app::ProcessOptions o;
-  o.stdout_path = tmp->file("stdout");
-  o.stderr_path = tmp->file("stderr");
-  auto r = app::runProcess(argv, o);
-  EXPECT_TRUE(r) << r.error().message;
-  if (!r) return b;
-  b.result = *r;
-  if (auto out = app::readFile(o.stdout_path)) b.out = std::move(*out);
-  if (auto err = app::readFile(o.stderr_path)) b.err = std::move(*err);
-  return b;
+  return test::runProgram(HC_MODEL_EXE, args);
 }
 
 json parseOut(const ModelRun& b) {

@@ -13,6 +13,7 @@
 #include "cli.hpp"
 #include "hc/app/file.hpp"
 #include "hc/app/process.hpp"
+#include "program_runner.hpp"
 #include "scenarios.hpp"
 
 namespace hc::scenario {
@@ -219,15 +220,11 @@ std::string slurp(const std::string& path) {
 TEST(HcScenarioProgram, PassivityJsonAndCsvAndExitCodes) {
   auto tmp = app::TempDir::create("hc-scenario-test-");
   ASSERT_TRUE(tmp);
-  app::ProcessOptions po;
-  po.stdout_path = tmp->file("out.json");
-  po.stderr_path = tmp->file("err.txt");
   const std::string csv = tmp->file("e.csv");
-  auto r = app::runProcess(
-      {HC_SCENARIO_EXE, "passivity", "--duration", "2", "--json", "--csv", csv}, po);
-  ASSERT_TRUE(r);
-  EXPECT_TRUE(r->success()) << r->describe() << slurp(po.stderr_path);
-  const auto j = nlohmann::json::parse(slurp(po.stdout_path));
+  test::ProgramRun run =
+      test::runProgram(HC_SCENARIO_EXE, {"passivity", "--duration", "2", "--json", "--csv", csv});
+  EXPECT_TRUE(run.result.success()) << run.result.describe() << run.err;
+  const auto j = nlohmann::json::parse(run.out);
   EXPECT_TRUE(j["cases"]["projected_internal_tank"]["passive"].get<bool>());
   EXPECT_TRUE(j["verdict"]["ok"].get<bool>());
   const std::string c = slurp(csv);
@@ -240,17 +237,14 @@ TEST(HcScenarioProgram, PassivityJsonAndCsvAndExitCodes) {
                              "  - name: h\n    frame: r_hand\n"
                              "    stiffness: {linear: -3, angular: 1}\n"
                              "    damping: {linear: 1, angular: 1}\n"));
-  r = app::runProcess({HC_SCENARIO_EXE, "reach", "--scene", bad}, po);
-  ASSERT_TRUE(r);
-  EXPECT_TRUE(r->exited);
-  EXPECT_EQ(r->exit_code, 2);
-  const std::string err = slurp(po.stderr_path);
-  EXPECT_NE(err.find("bad.yaml:6"), std::string::npos) << err;
-  EXPECT_NE(err.find("control_points[0].stiffness.linear"), std::string::npos) << err;
-  r = app::runProcess({HC_SCENARIO_EXE, "reach", "--duration", "0"}, po);
-  ASSERT_TRUE(r);
-  EXPECT_EQ(r->exit_code, 2);
-  EXPECT_NE(slurp(po.stderr_path).find("--duration"), std::string::npos);
+  run = test::runProgram(HC_SCENARIO_EXE, {"reach", "--scene", bad});
+  EXPECT_TRUE(run.result.exited);
+  EXPECT_EQ(run.result.exit_code, 2);
+  EXPECT_NE(run.err.find("bad.yaml:6"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("control_points[0].stiffness.linear"), std::string::npos) << run.err;
+  run = test::runProgram(HC_SCENARIO_EXE, {"reach", "--duration", "0"});
+  EXPECT_EQ(run.result.exit_code, 2);
+  EXPECT_NE(run.err.find("--duration"), std::string::npos) << run.err;
 }
 
 }  // namespace

@@ -23,8 +23,7 @@
 
 #include "hc/app/file.hpp"
 #include "hc/app/process.hpp"
-
-extern char** environ;
+#include "program_runner.hpp"
 
 namespace hc {
 namespace {
@@ -109,21 +108,12 @@ RunResult runIn(const std::string& dir, const std::string& program,
   }
   argv.push_back(programPath(program));
   argv.insert(argv.end(), args.begin(), args.end());
-  app::ProcessOptions o;
-  o.stdout_path = dir + "/stdout";
-  o.stderr_path = dir + "/stderr";
-  std::vector<std::string> env;
-  for (char** e = environ; *e != nullptr; ++e) {
-    if (!std::string(*e).starts_with("HC_HOSTILE_MARKER=")) env.emplace_back(*e);
-  }
-  env.push_back("HC_HOSTILE_MARKER=" + marker);
-  o.environment = env;
-  auto r = app::runProcess(argv, o);
-  EXPECT_TRUE(r) << r.error().message;
-  if (!r) return out;
-  out.result = *r;
-  if (auto s = app::readFile(o.stdout_path)) out.out = std::move(*s);
-  if (auto s = app::readFile(o.stderr_path)) out.err = std::move(*s);
+  test::ProgramOptions o;
+  o.environment = test::environmentWith("HC_HOSTILE_MARKER", marker);
+  test::ProgramRun run = test::runProgram(argv, o);
+  out.result = run.result;
+  out.out = std::move(run.out);
+  out.err = std::move(run.err);
   out.marker = std::filesystem::exists(marker);
   return out;
 }

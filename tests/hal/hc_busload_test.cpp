@@ -13,6 +13,8 @@
 #include "hc/app/file.hpp"
 #include "hc/app/process.hpp"
 
+#include "../apps/program_runner.hpp"
+
 namespace hc::busload {
 namespace {
 
@@ -100,29 +102,10 @@ TEST(HcBusloadCli, BadArgumentsNameTheOption) {
 
 // ---- the program ---------------------------------------------------------------------
 
-struct BusloadRun {
-  app::ProcessResult result;
-  std::string out;
-  std::string err;
-};
+using BusloadRun = test::ProgramRun;
 
 BusloadRun runBusload(const std::vector<std::string>& args) {
-  BusloadRun b;
-  auto tmp = app::TempDir::create("hc-busload-test-");
-  EXPECT_TRUE(tmp) << tmp.error().message;
-  if (!tmp) return b;
-  std::vector<std::string> argv = {HC_BUSLOAD_EXE};
-  argv.insert(argv.end(), args.begin(), args.end());
-  app::ProcessOptions o;
-  o.stdout_path = tmp->file("stdout");
-  o.stderr_path = tmp->file("stderr");
-  auto r = app::runProcess(argv, o);
-  EXPECT_TRUE(r) << r.error().message;
-  if (!r) return b;
-  b.result = *r;
-  if (auto out = app::readFile(o.stdout_path)) b.out = std::move(*out);
-  if (auto err = app::readFile(o.stderr_path)) b.err = std::move(*err);
-  return b;
+  return test::runProgram(HC_BUSLOAD_EXE, args);
 }
 
 json parseOut(const BusloadRun& b) {

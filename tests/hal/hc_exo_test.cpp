@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "../apps/program_runner.hpp"
 #include "cli.hpp"
 #include "exo.hpp"
 #include "hc/app/process.hpp"
@@ -355,16 +356,19 @@ TEST(HcExoReport, ScanJsonShape) {
 
 #ifdef HC_EXO_EXE
 TEST(HcExoProgram, BadCommandLineExitsTwo) {
-  app::ProcessOptions quiet;
-  quiet.stdout_path = "/dev/null";
-  quiet.stderr_path = "/dev/null";
-  auto r = app::runProcess({HC_EXO_EXE, "--iface", "vcan0", "run", "--torque-nm", "50"}, quiet);
-  ASSERT_TRUE(r) << r.error().message;
-  EXPECT_TRUE(r->exited);
-  EXPECT_EQ(r->exit_code, 2);
-  auto h = app::runProcess({HC_EXO_EXE, "--help"}, quiet);
-  ASSERT_TRUE(h) << h.error().message;
-  EXPECT_TRUE(h->success());
+  test::ProgramRun r =
+      test::runProgram(HC_EXO_EXE, {"--iface", "vcan0", "run", "--torque-nm", "50"});
+  EXPECT_TRUE(r.result.exited);
+  EXPECT_EQ(r.result.exit_code, 2);
+  EXPECT_TRUE(contains(r.err, "hc-exo: option --torque-nm")) << r.err;
+  EXPECT_TRUE(contains(r.err, "Try 'hc-exo --help'.")) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  r = test::runProgram(HC_EXO_EXE, {"--iface", "can/0", "scan"});
+  EXPECT_EQ(r.result.exit_code, 2);
+  EXPECT_TRUE(contains(r.err, "option --iface: 'can/0' may hold no '/'")) << r.err;
+  r = test::runProgram(HC_EXO_EXE, {"--help"});
+  EXPECT_TRUE(r.result.success()) << r.result.describe();
+  EXPECT_TRUE(contains(r.out, "usage: hc-exo")) << r.out;
 }
 #endif
 

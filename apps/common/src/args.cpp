@@ -69,6 +69,12 @@ Expected<void> ArgReader::flag(const Arg& arg) {
   return takeOnce(arg);
 }
 
+Expected<void> ArgReader::flag(const Arg& arg, bool& out, bool value) {
+  if (auto f = flag(arg); !f) return f;
+  out = value;
+  return {};
+}
+
 Expected<std::int64_t> parseInteger(std::string_view option, std::string_view text, std::int64_t lo,
                                     std::int64_t hi) {
   const std::string range = std::to_string(lo) + " .. " + std::to_string(hi);
@@ -111,6 +117,14 @@ Expected<double> parseReal(std::string_view option, std::string_view text, doubl
                            "]"));
   }
   return v;
+}
+
+Expected<void> parseRealInto(std::string_view option, std::string_view text, double lo, double hi,
+                             double& out) {
+  auto v = parseReal(option, text, lo, hi);
+  if (!v) return fail(v.error());
+  out = *v;
+  return {};
 }
 
 Expected<std::string> parseChoice(std::string_view option, std::string_view text,

@@ -43,6 +43,8 @@ class ArgReader {
   Expected<std::string> value(const Arg& arg);
   /// Fails if flag `arg` was given an inline value ("--flag=x"), or given twice.
   Expected<void> flag(const Arg& arg);
+  /// flag(arg), then `out = value` (unchanged on an error).
+  Expected<void> flag(const Arg& arg, bool& out, bool value = true);
 
  private:
   /// Records `arg` as taken; fails if it was taken before.
@@ -66,6 +68,10 @@ Expected<std::int64_t> parseInteger(std::string_view option, std::string_view te
 Expected<double> parseReal(std::string_view option, std::string_view text);
 /// The same, in [lo, hi]; a number outside is "out of range [lo, hi]".
 Expected<double> parseReal(std::string_view option, std::string_view text, double lo, double hi);
+
+/// parseReal(option, text, lo, hi) into `out` (unchanged on an error).
+Expected<void> parseRealInto(std::string_view option, std::string_view text, double lo, double hi,
+                             double& out);
 
 /// Checks that `text` is one of `choices`; returns it.
 Expected<std::string> parseChoice(std::string_view option, std::string_view text,
