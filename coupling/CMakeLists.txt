@@ -1,6 +1,6 @@
 # coupling/: the haptic coupling loop as library code (the cycle's phases under
-# the deadline monitor, the safety gate before the write) and a simulated
-# exoskeleton to run it on.
+# the deadline monitor, the safety gate before the write, run() and its timing),
+# and the recording and replay of its inputs.
 hc_add_module(coupling
-  SOURCES src/loop.cpp src/simulated_exo.cpp src/recording.cpp
+  SOURCES src/loop.cpp src/recording.cpp
   DEPS hc::rt hc::sim hc::control hc::hal Threads::Threads)

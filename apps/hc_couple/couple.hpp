@@ -1,8 +1,9 @@
 #pragma once
 /// `hc-couple`: the haptic coupling loop (hc::coupling::CouplingLoop), end to
-/// end, on a simulated exoskeleton (hc::coupling::SimulatedExo: 4 CiA 402
-/// drives on an in-process CAN bus, their joints moved by a scripted operator
-/// arm through an impedance). At every period (1 kHz by default, SCHED_FIFO
+/// end, on the device of a device file (default: the shipped sim-exo4,
+/// hal::SimulatedExo: 4 CiA 402 drives on an in-process CAN bus, their joints
+/// moved by a scripted operator arm through an impedance; or CiA 402 drives on
+/// SocketCAN through hal::CanExo) and the manikin of a coupling scene. At every period (1 kHz by default, SCHED_FIFO
 /// where allowed) the loop runs its phases — read (the exo driver), targets
 /// (exo4 kinematics → the target of the manikin's right hand, by displacement
 /// from the start), world (the humanoid's controller, eq. 10 with joint

@@ -16,7 +16,8 @@
 
 #include "alloc_guard.hpp"
 #include "hc/coupling/loop.hpp"
-#include "hc/coupling/simulated_exo.hpp"
+#include "hc/hal/device_config.hpp"
+#include "hc/hal/simulated_exo.hpp"
 #include "hc/hal/canopen.hpp"
 #include "hc/hal/cia402.hpp"
 #include "hc/sim/model.hpp"
@@ -69,12 +70,44 @@ void testHook(const CycleView& v, Command& c, void* user) noexcept {
   if (v.index == p->nan_at) c.torque_nm[1] = std::numeric_limits<double>::quiet_NaN();
 }
 
+// The shipped sim-exo4 (apps/devices/sim-exo4.yaml) written out: 4 simulated
+// drives on one in-process bus, a scripted operator on each joint.
+hal::DeviceConfig simExo4() {
+  hal::DeviceConfig d;
+  d.name = "sim-exo4";
+  d.urdf = "exo4";
+  d.buses.push_back({.name = "arm", .interface = "virtual", .bitrate = 0});
+  const char* names[4] = {"exo_shoulder_abduction", "exo_shoulder_flexion",
+                          "exo_shoulder_rotation", "exo_elbow"};
+  const double script[4][4] = {
+      {0.35, 0.20, 0.21, 0.0}, {0.50, 0.40, 0.17, 1.0}, {0.0, 0.30, 0.29, 2.0}, {1.00, 0.45, 0.23, 0.5}};
+  for (int i = 0; i < 4; ++i) {
+    hal::DeviceJointConfig j;
+    j.joint = names[i];
+    j.bus = "arm";
+    j.node_id = static_cast<std::uint8_t>(i + 1);
+    j.gear_ratio = 100;
+    j.encoder_counts_per_rev = 4096;
+    j.torque_limit_nm = 8;
+    d.joints.push_back(j);
+    hal::SimulatedJointConfig s;
+    s.joint = names[i];
+    s.inertia_kg_m2 = i == 3 ? 0.05 : 0.15;
+    s.offset_rad = script[i][0];
+    s.amplitude_rad = script[i][1];
+    s.frequency_hz = script[i][2];
+    s.phase_rad = script[i][3];
+    d.simulation.push_back(s);
+  }
+  return d;
+}
+
 struct Rig {
   std::int64_t t = 1'000'000'000;
   HookPlan plan;
   sim::Model human, exo_model;
   std::unique_ptr<sim::DynamicsModel> dyn;
-  std::unique_ptr<SimulatedExo> sx;
+  std::unique_ptr<hal::SimulatedExo> sx;
   hal::VirtualBusPort* sniffer = nullptr;
   std::unique_ptr<CouplingLoop> loop;
   std::vector<CycleFrames> frames;  // per loop cycle
@@ -85,20 +118,17 @@ struct Rig {
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
     LoopClock clock{[](void* u) noexcept { return *static_cast<std::int64_t*>(u); }, nullptr, &t};
-    SimulatedExoConfig xc;
-    xc.script = {{0.35, 0.20, 0.21, 0.0},
-                 {0.50, 0.40, 0.17, 1.0},
-                 {0.0, 0.30, 0.29, 2.0},
-                 {1.00, 0.45, 0.23, 0.5}};
-    xc.inertia_kg_m2 = {0.15, 0.15, 0.15, 0.05};
-    auto advance = [](void* u, std::int64_t dt) { *static_cast<std::int64_t*>(u) += dt; };
-    auto x = SimulatedExo::create(exo_model, xc, clock, +advance, &t);
+    hal::SimulatedExoOptions so;
+    so.now = [this] { return t; };
+    so.advance = [this](std::int64_t dt) { t += dt; };
+    so.enable = true;
+    auto x = hal::SimulatedExo::create(simExo4(), so);
     if (!x) {
       ADD_FAILURE() << x.error().message;
       return;
     }
     sx = std::move(*x);
-    sniffer = sx->bus().attach("sniffer").value();
+    sniffer = sx->attachSniffer(0).value();
     control::ControllerConfig cc;
     cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
     cc.points.push_back(
@@ -207,14 +237,14 @@ TEST_P(LoopFaults, SafeFramesWithinBoundFromTheFault) {
       rig.loop->manikinConfiguration()[0] = std::numeric_limits<double>::quiet_NaN();
       break;
     case Inject::kTargetJump: {  // an encoder glitch: node 2 reports +0.5 rad once
-      hal::VirtualBusPort* forger = rig.sx->bus().port(2);  // the sniffer's bus slot is 2
+      hal::VirtualBusPort* forger = rig.sx->bus(0).port(2);  // the sniffer's bus slot is 2
       ASSERT_NE(forger, nullptr);
       hal::canopen::PdoMapping m = hal::canopen::defaultTpdo1(2);
       hal::canopen::ProcessImage img;
       ASSERT_TRUE(img.declare(hal::canopen::kStatusword, 0));
       ASSERT_TRUE(img.declare(hal::canopen::kPositionActual, 0));
-      const hal::JointState& j = rig.sx->driver().joint(1);
-      const auto& sc = rig.sx->driver().drive(1).scaling;
+      const hal::JointState& j = rig.sx->exo().driver(0).joint(1);
+      const auto& sc = rig.sx->exo().driver(0).drive(1).scaling;
       img.setRaw(hal::canopen::kStatusword, 0, 0x0027);  // operation enabled
       img.setRaw(hal::canopen::kPositionActual, 0,
                  static_cast<std::uint32_t>(sc.positionCounts(j.position_rad + 0.5)));
@@ -230,15 +260,15 @@ TEST_P(LoopFaults, SafeFramesWithinBoundFromTheFault) {
       break;
     case Inject::kEmcy: {  // the drive's EMCY is on the bus before cycle k reads
       FixedVector<hal::CanFrame, 8> out;
-      rig.sx->drives().drive(2).injectFault(0x4310, rig.t, out);
+      rig.sx->drive(2).injectFault(0x4310, rig.t, out);
       ASSERT_GT(out.size(), 0u);
-      ASSERT_EQ(rig.sx->drives().drive(2).nodeId(), 3);
-      hal::VirtualBusPort* field = rig.sx->bus().port(1);
+      ASSERT_EQ(rig.sx->drive(2).nodeId(), 3);
+      hal::VirtualBusPort* field = rig.sx->bus(0).port(1);
       ASSERT_EQ(field->send(std::span<const hal::CanFrame>(out.data(), out.size())), out.size());
       break;
     }
     case Inject::kBusOff:
-      rig.sx->master().forceBusOff();
+      rig.sx->master(0).forceBusOff();
       break;
   }
   rig.run(60);
@@ -256,7 +286,7 @@ TEST_P(LoopFaults, SafeFramesWithinBoundFromTheFault) {
     for (std::uint64_t i = k; i < rig.frames.size(); ++i) {
       EXPECT_FALSE(rig.frames[i].anyTorque()) << "cycle " << i;
     }
-    rig.sx->master().recover();
+    rig.sx->master(0).recover();
     rig.run(5);
     first = ~0ULL;
     for (std::uint64_t i = k; i < rig.frames.size(); ++i) {
@@ -342,14 +372,14 @@ TEST(CouplingLoop, ALateCycleThenAPromptOneIsNotAFastTarget) {
   EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
   EXPECT_EQ(rig.loop->state().refused_targets, 0u);
   // and a real glitch still trips it at that bound
-  hal::VirtualBusPort* forger = rig.sx->bus().port(2);
+  hal::VirtualBusPort* forger = rig.sx->bus(0).port(2);
   hal::canopen::ProcessImage img;
   ASSERT_TRUE(img.declare(hal::canopen::kStatusword, 0));
   ASSERT_TRUE(img.declare(hal::canopen::kPositionActual, 0));
   img.setRaw(hal::canopen::kStatusword, 0, 0x0027);
   img.setRaw(hal::canopen::kPositionActual, 0,
-             static_cast<std::uint32_t>(rig.sx->driver().drive(1).scaling.positionCounts(
-                 rig.sx->driver().joint(1).position_rad + 0.05)));
+             static_cast<std::uint32_t>(rig.sx->exo().driver(0).drive(1).scaling.positionCounts(
+                 rig.sx->exo().driver(0).joint(1).position_rad + 0.05)));
   const hal::CanFrame f = hal::canopen::encodePdo(hal::canopen::defaultTpdo1(2), img);
   ASSERT_EQ(forger->send(std::span<const hal::CanFrame>(&f, 1)), 1u);
   rig.run(3);
@@ -381,8 +411,8 @@ TEST(CouplingLoop, ResumeRefusedWhileTheDriveIsInFault) {
   ASSERT_TRUE(rig.loop);
   rig.run(300);
   FixedVector<hal::CanFrame, 8> out;
-  rig.sx->drives().drive(0).injectFault(0x2310, rig.t, out);
-  ASSERT_EQ(rig.sx->bus().port(1)->send(std::span<const hal::CanFrame>(out.data(), out.size())),
+  rig.sx->drive(0).injectFault(0x2310, rig.t, out);
+  ASSERT_EQ(rig.sx->bus(0).port(1)->send(std::span<const hal::CanFrame>(out.data(), out.size())),
             out.size());
   rig.run(50);
   ASSERT_TRUE(rig.loop->inSafeState());
