@@ -12,7 +12,6 @@ namespace hc::busload {
 
 namespace {
 
-
 Expected<double> realInRange(const app::Arg& a, const std::string& text, double lo, bool lo_open,
                              double hi) {
   auto v = app::parseReal(a.name, text);
