@@ -1,6 +1,7 @@
-# hc-bench: timing benchmarks of the runtime (hc-bench jitter [--vs-cyclictest]).
+# hc-bench: timing benchmarks of the runtime (hc-bench jitter [--vs-cyclictest]) and the
+# host readiness report (hc-bench doctor).
 # Everything but main() is in hc_bench_lib, which the tests link too.
-add_library(hc_bench_lib STATIC cli.cpp cyclictest.cpp jitter.cpp plot.cpp)
+add_library(hc_bench_lib STATIC cli.cpp cyclictest.cpp doctor.cpp jitter.cpp plot.cpp)
 target_include_directories(hc_bench_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hc_bench_lib PUBLIC hc_app_common hc::rt nlohmann_json::nlohmann_json
                                    PRIVATE hc_warnings)

@@ -102,8 +102,10 @@ std::string usageText() {
          "commands:\n"
          "  jitter    wake-up latency and compute time of hc::PeriodicExecutor,\n"
          "            optionally side by side with cyclictest\n"
+         "  doctor    is this host ready for the real-time loop? (PREEMPT_RT, CPUs,\n"
+         "            limits, CAN interface: OK / WARN / FAIL, each with its fix)\n"
          "\n"
-         "'hc-bench jitter --help' lists its options.\n";
+         "'hc-bench jitter --help' and 'hc-bench doctor --help' list their options.\n";
 }
 
 std::string jitterUsageText() {

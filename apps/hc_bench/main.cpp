@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "doctor.hpp"
 #include "hc/app/args.hpp"
 #include "hc/app/main.hpp"
 #include "jitter.hpp"
@@ -15,6 +16,9 @@ namespace {
 constexpr const char* kProgram = "hc-bench";
 
 int run(const std::vector<std::string>& args) {
+  if (!args.empty() && args.front() == "doctor") {
+    return hc::bench::doctorMain(std::vector<std::string>(args.begin() + 1, args.end()));
+  }
   auto cmd = hc::bench::parseCommandLine(args);
   if (!cmd) {
     if (args.empty()) std::fputs(hc::bench::usageText().c_str(), stderr);

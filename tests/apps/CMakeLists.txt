@@ -10,6 +10,15 @@ if(TARGET hc-bench)
   add_dependencies(hc_bench_tests hc-bench)
 endif()
 
+# hc-bench doctor: each item's verdicts on fake /proc, /sys and /dev trees, and the program
+if(TARGET hc-bench)
+  hc_add_test(hc_doctor_tests
+    SOURCES doctor_test.cpp
+    DEPS hc_bench_lib hc_app_common nlohmann_json::nlohmann_json)
+  target_compile_definitions(hc_doctor_tests PRIVATE HC_BENCH_EXE="$<TARGET_FILE:hc-bench>")
+  add_dependencies(hc_doctor_tests hc-bench)
+endif()
+
 # hc-model: the fixtures are in data/; the shipped models are read from the source tree.
 if(TARGET hc-model)
   hc_add_test(hc_model_tests
