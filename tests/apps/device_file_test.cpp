@@ -177,6 +177,25 @@ TEST(DeviceFile, CanFilesFitTheirBusBudgets) {
   EXPECT_TRUE(contains(at_1khz.error().message, "shoulder")) << at_1khz.error().message;
 }
 
+// The budget is checked when the file is read too, named at the bus.
+TEST(DeviceFileErrors, BusBudgetIsNamedAtTheBus) {
+  auto text = readFile(kDevicesDir + "/exo4-can.yaml");
+  ASSERT_TRUE(text) << text.error().message;
+  std::string yaml = *text;
+  const std::size_t at = yaml.find("rate_hz: 900");
+  ASSERT_NE(at, std::string::npos);
+  yaml.replace(at, 12, "rate_hz: 1000");
+  const std::string msg = errorOf(yaml, "exo4-can.yaml");
+  EXPECT_TRUE(contains(msg, "exo4-can.yaml:24: buses[0]: bus 'shoulder' (can0): ")) << msg;
+  EXPECT_TRUE(contains(msg, "70.8 % (worst case) > 70 %")) << msg;
+  // vcan and the in-process bus have no bit rate: nothing to check
+  yaml = kMinimal + "rate_hz: 10000\n";
+  EXPECT_FALSE(loadDeviceString(yaml)) << "1 Mbit/s by default";
+  yaml.replace(yaml.find("interface: vcan0"), 16, "interface: vcan0\n    bitrate: 0");
+  Expected<hal::DeviceConfig> none = loadDeviceString(yaml);
+  EXPECT_TRUE(none) << none.error().message;
+}
+
 // ---- every key, the defaults ----
 
 TEST(DeviceFile, DefaultsAreTheHeaders) {
@@ -229,7 +248,7 @@ TEST(DeviceFile, EveryKeyLandsInItsField) {
       "hand_frame: exo_wrist\n"
       "rate_hz: 800\n"
       "buses:\n"
-      "  - {name: a, interface: can0, bitrate: 500000, fd: true, data_bitrate: 2000000,\n"
+      "  - {name: a, interface: can0, bitrate: 800000, fd: true, data_bitrate: 2000000,\n"
       "     max_load: 0.6}\n"
       "  - {name: b, interface: can1}\n"
       "joints:\n"
@@ -261,7 +280,7 @@ TEST(DeviceFile, EveryKeyLandsInItsField) {
   const hal::DeviceBusConfig& a = d->buses[0];
   EXPECT_EQ(a.name, "a");
   EXPECT_EQ(a.interface, "can0");
-  EXPECT_EQ(a.bitrate, 500'000u);
+  EXPECT_EQ(a.bitrate, 800'000u);
   EXPECT_TRUE(a.fd);
   EXPECT_EQ(a.data_bitrate, 2'000'000u);
   EXPECT_EQ(a.max_load, 0.6);

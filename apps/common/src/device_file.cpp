@@ -14,7 +14,9 @@
 
 #include "hc/app/can_args.hpp"
 #include "hc/app/yaml.hpp"
+#include "hc/hal/can_exo.hpp"
 #include "hc/hal/canopen.hpp"
+#include "hc/hal/exo_driver.hpp"
 #include "hc/rt/capacities.hpp"
 
 namespace hc::app {
@@ -250,6 +252,20 @@ hal::DeviceConfig device(const Reader& r, const At& root, const fs::path& base_d
     where.path.clear();
     where.line = lineOfMessage(lines, ok.error().message);
     r.fail(where, ok.error().message);
+  }
+  // each bus's budget, as CanExo::create checks it (buses without a bit rate: none),
+  // named at the bus
+  for (std::size_t b = 0; b < c.buses.size(); ++b) {
+    if (c.buses[b].bitrate == 0) continue;
+    if (auto d = hal::ExoDriver::create(hal::exoDriverConfigFor(c, b)); !d) {
+      Lines lines;
+      collectLines(r, root, lines);
+      At where = root;
+      where.path = "buses[" + std::to_string(b) + "]";
+      where.line = lineFor(lines, where.path);
+      r.fail(where,
+             "bus '" + c.buses[b].name + "' (" + c.buses[b].interface + "): " + d.error().message);
+    }
   }
   return c;
 }

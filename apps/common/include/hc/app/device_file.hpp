@@ -6,7 +6,8 @@
 /// scripted operator — read into a hal::DeviceConfig. Format: apps/DEVICES.md.
 ///
 /// Reading goes through the strict reader (hc/app/yaml.hpp: unknown keys, types,
-/// tags, duplicates, one document, file limits), then hal::validateDeviceConfig;
+/// tags, duplicates, one document, file limits), then hal::validateDeviceConfig,
+/// then each bus's budget (the exo driver's check, for buses with a bit rate);
 /// every error names the file, the line and the field, e.g.
 ///   "devices/exo4-can.yaml:31: joints[2] (exo_shoulder_rotation): gear_ratio must
 ///    be > 0 (motor revolutions per joint revolution, up to 1e6), is -3".
