@@ -3,8 +3,8 @@
 /// end, on the device of a device file (default: the shipped sim-exo4,
 /// hal::SimulatedExo: 4 CiA 402 drives on an in-process CAN bus, their joints
 /// moved by a scripted operator arm through an impedance; or CiA 402 drives on
-/// SocketCAN through hal::CanExo) and the manikin of a coupling scene. At every period (1 kHz by default, SCHED_FIFO
-/// where allowed) the loop runs its phases — read (the exo driver), targets
+/// SocketCAN through hal::CanExo) and the manikin of a coupling scene. At every period (1 kHz by
+/// default, SCHED_FIFO where allowed) the loop runs its phases — read (the exo driver), targets
 /// (exo4 kinematics → the target of the manikin's right hand, by displacement
 /// from the start), world (the humanoid's controller, eq. 10 with joint
 /// limits), haptic (τ = −g J_exoᵀ f), write (the safety gate, the RPDOs) —
@@ -76,11 +76,11 @@ struct CoupleResult {
   bool stopped_by_request = false;               ///< a signal stopped the run
   std::vector<coupling::CycleRecord> fault_log;  ///< the cycles up to the first fault
   std::size_t joints = 0;                        ///< the device's joints
-  double rate_hz = 0.0, duration_s = 0.0;  ///< what ran (a replay's from its recording)
-  std::string device, scene;           ///< their names
-  std::uint64_t recorded_records = 0;  ///< --record: records written
-  bool replayed = false;               ///< --replay: the run was a replay
-  bool replay_exact = false;           ///< ... that reproduced every frame
+  double rate_hz = 0.0, duration_s = 0.0;        ///< what ran (a replay's from its recording)
+  std::string device, scene;                     ///< their names
+  std::uint64_t recorded_records = 0;            ///< --record: records written
+  bool replayed = false;                         ///< --replay: the run was a replay
+  bool replay_exact = false;                     ///< ... that reproduced every frame
   std::uint64_t replay_divergences = 0;
   std::size_t replay_records = 0, replay_consumed = 0;
   std::string replay_first_divergence;

@@ -16,10 +16,10 @@
 
 #include "alloc_guard.hpp"
 #include "hc/coupling/loop.hpp"
-#include "hc/hal/device_config.hpp"
-#include "hc/hal/simulated_exo.hpp"
 #include "hc/hal/canopen.hpp"
 #include "hc/hal/cia402.hpp"
+#include "hc/hal/device_config.hpp"
+#include "hc/hal/simulated_exo.hpp"
 #include "hc/sim/model.hpp"
 #include "hc/sim/models.hpp"
 
@@ -77,10 +77,12 @@ hal::DeviceConfig simExo4() {
   d.name = "sim-exo4";
   d.urdf = "exo4";
   d.buses.push_back({.name = "arm", .interface = "virtual", .bitrate = 0});
-  const char* names[4] = {"exo_shoulder_abduction", "exo_shoulder_flexion",
-                          "exo_shoulder_rotation", "exo_elbow"};
-  const double script[4][4] = {
-      {0.35, 0.20, 0.21, 0.0}, {0.50, 0.40, 0.17, 1.0}, {0.0, 0.30, 0.29, 2.0}, {1.00, 0.45, 0.23, 0.5}};
+  const char* names[4] = {"exo_shoulder_abduction", "exo_shoulder_flexion", "exo_shoulder_rotation",
+                          "exo_elbow"};
+  const double script[4][4] = {{0.35, 0.20, 0.21, 0.0},
+                               {0.50, 0.40, 0.17, 1.0},
+                               {0.0, 0.30, 0.29, 2.0},
+                               {1.00, 0.45, 0.23, 0.5}};
   for (int i = 0; i < 4; ++i) {
     hal::DeviceJointConfig j;
     j.joint = names[i];
