@@ -62,6 +62,14 @@ endif()
 if(TARGET hc::coupling)
   hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp coupling/recording_test.cpp
               DEPS hc::coupling)
+  # hc-couple over SocketCAN against hc-exo-sim, a separate process (vcan0: the VM)
+  if(TARGET hc-couple AND TARGET hc-exo-sim)
+    add_test(NAME socketcan.couple_vs_exo_sim
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/coupling/couple_socketcan.sh
+                     $<TARGET_FILE_DIR:hc-couple> ${PROJECT_SOURCE_DIR})
+    set_tests_properties(socketcan.couple_vs_exo_sim
+                         PROPERTIES LABELS socketcan RUN_SERIAL TRUE TIMEOUT 300)
+  endif()
 endif()
 
 if(HC_WITH_LIBCCD)

@@ -466,7 +466,8 @@ choose_accel() {
 choose_accel
 say "accelerator: $accel ($accel_why)"
 [ "$probe_only" -eq 0 ] || exit 0
-qemu_cmd "$accel" "$cpu"
+# hc_accel= tells the tests which CPU they run on (an emulated one is ~100x slower)
+qemu_cmd "$accel" "$cpu" "hc_accel=$accel"
 
 say "booting $(cat "$cache/kernel/kver") ($accel, timeout ${timeout_s} s); guest output follows"
 t_boot=$(now)

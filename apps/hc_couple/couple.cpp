@@ -59,6 +59,8 @@ nlohmann::json recordingHeader(const CoupleOptions& o, const std::string& device
           {"operator_amplitude", o.operator_amplitude},
           {"gravity", o.gravity},
           {"virtual_time", o.virtual_time},
+          {"hard_limit_periods", o.hard_limit_periods},
+          {"max_consecutive_overruns", o.max_consecutive_overruns},
           {"device_source", o.device_path.empty() ? "(shipped sim-exo4)" : o.device_path},
           {"scene_source", o.scene_path.empty() ? "(shipped couple)" : o.scene_path},
           {"device_yaml", device_yaml},
@@ -94,6 +96,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     o.operator_amplitude = h.value("operator_amplitude", o.operator_amplitude);
     o.gravity = h.value("gravity", o.gravity);
     o.virtual_time = h.value("virtual_time", o.virtual_time);
+    o.hard_limit_periods = h.value("hard_limit_periods", o.hard_limit_periods);
+    o.max_consecutive_overruns = h.value("max_consecutive_overruns", o.max_consecutive_overruns);
     device_yaml = h.value("device_yaml", "");
     scene_yaml = h.value("scene_yaml", "");
     device_source = o.replay_path + " (device)";
@@ -232,6 +236,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   lc.feedback_gain = *o.feedback_gain;
   lc.max_operator_speed_m_s = scene->max_operator_speed_m_s;
   lc.max_operator_rate_rad_s = scene->max_operator_rate_rad_s;
+  lc.hard_limit_periods = o.hard_limit_periods;
+  lc.max_consecutive_overruns = o.max_consecutive_overruns;
   lc.clock = clock;
   auto loop = coupling::CouplingLoop::create(m, *dyn, scene->controller, *q, *exo_model, *dev, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
@@ -372,6 +378,22 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     if (auto c = recorder->close(); !c) return fail(c.error());
     res.recorded_records = recorder->pushed();
   }
+  if (!o.candump_path.empty()) {
+    // the bus traffic, from the recording just written or the one replayed
+    std::unique_ptr<coupling::Replay> written;
+    if (!replay) {
+      auto w = coupling::Replay::load(o.record_path);
+      if (!w) return fail(w.error());
+      written = std::move(*w);
+    }
+    const coupling::Replay& rec = replay ? *replay : *written;
+    std::vector<std::string> ifaces;
+    for (const hal::DeviceBusConfig& b : device->buses) ifaces.push_back(b.interface);
+    auto dump = coupling::writeCandumpLog(rec.all(), ifaces, o.candump_path);
+    if (!dump) return fail(dump.error());
+    res.candump_frames_received = dump->received;
+    res.candump_frames_sent = dump->sent;
+  }
   if (replay) {
     res.replayed = true;
     res.replay_exact = replay->exact();
@@ -489,52 +511,55 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
   };
   std::string why;
   const bool ok = goalMet(r, &why);
-  return {{"rate_hz", r.rate_hz},
-          {"virtual_time", o.virtual_time},
-          {"duration_s", r.duration_s},
-          {"cycles", r.cycles},
-          {"overruns", r.overruns},
-          {"missed_cycles", r.missed},
-          {"wake_latency_us", p(r.wake_us)},
-          {"cycle_us", p(r.cycle_us)},
-          {"phase_us",
-           {{"read", p(r.read_us)},
-            {"targets", p(r.targets_us)},
-            {"world", p(r.world_us)},
-            {"haptic", p(r.haptic_us)},
-            {"write", p(r.write_us)},
-            {"plant", p(r.plant_us)}}},
-          {"cycle_budget_us", r.budget_us},
-          {"tracking_mm", p(r.tracking_mm)},
-          {"feedback_force_n", p(r.force_n)},
-          {"operator_hand_travel_mm", r.hand_travel_mm},
-          {"energy_j",
-           {{"observer_min", r.external_min_j},
-            {"final", r.external_final_j},
-            {"initial_storage", r.initial_storage_j},
-            {"dissipated", r.dissipated_j}}},
-          {"exo_safe_state", r.exo_safe},
-          {"exo_safe_reason", r.exo_safe_reason},
-          {"loop_safe_state", r.loop_safe},
-          {"loop_safe_reason", r.loop_safe_reason},
-          {"safe_cycles", r.safe_cycles},
-          {"refused_targets", r.refused_targets},
-          {"fault_log", faultLogJson(r.fault_log, r.joints)},
-          {"device", r.device},
-          {"scene", r.scene},
-          {"joints", r.joints},
-          {"recorded_records", r.recorded_records},
-          {"replay",
-           {{"replayed", r.replayed},
-            {"exact", r.replay_exact},
-            {"divergences", r.replay_divergences},
-            {"records", r.replay_records},
-            {"consumed", r.replay_consumed},
-            {"first_divergence", r.replay_first_divergence}}},
-          {"missed_pdos", r.missed_pdos},
-          {"rt_not_applied", r.rt_notes},
-          {"goal_met", ok},
-          {"verdict", why}};
+  return {
+      {"rate_hz", r.rate_hz},
+      {"virtual_time", o.virtual_time},
+      {"duration_s", r.duration_s},
+      {"cycles", r.cycles},
+      {"overruns", r.overruns},
+      {"missed_cycles", r.missed},
+      {"wake_latency_us", p(r.wake_us)},
+      {"cycle_us", p(r.cycle_us)},
+      {"phase_us",
+       {{"read", p(r.read_us)},
+        {"targets", p(r.targets_us)},
+        {"world", p(r.world_us)},
+        {"haptic", p(r.haptic_us)},
+        {"write", p(r.write_us)},
+        {"plant", p(r.plant_us)}}},
+      {"cycle_budget_us", r.budget_us},
+      {"tracking_mm", p(r.tracking_mm)},
+      {"feedback_force_n", p(r.force_n)},
+      {"operator_hand_travel_mm", r.hand_travel_mm},
+      {"energy_j",
+       {{"observer_min", r.external_min_j},
+        {"final", r.external_final_j},
+        {"initial_storage", r.initial_storage_j},
+        {"dissipated", r.dissipated_j}}},
+      {"exo_safe_state", r.exo_safe},
+      {"exo_safe_reason", r.exo_safe_reason},
+      {"loop_safe_state", r.loop_safe},
+      {"loop_safe_reason", r.loop_safe_reason},
+      {"safe_cycles", r.safe_cycles},
+      {"refused_targets", r.refused_targets},
+      {"fault_log", faultLogJson(r.fault_log, r.joints)},
+      {"device", r.device},
+      {"scene", r.scene},
+      {"joints", r.joints},
+      {"recorded_records", r.recorded_records},
+      {"candump",
+       {{"frames_received", r.candump_frames_received}, {"frames_sent", r.candump_frames_sent}}},
+      {"replay",
+       {{"replayed", r.replayed},
+        {"exact", r.replay_exact},
+        {"divergences", r.replay_divergences},
+        {"records", r.replay_records},
+        {"consumed", r.replay_consumed},
+        {"first_divergence", r.replay_first_divergence}}},
+      {"missed_pdos", r.missed_pdos},
+      {"rt_not_applied", r.rt_notes},
+      {"goal_met", ok},
+      {"verdict", why}};
 }
 
 std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
@@ -617,6 +642,12 @@ std::string usageText() {
          "                        received, bus states) and its frames sent\n"
          "  --replay FILE         replay a recording without any device: the same code on the\n"
          "                        recorded inputs must send every frame bit for bit the same\n"
+         "  --candump FILE        with --record or --replay: the recording's bus traffic as a\n"
+         "                        candump -l log (frames received and sent, per interface)\n"
+         "  --hard-limit-periods N  deadline monitor: one cycle longer than N periods stops\n"
+         "                        the loop (safe state), 1..100 (default 3)\n"
+         "  --max-overruns N      deadline monitor: N overruns in a row stop the loop,\n"
+         "                        1..1000 (default 5)\n"
          "  --prio P              SCHED_FIFO priority 1..99 (default: none)\n"
          "  --cpu N               pin the loop to CPU N\n"
          "  --feedback-gain G     share of the hand force fed back to the operator, 0..1\n"
@@ -704,6 +735,15 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
       o.record_path = *v;
     } else if (a.name == "--replay") {
       o.replay_path = *v;
+    } else if (a.name == "--candump") {
+      o.candump_path = *v;
+    } else if (a.name == "--hard-limit-periods") {
+      x = real(a.name, *v, 1, 100);
+      if (x) o.hard_limit_periods = *x;
+    } else if (a.name == "--max-overruns") {
+      auto n = app::parseInteger(a.name, *v, 1, 1000);
+      if (!n) return fail(n.error());
+      o.max_consecutive_overruns = static_cast<std::uint32_t>(*n);
     } else if (a.name == "--json") {
       o.json_path = *v;
     } else if (a.name == "--csv") {
@@ -718,6 +758,11 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
     return fail(app::usageError(
         "--replay takes the device, the scene and the options from the recording: it cannot "
         "be combined with --record, --device or --scene"));
+  }
+  if (!o.candump_path.empty() && o.record_path.empty() && o.replay_path.empty()) {
+    return fail(
+        app::usageError("--candump writes the bus traffic of a recording: it needs --record FILE "
+                        "or --replay FILE"));
   }
   return o;
 }

@@ -43,8 +43,13 @@ struct CoupleOptions {
   std::string scene_path;           ///< coupling scene; empty: the shipped couple.yaml
   std::string record_path;          ///< record the run's inputs here; empty: no recording
   std::string replay_path;          ///< replay a recording instead of running a device
-  std::string json_path;            ///< empty: no JSON file
-  std::string csv_path;             ///< empty: no trace
+  std::string
+      candump_path;  ///< a candump log of the recording's bus traffic; needs --record or --replay
+  double hard_limit_periods = 3.0;  ///< deadline monitor: one cycle longer → safe state
+  std::uint32_t max_consecutive_overruns =
+      5;                  ///< deadline monitor: this many in a row → safe state
+  std::string json_path;  ///< empty: no JSON file
+  std::string csv_path;   ///< empty: no trace
   RtPolicy policy = RtPolicy::kBestEffort;
   bool quiet = false;                       ///< no status line on stderr
   const std::atomic<bool>* stop = nullptr;  ///< set by a signal handler: stop cleanly
@@ -78,6 +83,8 @@ struct CoupleResult {
   std::size_t joints = 0;                        ///< the device's joints
   double rate_hz = 0.0, duration_s = 0.0;        ///< what ran (a replay's from its recording)
   std::string device, scene;                     ///< their names
+  std::uint64_t candump_frames_received = 0;     ///< --candump: frames written, received
+  std::uint64_t candump_frames_sent = 0;         ///< ... and sent
   std::uint64_t recorded_records = 0;            ///< --record: records written
   bool replayed = false;                         ///< --replay: the run was a replay
   bool replay_exact = false;                     ///< ... that reproduced every frame

@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <chrono>
@@ -361,6 +362,87 @@ Expected<std::unique_ptr<Replay>> Replay::load(const std::string& path) {
     r->ports_.push_back(std::make_unique<Port>(*r, p));
   }
   return r;
+}
+
+namespace {
+
+void candumpLine(std::FILE* f, std::int64_t t_ns, const std::string& iface,
+                 const hal::CanFrame& fr) {
+  const std::int64_t t = t_ns > 0 ? t_ns : 0;
+  std::fprintf(f, "(%lld.%06lld) %s ", static_cast<long long>(t / 1'000'000'000),
+               static_cast<long long>((t % 1'000'000'000) / 1000), iface.c_str());
+  if (fr.extended) {
+    std::fprintf(f, "%08X", static_cast<unsigned>(fr.id & 0x1FFFFFFFu));
+  } else {
+    std::fprintf(f, "%03X", static_cast<unsigned>(fr.id & 0x7FFu));
+  }
+  if (fr.fd) {
+    std::fprintf(f, "##%X", (fr.brs ? 1u : 0u) | (fr.esi ? 2u : 0u));
+  } else {
+    std::fputc('#', f);
+    if (fr.rtr) {
+      std::fputc('R', f);
+      if (fr.len > 0) std::fprintf(f, "%u", static_cast<unsigned>(fr.len));
+      std::fputc('\n', f);
+      return;
+    }
+  }
+  const std::size_t n = std::min<std::size_t>(fr.len, fr.data.size());
+  for (std::size_t i = 0; i < n; ++i) std::fprintf(f, "%02X", static_cast<unsigned>(fr.data[i]));
+  std::fputc('\n', f);
+}
+
+}  // namespace
+
+Expected<CandumpSummary> writeCandumpLog(std::span<const Record> records,
+                                         std::span<const std::string> port_names,
+                                         const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (f == nullptr) {
+    return fail(StatusCode::kIoError,
+                "candump log: cannot create " + path + ": " + std::strerror(errno));
+  }
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> guard(f, &std::fclose);
+  auto name = [&](std::uint8_t port) {
+    return port < port_names.size() && !port_names[port].empty() ? port_names[port]
+                                                                 : "port" + std::to_string(port);
+  };
+  CandumpSummary sum;
+  // frames sent before the first clock reading (a boot) take that first reading
+  std::int64_t clock_ns = 0;
+  for (const Record& r : records) {
+    if (r.kind == RecordKind::kClock) {
+      clock_ns = r.value;
+      break;
+    }
+  }
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    const Record& r = records[i];
+    if (r.kind == RecordKind::kClock) {
+      clock_ns = r.value;
+    } else if (r.kind == RecordKind::kRxBatch || r.kind == RecordKind::kTxBatch) {
+      const bool tx = r.kind == RecordKind::kTxBatch;
+      const RecordKind each = tx ? RecordKind::kTxFrame : RecordKind::kRxFrame;
+      const std::string iface = name(r.port);
+      const std::size_t accepted =
+          tx ? static_cast<std::size_t>(std::max<std::int64_t>(r.value, 0)) : r.count;
+      for (std::size_t k = 0; k < r.count && i + 1 < records.size(); ++k) {
+        if (records[i + 1].kind != each) break;  // a batch cut short: take what is there
+        const hal::CanFrame& fr = records[++i].frame;
+        if (tx && k >= accepted) continue;
+        if (!tx && fr.error) {
+          ++sum.error_frames;
+          continue;
+        }
+        candumpLine(f, tx || fr.t_ns <= 0 ? clock_ns : fr.t_ns, iface, fr);
+        ++(tx ? sum.sent : sum.received);
+      }
+    }
+  }
+  if (std::ferror(f) != 0 || std::fflush(f) != 0) {
+    return fail(StatusCode::kIoError, "candump log: writing " + path + " failed");
+  }
+  return sum;
 }
 
 }  // namespace hc::coupling

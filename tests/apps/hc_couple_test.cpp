@@ -13,7 +13,9 @@
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <regex>
 #include <string>
+#include <vector>
 
 namespace hc::couple {
 namespace {
@@ -151,6 +153,61 @@ TEST(HcCouple, RecordThenReplayIsBitExact) {
   EXPECT_NE(why.find("diverged"), std::string::npos) << why;
   std::remove(o.record_path.c_str());
   std::remove(bad.c_str());
+}
+
+std::vector<std::string> linesOf(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  return lines;
+}
+
+// --candump: the recording's bus traffic as a candump -l log, the same from the
+// run that recorded it and from its replay; every line in candump's format.
+TEST(HcCouple, CandumpLogOfARecording) {
+  CoupleOptions o;
+  o.duration_s = 0.2;
+  o.rate_hz = 500.0;
+  o.virtual_time = true;
+  o.quiet = true;
+  o.record_path = tmp("dump.hcrec");
+  o.candump_path = tmp("dump-run.log");
+  auto r = runCouple(o);
+  ASSERT_TRUE(r) << r.error().message;
+  const std::vector<std::string> run = linesOf(o.candump_path);
+  ASSERT_EQ(run.size(), r->candump_frames_received + r->candump_frames_sent);
+  EXPECT_GT(r->candump_frames_received, 0u);
+  const std::regex line(
+      R"(^\((\d+)\.(\d{6})\) (\S+) ([0-9A-F]{3}|[0-9A-F]{8})#(R\d?|([0-9A-F]{2}){0,8})$)");
+  std::size_t syncs = 0, rpdos = 0, tpdos = 0;
+  for (const std::string& l : run) {
+    std::smatch m;
+    ASSERT_TRUE(std::regex_match(l, m, line)) << l;
+    EXPECT_EQ(m[3], "virtual") << l;  // the shipped sim-exo4's bus
+    const unsigned id = static_cast<unsigned>(std::stoul(m[4], nullptr, 16));
+    syncs += id == 0x080;
+    rpdos += id >= 0x201 && id <= 0x204 && m[5].length() == 8;  // 4 bytes: control + torque
+    tpdos += id >= 0x181 && id <= 0x184;
+  }
+  EXPECT_GE(syncs, r->cycles);            // one SYNC a cycle on the one bus (and the boot's)
+  EXPECT_GE(rpdos, 4 * r->cycles);        // every drive commanded every cycle
+  EXPECT_GE(tpdos, 4 * (r->cycles - 2));  // and heard from (a cycle's answer comes the next)
+
+  CoupleOptions p;
+  p.replay_path = o.record_path;
+  p.candump_path = tmp("dump-replay.log");
+  p.quiet = true;
+  auto q = runCouple(p);
+  ASSERT_TRUE(q) << q.error().message;
+  EXPECT_TRUE(q->replay_exact);
+  EXPECT_EQ(linesOf(p.candump_path), run) << "the replay's log differs from the run's";
+
+  bool help = false;
+  auto alone = parseCommandLine({"--candump", "x.log"}, &help);
+  ASSERT_FALSE(alone);
+  EXPECT_NE(alone.error().message.find("--record"), std::string::npos) << alone.error().message;
+  for (const std::string& f : {o.record_path, o.candump_path, p.candump_path})
+    std::remove(f.c_str());
 }
 
 TEST(HcCouple, DeviceAndSceneFilesAndTheirErrors) {

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -38,7 +39,8 @@ hal::ExoDriverConfig driverConfig() {
   for (std::uint8_t id = 1; id <= 4; ++id) {
     hal::DriveConfig d;
     d.node_id = id;
-    d.joint = "j" + std::to_string(id);
+    d.joint = "j";
+    d.joint += std::to_string(id);  // not "j" + ...: GCC 12 warns falsely (-Wrestrict, PR 105329)
     ec.drives.push_back(d);
   }
   return ec;
@@ -201,6 +203,76 @@ TEST(Recording, BrokenFilesAreRefusedWithTheirName) {
   EXPECT_FALSE(Replay::load("/dev/zero")) << "not a regular file";
   std::remove(path.c_str());
   std::remove(ok.path.c_str());
+}
+
+// The candump log of hand-made records: every frame kind in candump -l's
+// format, sent frames at the clock reading before the send (only those the
+// transport accepted), received ones at their receive time, error frames left out.
+TEST(Recording, CandumpLogWritesEveryKindOfFrame) {
+  auto frame = [](std::uint32_t id, std::initializer_list<std::uint8_t> bytes) {
+    hal::CanFrame f;
+    f.id = id;
+    f.len = static_cast<std::uint8_t>(bytes.size());
+    std::copy(bytes.begin(), bytes.end(), f.data.begin());
+    return f;
+  };
+  std::vector<Record> recs;
+  auto add = [&](RecordKind k, std::uint8_t port, std::uint16_t count, std::int64_t value,
+                 hal::CanFrame f = {}) {
+    recs.push_back(Record{k, port, count, value, f});
+  };
+  hal::CanFrame boot = frame(0x000, {0x82, 0x01});  // sent before any clock reading
+  add(RecordKind::kTxBatch, 0, 1, 1);
+  add(RecordKind::kTxFrame, 0, 0, 0, boot);
+  add(RecordKind::kClock, 0, 0, 5'000'123'456);
+  hal::CanFrame ext = frame(0x1ABCDE01, {0xDE, 0xAD});
+  ext.extended = true;
+  hal::CanFrame rtr = frame(0x701, {});
+  rtr.rtr = true;
+  rtr.len = 1;
+  add(RecordKind::kTxBatch, 1, 3, 2);  // three offered, two accepted
+  add(RecordKind::kTxFrame, 1, 0, 0, ext);
+  add(RecordKind::kTxFrame, 1, 0, 0, rtr);
+  add(RecordKind::kTxFrame, 1, 0, 0, frame(0x080, {}));  // not accepted: never on the bus
+  add(RecordKind::kClock, 0, 0, 5'001'000'000);
+  hal::CanFrame fd = frame(0x181, {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12});
+  fd.fd = true;
+  fd.brs = true;
+  fd.t_ns = 5'000'999'000;
+  hal::CanFrame err = frame(0x004, {0, 0, 0, 0, 0, 0, 0, 0});
+  err.error = true;
+  hal::CanFrame tpdo = frame(0x182, {0x37, 0x06});  // no receive time: the clock's
+  add(RecordKind::kRxBatch, 0, 3, 0);
+  add(RecordKind::kRxFrame, 0, 0, 0, fd);
+  add(RecordKind::kRxFrame, 0, 0, 0, err);
+  add(RecordKind::kRxFrame, 0, 0, 0, tpdo);
+  add(RecordKind::kState, 0, 0, 0);
+  const std::string path = tempPath("candump.log");
+  const std::string names[] = {"can0", "can1"};
+  auto sum = writeCandumpLog(recs, names, path);
+  ASSERT_TRUE(sum) << sum.error().message;
+  EXPECT_EQ(sum->sent, 3u);
+  EXPECT_EQ(sum->received, 2u);
+  EXPECT_EQ(sum->error_frames, 1u);
+  std::ifstream in(path);
+  std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(all,
+            "(5.000123) can0 000#8201\n"
+            "(5.000123) can1 1ABCDE01#DEAD\n"
+            "(5.000123) can1 701#R1\n"
+            "(5.000999) can0 181##10102030405060708090A0B0C\n"
+            "(5.001000) can0 182#3706\n");
+  // a port without a name, and a file that cannot be written
+  auto unnamed = writeCandumpLog(recs, {}, path);
+  ASSERT_TRUE(unnamed);
+  std::ifstream in2(path);
+  std::string first;
+  std::getline(in2, first);
+  EXPECT_EQ(first, "(5.000123) port0 000#8201");
+  auto bad = writeCandumpLog(recs, names, "/nonexistent/dir/x.log");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("/nonexistent/dir/x.log"), std::string::npos);
+  std::remove(path.c_str());
 }
 
 }  // namespace

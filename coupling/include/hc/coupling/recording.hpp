@@ -152,6 +152,8 @@ class Replay {
   const char* firstDivergenceWhat() const noexcept { return first_what_; }
   /// Every record consumed and no divergence.
   bool exact() const noexcept { return divergences_ == 0 && next_ == records_.size(); }
+  /// The records, in the order they were taken. Setup side.
+  std::span<const Record> all() const noexcept { return records_; }
 
  private:
   class Port;
@@ -169,5 +171,28 @@ class Replay {
   std::int64_t last_clock_ = 0;
   std::vector<std::unique_ptr<Port>> ports_;
 };
+
+/// What writeCandumpLog wrote.
+struct CandumpSummary {
+  std::uint64_t received = 0;      ///< frames received (data and remote)
+  std::uint64_t sent = 0;          ///< frames sent (those the transport accepted)
+  std::uint64_t error_frames = 0;  ///< error frames received: not written (see below)
+};
+
+/// Writes the bus traffic of a recording as a candump log (can-utils'
+/// `candump -l` format, which canplayer and log2asc read): one line a frame,
+/// "(seconds.micros) IFACE ID#DATA" ("R" for a remote frame, 8 hex digits for a
+/// 29-bit id, "ID##F" + data for CAN FD with F the BRS/ESI flags). A frame
+/// received is stamped with its receive time, a frame sent with the clock
+/// reading before its send() — both the loop's clock (CLOCK_MONOTONIC on a real
+/// run, the virtual clock with --virtual-time), not wall time. Only the frames a
+/// send() accepted are written: the others never reached the bus. Error frames
+/// are counted, not written (their payload is the controller's, not ours).
+/// port_names[p] names port p (the bus's interface, e.g. "can0"); a port
+/// without a name is written "port<p>". Setup (allocates, does I/O); an error
+/// names the file.
+Expected<CandumpSummary> writeCandumpLog(std::span<const Record> records,
+                                         std::span<const std::string> port_names,
+                                         const std::string& path);
 
 }  // namespace hc::coupling
