@@ -24,8 +24,7 @@ const char* validateDriveConfig(const VirtualDriveConfig& c) noexcept {
   if (!(p.step_s >= 1e-6 && p.step_s <= 1e-2)) return "physics step must be 1 us..10 ms";
   if (!std::isfinite(p.initial_position_rad)) return "initial position must be finite";
   const OperatorModel& o = c.operator_arm;
-  if (!(o.stiffness_nm_per_rad >= 0.0) || !(o.damping_nm_s_per_rad >= 0.0) ||
-      !(o.stiffness_n_m_per_rad >= 0.0) || !(o.damping_n_m_s_per_rad >= 0.0))
+  if (!(o.stiffness_nm_per_rad >= 0.0) || !(o.damping_nm_s_per_rad >= 0.0))
     return "operator stiffness and damping must be >= 0";
   if (!std::isfinite(o.amplitude_rad) || !(o.frequency_hz >= 0.0) || !std::isfinite(o.phase_rad) ||
       !std::isfinite(o.offset_rad))
@@ -58,9 +57,6 @@ const char* validateDriveConfig(const VirtualDriveConfig& c) noexcept {
 }
 
 VirtualDrive::VirtualDrive(const VirtualDriveConfig& config) noexcept : cfg_(config) {
-  OperatorModel& o = cfg_.operator_arm;  // the deprecated spellings, while they last
-  if (o.stiffness_nm_per_rad == 0.0) o.stiffness_nm_per_rad = o.stiffness_n_m_per_rad;
-  if (o.damping_nm_s_per_rad == 0.0) o.damping_nm_s_per_rad = o.damping_n_m_s_per_rad;
   // 0x608F / 0x6091 as the drive reports them (validateDriveConfig: expressible)
   if (cfg_.encoder_resolution[0] == 0 && cfg_.encoder_resolution[1] == 0) {
     (void)cia402::toRatio(cfg_.scaling.counts_per_rev, cfg_.encoder_resolution[0],

@@ -7,8 +7,8 @@
 namespace hc::sim {
 
 Expected<DynamicsModel> DynamicsModel::create(const Model& model, const DynamicsConfig& c) {
-  for (double d : {c.revolute_n_m_s_per_rad, c.prismatic_n_s_per_m, c.spherical_n_m_s_per_rad,
-                   c.free_linear_n_s_per_m, c.free_angular_n_m_s_per_rad}) {
+  for (double d : {c.revolute_nm_s_per_rad, c.prismatic_n_s_per_m, c.spherical_nm_s_per_rad,
+                   c.free_linear_n_s_per_m, c.free_angular_nm_s_per_rad}) {
     if (!std::isfinite(d) || d <= 0.0) {
       return fail(StatusCode::kInvalidArgument,
                   "dynamics: default dampings must be finite and > 0 (B_a must be definite)");
@@ -24,17 +24,17 @@ Expected<DynamicsModel> DynamicsModel::create(const Model& model, const Dynamics
       case JointType::kFixed:
         break;
       case JointType::kRevolute:
-        B(iv, iv) = c.revolute_n_m_s_per_rad;
+        B(iv, iv) = c.revolute_nm_s_per_rad;
         break;
       case JointType::kPrismatic:
         B(iv, iv) = c.prismatic_n_s_per_m;
         break;
       case JointType::kSpherical:
-        B.block(iv, iv, 3, 3) = c.spherical_n_m_s_per_rad * Mat3::Identity();
+        B.block(iv, iv, 3, 3) = c.spherical_nm_s_per_rad * Mat3::Identity();
         break;
       case JointType::kFree:
         B.block(iv, iv, 3, 3) = c.free_linear_n_s_per_m * Mat3::Identity();
-        B.block(iv + 3, iv + 3, 3, 3) = c.free_angular_n_m_s_per_rad * Mat3::Identity();
+        B.block(iv + 3, iv + 3, 3, 3) = c.free_angular_nm_s_per_rad * Mat3::Identity();
         break;
     }
   }

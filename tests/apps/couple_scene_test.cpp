@@ -127,7 +127,7 @@ TEST(CoupleScene, EveryKeyLandsInItsField) {
   EXPECT_EQ(s->model.scale, 1.3);
   EXPECT_FALSE(s->model.free_floating);
   EXPECT_TRUE(s->dynamics.gravity);
-  EXPECT_EQ(s->dynamics.revolute_n_m_s_per_rad, 3.0);
+  EXPECT_EQ(s->dynamics.revolute_nm_s_per_rad, 3.0);
   EXPECT_EQ(s->controller.integrator, sim::IntegratorKind::kRkmk2);
   EXPECT_FALSE(s->controller.joint_limits);
   EXPECT_EQ(s->controller.limit_margin, 0.01);

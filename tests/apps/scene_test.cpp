@@ -140,7 +140,7 @@ TEST(Scene, MinimalSceneHasTheDefaults) {
   EXPECT_TRUE(s->free_floating);
   EXPECT_EQ(s->model_file, sim::modelPath("humanoid.urdf").value());
   const sim::DynamicsConfig dd;
-  EXPECT_EQ(s->dynamics.revolute_n_m_s_per_rad, dd.revolute_n_m_s_per_rad);
+  EXPECT_EQ(s->dynamics.revolute_nm_s_per_rad, dd.revolute_nm_s_per_rad);
   EXPECT_FALSE(s->dynamics.gravity);
   EXPECT_EQ(s->controller.dt_s, control::ControllerConfig{}.dt_s);
   EXPECT_FALSE(s->controller.internal.enabled);
@@ -249,11 +249,11 @@ initial:
 
   // dynamics
   EXPECT_TRUE(s.dynamics.gravity);
-  EXPECT_DOUBLE_EQ(s.dynamics.revolute_n_m_s_per_rad, 3.0);
+  EXPECT_DOUBLE_EQ(s.dynamics.revolute_nm_s_per_rad, 3.0);
   EXPECT_DOUBLE_EQ(s.dynamics.prismatic_n_s_per_m, 60.0);
-  EXPECT_DOUBLE_EQ(s.dynamics.spherical_n_m_s_per_rad, 4.0);
+  EXPECT_DOUBLE_EQ(s.dynamics.spherical_nm_s_per_rad, 4.0);
   EXPECT_DOUBLE_EQ(s.dynamics.free_linear_n_s_per_m, 250.0);
-  EXPECT_DOUBLE_EQ(s.dynamics.free_angular_n_m_s_per_rad, 25.0);
+  EXPECT_DOUBLE_EQ(s.dynamics.free_angular_nm_s_per_rad, 25.0);
   ASSERT_EQ(s.dynamics.overrides.size(), 2u);
   EXPECT_EQ(s.dynamics.overrides[0].joint, "r_elbow");
   EXPECT_DOUBLE_EQ(s.dynamics.overrides[0].scalar, 1.5);

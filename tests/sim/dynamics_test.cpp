@@ -21,7 +21,7 @@ TEST(Dynamics, DampingMatrixIsBlockDiagonalAndSpd) {
   const TangentMatrix& B = dm->dampingMatrix();
   EXPECT_EQ(B.rows(), m.nv);
   EXPECT_EQ(B(0, 0), c.free_linear_n_s_per_m);
-  EXPECT_EQ(B(5, 5), c.free_angular_n_m_s_per_rad);
+  EXPECT_EQ(B(5, 5), c.free_angular_nm_s_per_rad);
   EXPECT_EQ(B(6, 7), 1.0);  // the ball's block
   EXPECT_EQ(B(9, 9), 7.0);  // hinge: v index 9, after root (6) and ball (3)
   EXPECT_EQ(B(0, 6), 0.0);
@@ -43,7 +43,7 @@ TEST(Dynamics, RejectsBadDamping) {
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().message.find("positive definite"), std::string::npos);
   c.overrides.clear();
-  c.revolute_n_m_s_per_rad = 0.0;
+  c.revolute_nm_s_per_rad = 0.0;
   EXPECT_FALSE(DynamicsModel::create(m, c));
 }
 

@@ -178,11 +178,11 @@ sim::DynamicsConfig dynamics(const Reader& p, const At& at) {
   // one beyond what its factorisation resolves
   constexpr Range kDamping{kMinJointDamping, false, kMaxJointDamping, false};
   if (auto a = m.get("gravity")) d.gravity = boolean(p, *a);
-  if (auto a = m.get("revolute")) d.revolute_n_m_s_per_rad = numberIn(p, *a, kDamping);
+  if (auto a = m.get("revolute")) d.revolute_nm_s_per_rad = numberIn(p, *a, kDamping);
   if (auto a = m.get("prismatic")) d.prismatic_n_s_per_m = numberIn(p, *a, kDamping);
-  if (auto a = m.get("spherical")) d.spherical_n_m_s_per_rad = numberIn(p, *a, kDamping);
+  if (auto a = m.get("spherical")) d.spherical_nm_s_per_rad = numberIn(p, *a, kDamping);
   if (auto a = m.get("free_linear")) d.free_linear_n_s_per_m = numberIn(p, *a, kDamping);
-  if (auto a = m.get("free_angular")) d.free_angular_n_m_s_per_rad = numberIn(p, *a, kDamping);
+  if (auto a = m.get("free_angular")) d.free_angular_nm_s_per_rad = numberIn(p, *a, kDamping);
   if (auto a = m.get("joints")) {
     for (const auto& [joint, value] : entries(p, *a)) {
       sim::JointDamping jd;

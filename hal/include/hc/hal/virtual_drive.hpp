@@ -85,10 +85,6 @@ struct OperatorModel {
   double frequency_hz = 0.0;          ///< [Hz]
   double phase_rad = 0.0;             ///< [rad]
   double offset_rad = 0.0;            ///< [rad]
-  /// Deprecated spellings of stiffness_nm_per_rad / damping_nm_s_per_rad, kept
-  /// until coupling/ is switched over: used when the new field is 0.
-  double stiffness_n_m_per_rad = 0.0;
-  double damping_n_m_s_per_rad = 0.0;
 };
 
 /// Faults to inject. Times are from power-on [ns]; 0 = never.

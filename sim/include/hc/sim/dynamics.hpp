@@ -24,13 +24,13 @@ struct JointDamping {
 };
 
 struct DynamicsConfig {
-  double revolute_n_m_s_per_rad = 2.0;   ///< damping of revolute joints [N·m·s/rad]
-  double prismatic_n_s_per_m = 50.0;     ///< damping of prismatic joints [N·s/m]
-  double spherical_n_m_s_per_rad = 2.0;  ///< isotropic damping of spherical joints [N·m·s/rad]
-  double free_linear_n_s_per_m = 200.0;  ///< free joint, translation [N·s/m]
-  double free_angular_n_m_s_per_rad = 20.0;  ///< free joint, rotation [N·m·s/rad]
-  std::vector<JointDamping> overrides;       ///< per joint, by name
-  bool gravity = false;                      ///< include G(q) (the weight)
+  double revolute_nm_s_per_rad = 2.0;       ///< damping of revolute joints [N·m·s/rad]
+  double prismatic_n_s_per_m = 50.0;        ///< damping of prismatic joints [N·s/m]
+  double spherical_nm_s_per_rad = 2.0;      ///< isotropic damping of spherical joints [N·m·s/rad]
+  double free_linear_n_s_per_m = 200.0;     ///< free joint, translation [N·s/m]
+  double free_angular_nm_s_per_rad = 20.0;  ///< free joint, rotation [N·m·s/rad]
+  std::vector<JointDamping> overrides;      ///< per joint, by name
+  bool gravity = false;                     ///< include G(q) (the weight)
 };
 
 class DynamicsModel {
