@@ -16,8 +16,9 @@ endif()
 add_library(hc_app_yaml STATIC src/yaml.cpp)
 target_link_libraries(hc_app_yaml PUBLIC hc_app_common ${HC_YAML_CPP_TARGET} PRIVATE hc_warnings)
 
-# hc_app_device: the device file (YAML -> hal::DeviceConfig, apps/DEVICES.md).
-add_library(hc_app_device STATIC src/device_file.cpp)
+# hc_app_device: the device file (YAML -> hal::DeviceConfig, apps/DEVICES.md) and the
+# device it describes, opened (simulated drives or SocketCAN buses: hc/app/device_open.hpp).
+add_library(hc_app_device STATIC src/device_file.cpp src/device_open.cpp)
 target_link_libraries(hc_app_device PUBLIC hc_app_yaml hc::hal PRIVATE hc_warnings)
 # hc_app_scene: what scenes and coupling scenes share (manikin, controller, control
 # points; hc/app/scene_schema.hpp) and the coupling scene (hc/app/couple_scene.hpp).
