@@ -341,16 +341,24 @@ void CouplingLoop::operatorTargets() noexcept {
   // readings are as far apart as the previous cycle was long, not this one: a
   // late cycle followed by a prompt one brings a reading of the late interval.
   // The time allowed is therefore the longer of the time since the last
-  // accepted target and the previous cycle's length, plus a period of margin.
+  // accepted target and the previous cycle's length, plus a period of margin,
+  // but never more than the hard limit: after a longer gap (a stalled loop) the
+  // hand's real motion over it would reach the manikin as one step (a force step
+  // of K · jump on the operator), which the controller's own jump bound (v_max ·
+  // the hard limit) refuses anyway. Such a refusal is named for the gap.
   const std::int64_t spacing_ns =
       std::max(wake_ns_ - state_.last_target_ns, prev_interval_ns_) + period_ns_;
-  const double elapsed_s = static_cast<double>(spacing_ns) * 1e-9;
+  const std::int64_t hard_limit_ns =
+      static_cast<std::int64_t>(cfg_.hard_limit_periods * static_cast<double>(period_ns_));
+  const double elapsed_s = static_cast<double>(std::min(spacing_ns, hard_limit_ns)) * 1e-9;
   const double dp = (t.pose.p - state_.hand_target.pose.p).norm();
   const double dr = sim::logSo3(t.pose.R * state_.hand_target.pose.R.transpose()).norm();
   if (!(dp <= cfg_.max_operator_speed_m_s * elapsed_s) ||
       !(dr <= cfg_.max_operator_rate_rad_s * elapsed_s)) {
     ++state_.refused_targets;
-    fault(LoopFault::kTargetTooFast, 0);
+    // detail: the gap [ns] when it was longer than the hard limit, else 0
+    fault(LoopFault::kTargetTooFast,
+          spacing_ns > hard_limit_ns ? static_cast<std::uint64_t>(spacing_ns) : 0);
     return;
   }
   if (const Status s = control::setTarget(*cm_, *cd_, hand_point_, t, wake_ns_); !s.isOk()) {
@@ -581,6 +589,16 @@ std::string CouplingLoop::describeSafeState() const {
     case LoopFault::kMonitor:
       return s + ": " + safeStateReasonName(static_cast<SafeStateReason>(state_.fault_detail));
     case LoopFault::kTargetTooFast:
+      if (state_.fault_detail > 0) {
+        char gap[512];
+        std::snprintf(gap, sizeof gap,
+                      ": the loop was late: its readings were %.1f ms apart, more than the hard "
+                      "limit (%.1f ms), and the hand's motion over that gap is too large a step "
+                      "to feed to the manikin (a stalled loop, not a sensor fault)",
+                      static_cast<double>(state_.fault_detail) * 1e-6,
+                      cfg_.hard_limit_periods * static_cast<double>(period_ns_) * 1e-6);
+        return s + gap;
+      }
       return s + ": the operator's hand moved faster than " +
              std::to_string(cfg_.max_operator_speed_m_s) + " m/s or " +
              std::to_string(cfg_.max_operator_rate_rad_s) + " rad/s (a sensor fault)";

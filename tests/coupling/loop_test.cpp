@@ -388,6 +388,26 @@ TEST(CouplingLoop, ALateCycleThenAPromptOneIsNotAFastTarget) {
   EXPECT_EQ(rig.loop->state().fault, LoopFault::kTargetTooFast) << rig.loop->describeSafeState();
 }
 
+// A stall longer than the hard limit: the hand's real motion over the gap would
+// reach the manikin as one step. The loop refuses it itself and names the gap
+// (before, the controller's jump backstop refused it as "target_refused:
+// target_jump", which read like a bad target; seen under load in hc-couple).
+TEST(CouplingLoop, AStallLongerThanTheHardLimitIsNamedForTheGap) {
+  Rig rig(0.8);
+  ASSERT_TRUE(rig.loop);
+  rig.run(400);
+  for (int stall = 0; stall < 20 && !rig.loop->inSafeState(); ++stall) {
+    rig.late_next_ns = 30 * kPeriod;  // 30 ms late: the hard limit is 3 periods
+    rig.run(40);
+  }
+  ASSERT_TRUE(rig.loop->inSafeState());
+  EXPECT_EQ(rig.loop->state().fault, LoopFault::kTargetTooFast) << rig.loop->describeSafeState();
+  const std::string why = rig.loop->describeSafeState();
+  EXPECT_NE(why.find("the loop was late"), std::string::npos) << why;
+  EXPECT_NE(why.find("hard limit (3.0 ms)"), std::string::npos) << why;
+  EXPECT_EQ(rig.loop->controller().faults.bits(), 0u) << "the controller never saw the step";
+}
+
 TEST(CouplingLoop, ResumeOnlyOnRequestAndAfterTheCause) {
   Rig rig;
   ASSERT_TRUE(rig.loop);
