@@ -27,6 +27,14 @@ if(TARGET hc::control)
   target_link_libraries(hc_app_scene PUBLIC hc_app_yaml hc::control hc::sim PRIVATE hc_warnings)
 endif()
 
+# hc_app_loop: reporting the coupling loop alike in its programs (hc/app/loop_report.hpp:
+# its fault log as JSON and text).
+if(TARGET hc::coupling)
+  add_library(hc_app_loop STATIC src/loop_report.cpp)
+  target_link_libraries(hc_app_loop PUBLIC hc_app_common hc::coupling nlohmann_json::nlohmann_json
+                                    PRIVATE hc_warnings)
+endif()
+
 # the shipped device files (apps/devices/), next to the scenes
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/../devices/
         DESTINATION ${CMAKE_INSTALL_DATADIR}/haptic_coupling/devices FILES_MATCHING PATTERN "*.yaml")

@@ -11,7 +11,7 @@ configure_file(shipped.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/shipped.cpp @ONLY)
 add_library(hc_couple_lib STATIC couple.cpp ${CMAKE_CURRENT_BINARY_DIR}/shipped.cpp)
 target_include_directories(hc_couple_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hc_couple_lib PUBLIC hc_app_common hc_app_device hc_app_scene hc::coupling
-                                           hc::control hc::hal hc::sim
+                                           hc::control hc::hal hc::sim hc_app_loop
                                            nlohmann_json::nlohmann_json PRIVATE hc_warnings)
 add_executable(hc-couple main.cpp)
 target_link_libraries(hc-couple PRIVATE hc_couple_lib hc_warnings)

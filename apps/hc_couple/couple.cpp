@@ -13,6 +13,7 @@
 #include "hc/app/couple_scene.hpp"
 #include "hc/app/device_file.hpp"
 #include "hc/app/file.hpp"
+#include "hc/app/loop_report.hpp"
 #include "hc/app/text.hpp"
 #include "hc/control/controller.hpp"
 #include "hc/coupling/loop.hpp"
@@ -429,28 +430,6 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   return res;
 }
 
-nlohmann::json faultLogJson(const std::vector<coupling::CycleRecord>& log, std::size_t joints) {
-  nlohmann::json a = nlohmann::json::array();
-  for (const coupling::CycleRecord& c : log) {
-    nlohmann::json q = nlohmann::json::array(), v = nlohmann::json::array(),
-                   t = nlohmann::json::array();
-    for (std::size_t i = 0; i < joints; ++i) {
-      q.push_back(c.position_rad[i]);
-      v.push_back(c.velocity_rad_s[i]);
-      t.push_back(c.torque_nm[i]);
-    }
-    a.push_back({{"cycle", c.cycle},
-                 {"t_s", static_cast<double>(c.wake_ns) * 1e-9},
-                 {"position_rad", q},
-                 {"velocity_rad_s", v},
-                 {"torque_nm", t},
-                 {"hand_target_m", {c.hand_target_m.x(), c.hand_target_m.y(), c.hand_target_m.z()}},
-                 {"force_n", {c.force_n.x(), c.force_n.y(), c.force_n.z()}},
-                 {"fault", coupling::loopFaultName(c.fault)}});
-  }
-  return a;
-}
-
 std::string statusLine(const coupling::LoopStatus& s, double rate_hz) {
   return app::strPrintf(
       "hc-couple: %.1f s, %llu cycles, overruns %llu, worst wake-up %.0f us, worst cycle %.0f us, "
@@ -542,7 +521,7 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
       {"loop_safe_reason", r.loop_safe_reason},
       {"safe_cycles", r.safe_cycles},
       {"refused_targets", r.refused_targets},
-      {"fault_log", faultLogJson(r.fault_log, r.joints)},
+      {"fault_log", app::faultLogJson(r.fault_log, r.joints, true)},
       {"device", r.device},
       {"scene", r.scene},
       {"joints", r.joints},
@@ -604,24 +583,7 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
     s += app::strPrintf("recorded: %llu records\n",
                         static_cast<unsigned long long>(r.recorded_records));
   }
-  if (!r.fault_log.empty()) {
-    s += "the last cycles before the fault (of " + std::to_string(r.fault_log.size()) +
-         " in the JSON):\n";
-    for (std::size_t k = r.fault_log.size() > 4 ? r.fault_log.size() - 4 : 0;
-         k < r.fault_log.size(); ++k) {
-      const coupling::CycleRecord& c = r.fault_log[k];
-      s += app::strPrintf("  cycle %llu t %.4f s  q [", static_cast<unsigned long long>(c.cycle),
-                          static_cast<double>(c.wake_ns) * 1e-9);
-      for (std::size_t i = 0; i < r.joints; ++i) {
-        s += app::strPrintf(i ? " %.4f" : "%.4f", c.position_rad[i]);
-      }
-      s += "] rad  tau [";
-      for (std::size_t i = 0; i < r.joints; ++i) {
-        s += app::strPrintf(i ? " %.2f" : "%.2f", c.torque_nm[i]);
-      }
-      s += std::string("] N·m  ") + coupling::loopFaultName(c.fault) + "\n";
-    }
-  }
+  s += app::faultLogText(r.fault_log, r.joints);
   std::string why;
   const bool ok = goalMet(r, &why);
   s += std::string("verdict: ") + (ok ? "GOAL MET: " : "GOAL NOT MET: ") + why + "\n";

@@ -73,6 +73,11 @@ if(TARGET hc_couple_lib)
   target_compile_definitions(hc_couple_tests PRIVATE HC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
+# The coupling loop's report helpers (hc/app/loop_report.hpp): the fault log.
+if(TARGET hc_app_loop)
+  hc_add_test(hc_loop_report_tests SOURCES loop_report_test.cpp DEPS hc_app_loop)
+endif()
+
 # The device file (apps/DEVICES.md): the shipped ones in apps/devices/ load, validate
 # and build their device; bad files name the file, the line and the field.
 if(TARGET hc_app_device)
