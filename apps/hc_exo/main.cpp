@@ -22,17 +22,17 @@ int run(const std::vector<std::string>& args) {
     std::fputs(hc::exo::usageText().c_str(), stdout);
     return hc::app::kExitOk;
   }
-  hc::hal::SocketCanConfig sc;
-  sc.interface = opts->iface;
-  sc.rcvbuf_bytes = 1 << 20;  // a stall of the process must not drop TPDOs
-  auto transport = hc::hal::SocketCanTransport::open(sc);
-  if (!transport) {
-    return hc::app::errorExit(kProgram, transport.error().message, hc::app::kExitFailure);
-  }
   // before any frame is sent: Ctrl-C / SIGTERM end the run with the drives disabled
   const std::atomic<bool>& stop = hc::app::stopOnSignals();
 
   if (opts->command == hc::exo::Command::kScan) {
+    hc::hal::SocketCanConfig sc;
+    sc.interface = opts->iface;
+    sc.rcvbuf_bytes = 1 << 20;  // a stall of the process must not drop frames
+    auto transport = hc::hal::SocketCanTransport::open(sc);
+    if (!transport) {
+      return hc::app::errorExit(kProgram, transport.error().message, hc::app::kExitFailure);
+    }
     auto report = hc::exo::scan(*opts, **transport);
     if (!report) return hc::app::errorExit(kProgram, report.error().message, hc::app::kExitFailure);
     const std::string out =
@@ -40,7 +40,9 @@ int run(const std::vector<std::string>& args) {
     std::fputs(out.c_str(), stdout);
     return hc::exo::exitCode(*report);
   }
-  const hc::exo::RunReport report = hc::exo::run(*opts, **transport, stop);
+  // run: the device (--device, or the bus options) opened, booted and driven by the
+  // coupling loop (exo.hpp)
+  const hc::exo::RunReport report = hc::exo::runCommand(*opts, stop);
   const std::string out = opts->json ? hc::exo::reportJson(report) : hc::exo::reportText(report);
   std::fputs(out.c_str(), stdout);
   if (hc::exo::exitCode(report) != 0) {

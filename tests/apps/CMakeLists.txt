@@ -73,6 +73,12 @@ if(TARGET hc_couple_lib)
   target_compile_definitions(hc_couple_tests PRIVATE HC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
+# The device a device file describes, opened (simulated drives, or SocketCAN buses).
+if(TARGET hc_app_device)
+  hc_add_test(hc_device_open_tests SOURCES device_open_test.cpp DEPS hc_app_device hc::hal)
+  target_compile_definitions(hc_device_open_tests PRIVATE HC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
+
 # The coupling loop's report helpers (hc/app/loop_report.hpp): the fault log.
 if(TARGET hc_app_loop)
   hc_add_test(hc_loop_report_tests SOURCES loop_report_test.cpp DEPS hc_app_loop)

@@ -863,9 +863,23 @@ TEST_F(ExoSocketCan, CansendEmcyReachesTheSafeStateWithinOneCycle) {
 #ifdef HC_EXO_EXE
 // ---- hc-exo, the commissioning tool, against the simulated drives --------------------
 
+/// hc-exo's run is a coupling loop under the deadline monitor. Under qemu's TCG (an
+/// emulated CPU, about 100 times slower; toolchain/vcan-vm.sh says so on the
+/// guest's kernel command line) single cycles take tens of ms: there these tests,
+/// which check behaviour, not timing, relax the monitor to its widest.
+std::vector<std::string> withVmMonitor(std::vector<std::string> argv) {
+  std::string cmdline;
+  if (auto t = app::readFile("/proc/cmdline")) cmdline = *t;
+  if (cmdline.find("hc_accel=tcg") != std::string::npos) {
+    argv.insert(argv.end(), {"--hard-limit-periods", "100", "--max-overruns", "1000"});
+  }
+  return argv;
+}
+
 nlohmann::json runHcExo(const std::vector<std::string>& args, const std::string& dir, int& code) {
   std::vector<std::string> argv = {HC_EXO_EXE, "--iface", iface()};
   argv.insert(argv.end(), args.begin(), args.end());
+  if (!args.empty() && args[0] == "run") argv = withVmMonitor(argv);
   app::ProcessOptions po;
   po.stdout_path = dir + "/hc-exo.out";
   po.stderr_path = dir + "/hc-exo.err";
@@ -974,31 +988,84 @@ TEST_F(ExoSocketCan, HcExoRunEndsOnAFault) {
   }
 }
 
+// run --device: a device file (the shipped vcan-exo4's joints and scaling, with the
+// VM's generous watches) instead of the bus options; the joints by their URDF names
+TEST_F(ExoSocketCan, HcExoRunsADeviceFile) {
+  startSim({});
+  if (HasFatalFailure()) return;
+  const std::string file = tmp_->file("vcan-exo4-vm.yaml");
+  std::string yaml =
+      "name: vcan-exo4-vm\nurdf: exo4\nrate_hz: 1000\nbuses:\n  - {name: arm, "
+      "interface: " +
+      iface() + ", bitrate: 0}\njoints:\n";
+  const char* joints[kDrives] = {"exo_shoulder_abduction", "exo_shoulder_flexion",
+                                 "exo_shoulder_rotation", "exo_elbow"};
+  for (std::size_t i = 0; i < kDrives; ++i) {
+    yaml += "  - {joint: " + std::string(joints[i]) +
+            ", bus: arm, node_id: " + std::to_string(i + 1) +
+            ", gear_ratio: 100, encoder_counts_per_rev: 4096, torque_limit_nm: 8}\n";
+  }
+  yaml +=
+      "heartbeat_producer_ms: 100\nheartbeat_timeout_ms: 600\nmax_feedback_age_periods: "
+      "400\nmaster_heartbeat_ms: 100\nconsumer_timeout_ms: 600\n";
+  ASSERT_TRUE(app::writeFile(file, yaml));
+  const std::vector<std::string> argv =
+      withVmMonitor({HC_EXO_EXE, "--device", file, "run", "--duration-s", "1", "--torque-nm", "1",
+                     "--sdo-timeout-ms", "1000", "--json"});
+  app::ProcessOptions po;
+  po.stdout_path = tmp_->file("exo-device.out");
+  po.stderr_path = tmp_->file("exo-device.err");
+  auto r = app::runProcess(argv, po);
+  ASSERT_TRUE(r) << r.error().message;
+  const auto run = nlohmann::json::parse(readAll(po.stdout_path), nullptr, false);
+  ASSERT_FALSE(run.is_discarded()) << readAll(po.stdout_path) << readAll(po.stderr_path);
+  EXPECT_EQ(r->exit_code, 0) << run.dump(2) << readAll(po.stderr_path);
+  EXPECT_EQ(run["ended"], "completed") << run.dump(2);
+  EXPECT_EQ(run["device"], "vcan-exo4-vm");
+  EXPECT_EQ(run["iface"], iface());
+  EXPECT_EQ(run["loop"]["safe_state"], "none");
+  std::printf(
+      "hc-exo --device: %llu cycles, %llu overruns, wake-up p99 %.1f us, cycle p99 %.1f us\n",
+      static_cast<unsigned long long>(run["cycles"].get<std::uint64_t>()),
+      static_cast<unsigned long long>(run["loop"]["overruns"].get<std::uint64_t>()),
+      run["loop"]["wake_latency_us"]["p99"].get<double>(),
+      run["loop"]["cycle_us"]["p99"].get<double>());
+  ASSERT_EQ(run.value("drives", nlohmann::json::array()).size(), kDrives) << run.dump(2);
+  EXPECT_EQ(run["drives"][3]["joint"], "exo_elbow");
+  for (std::size_t i = 0; i < kDrives; ++i) {
+    const auto& d = run["drives"][i];
+    EXPECT_EQ(d["state"], "switch_on_disabled") << i;
+    EXPECT_TRUE(d["faults"].empty()) << d.dump();
+    EXPECT_NEAR(d["torque_max_nm"].get<double>(), 1.0, 0.051) << i;
+    EXPECT_NE(d["scaling"].get<std::string>().find("0x6091"), std::string::npos) << d.dump();
+  }
+}
+
 // SIGINT during the run: the drives are quick-stopped and disabled, exit 0
 TEST_F(ExoSocketCan, HcExoSigintDisablesTheDrives) {
   startSim({});
   if (HasFatalFailure()) return;
   std::string why;
-  auto exo = Child::spawn({HC_EXO_EXE,
-                           "--iface",
-                           iface(),
-                           "run",
-                           "--no-bus-check",
-                           "--duration-s",
-                           "60",
-                           "--heartbeat-ms",
-                           "100",
-                           "--heartbeat-timeout-ms",
-                           "600",
-                           "--master-heartbeat-ms",
-                           "100",
-                           "--consumer-timeout-ms",
-                           "600",
-                           "--max-feedback-age-periods",
-                           "400",
-                           "--sdo-timeout-ms",
-                           "1000",
-                           "--json"},
+  auto exo = Child::spawn(withVmMonitor({HC_EXO_EXE,
+                                         "--iface",
+                                         iface(),
+                                         "run",
+                                         "--no-bus-check",
+                                         "--duration-s",
+                                         "60",
+                                         "--heartbeat-ms",
+                                         "100",
+                                         "--heartbeat-timeout-ms",
+                                         "600",
+                                         "--master-heartbeat-ms",
+                                         "100",
+                                         "--consumer-timeout-ms",
+                                         "600",
+                                         "--max-feedback-age-periods",
+                                         "400",
+                                         "--sdo-timeout-ms",
+                                         "1000",
+                                         "--json"}),
                           tmp_->file("exo.json"), tmp_->file("exo.err"), why);
   ASSERT_TRUE(exo) << why;
   // until the drives are enabled: their TPDO1 statusword says operation enabled
@@ -1103,6 +1170,7 @@ class ExoSocketCanKill : public ExoSocketCan {
                                      "1000",
                                      "--json"};
     argv.insert(argv.end(), extra.begin(), extra.end());
+    argv = withVmMonitor(argv);
     std::string why;
     auto exo = Child::spawn(argv, tmp_->file("exo.json"), tmp_->file("exo.err"), why);
     EXPECT_TRUE(exo) << why;

@@ -1,4 +1,5 @@
-# hc-exo (the commissioning tool): its command line and JSON report, no CAN needed;
+# hc-exo (the commissioning tool): its command line and JSON report, and its run on
+# the simulated drives of a device file (in-process, no CAN needed);
 # and the driver against hc-exo-sim over vcan0 in separate processes (label
 # `socketcan`: needs vcan0 and can-utils, fails without them; RUN_SERIAL because
 # every socketcan test shares vcan0).
@@ -9,8 +10,10 @@ endif()
 
 if(TARGET hc_exo_lib)
   hc_add_test(hc_exo_tests SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/hc_exo_test.cpp
-              DEPS hc_exo_lib hc_app_common nlohmann_json::nlohmann_json)
-  target_compile_definitions(hc_exo_tests PRIVATE HC_EXO_EXE="$<TARGET_FILE:hc-exo>")
+              DEPS hc_exo_lib hc_app_common hc_app_device nlohmann_json::nlohmann_json)
+  # the shipped device files (apps/devices/) the tests run on
+  target_compile_definitions(hc_exo_tests PRIVATE HC_EXO_EXE="$<TARGET_FILE:hc-exo>"
+                                                  HC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(hc_exo_tests hc-exo)
 endif()
 
