@@ -18,3 +18,9 @@ foreach(app hc_busload hc_exo_sim hc_exo)
     add_subdirectory(${app})
   endif()
 endforeach()
+
+# the README's example: the coupling loop in one main, on a device file and a scene
+if(TARGET hc::coupling AND TARGET hc_app_scene)
+  add_executable(hc-couple-minimal examples/couple_minimal.cpp)
+  target_link_libraries(hc-couple-minimal PRIVATE hc_app_device hc_app_scene hc::coupling hc_warnings)
+endif()

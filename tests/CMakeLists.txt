@@ -62,6 +62,15 @@ endif()
 if(TARGET hc::coupling)
   hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp coupling/recording_test.cpp
               DEPS hc::coupling)
+  # the README's example main, on the shipped simulated device and scene, in real
+  # time (serial: it is timed by the deadline monitor like any deployment)
+  if(TARGET hc-couple-minimal)
+    add_test(NAME example.couple_minimal
+             COMMAND hc-couple-minimal ${PROJECT_SOURCE_DIR}/apps/devices/sim-exo4.yaml
+                     ${PROJECT_SOURCE_DIR}/apps/hc_couple/scenes/couple.yaml 1)
+    set_tests_properties(example.couple_minimal PROPERTIES RUN_SERIAL TRUE TIMEOUT 60
+                         PASS_REGULAR_EXPRESSION "^1000 cycles, [0-9]+ overruns; no fault")
+  endif()
   # hc-couple over SocketCAN against hc-exo-sim, a separate process (vcan0: the VM)
   if(TARGET hc-couple AND TARGET hc-exo-sim)
     add_test(NAME socketcan.couple_vs_exo_sim

@@ -103,8 +103,10 @@ cycles=$(field "$tmp/clean.json" cycles)
 [ "$cycles" = $((rate * 10)) ] || fail "clean: $cycles cycles, not $((rate * 10))"
 travel=$(num "$tmp/clean.json" operator_hand_travel_mm)
 gt "$travel" 20 || fail "clean: the operator's hand did not move ($travel mm)"
-grep -q '"observer_min": -0.0[0-4]\|"observer_min": [0-9]' "$tmp/clean.json" ||
-  fail "clean: the passivity observer went below -0.05 J: $(grep observer_min "$tmp/clean.json")"
+# the observer's minimum (a number like -1.02e-19, 0.0 or -0.0123; awk reads them all)
+obs=$(sed -nE 's/^ *"observer_min": ([-0-9.eE+]+),?$/\1/p' "$tmp/clean.json" | head -n 1)
+[ -n "$obs" ] || fail "clean: no observer_min in the JSON"
+gt "$obs" -0.05 || fail "clean: the passivity observer went below -0.05 J: $obs J"
 # every SYNC hc-couple logged went on the bus (can-utils saw as many), and every
 # distinct frame it logged is one can-utils saw
 ours=$(grep -c " $dev 080#\$" "$tmp/clean.log" || true)
