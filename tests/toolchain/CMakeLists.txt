@@ -17,3 +17,13 @@ if(NOT CMAKE_CROSSCOMPILING)
   set_tests_properties(toolchain.vcan_vm_kvm_probe_detects_boot PROPERTIES LABELS vm TIMEOUT 300 RESOURCE_LOCK vcan_vm
     PASS_REGULAR_EXPRESSION "KVM probe passed: a probe boot printed its marker in [0-9.]+ s")
 endif()
+
+# toolchain/haptic-coupling.service: systemd-analyze verify with the built programs in
+# place of the installed ones, and each of its command lines accepted by them
+# (toolchain/verify-unit.sh; skipped where this machine has no systemd-analyze).
+if(NOT CMAKE_CROSSCOMPILING AND TARGET hc-bench AND TARGET hc-couple)
+  add_test(NAME toolchain.systemd_unit
+           COMMAND bash ${PROJECT_SOURCE_DIR}/toolchain/verify-unit.sh
+                   $<TARGET_FILE_DIR:hc-couple> ${CMAKE_CURRENT_BINARY_DIR}/verify-unit)
+  set_tests_properties(toolchain.systemd_unit PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 60)
+endif()
