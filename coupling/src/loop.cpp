@@ -84,7 +84,7 @@ class PhaseSpan {
   ~PhaseSpan() {
     const Status s =
         endPhase(loop_.monitor_, *loop_.mdata_, phase_, loop_.now(), loop_.cfg_.events);
-    if (s.code() == StatusCode::kSafeState) {
+    if (s.code() == StatusCode::kSafeState && !loop_.warmingUp()) {
       loop_.fault(LoopFault::kMonitor, static_cast<std::uint64_t>(loop_.mdata_->safe_state_reason));
     }
   }
@@ -129,6 +129,7 @@ Expected<DeadlineMonitorModel> loopMonitor(const CouplingConfig& c, std::int64_t
     return bad("cycle_budget_fraction must be in [0.1, 1]");
   }
   if (!in(c.hard_limit_periods, 1.0, 100.0)) return bad("hard_limit_periods must be in [1, 100]");
+  if (c.warmup_cycles > 100) return bad("warmup_cycles must be in [0, 100]");
   *period_ns = static_cast<std::int64_t>(std::llround(1e9 / c.rate_hz));
   // the monitor: the cycle budget split over the phases (shares of 80 %)
   DeadlineMonitorConfig mc;
@@ -298,7 +299,11 @@ Status CouplingLoop::cycle(std::int64_t wake_ns) noexcept {
     writeDevice();
   }
   const CycleVerdict v = endCycle(monitor_, *mdata_, now(), cfg_.events);
-  if (v.safe_state_request) fault(LoopFault::kMonitor, static_cast<std::uint64_t>(v.reason));
+  if (warmingUp()) {
+    clearSafeStateRequest(*mdata_);  // a warm-up cycle is not judged (it wrote no torque)
+  } else if (v.safe_state_request) {
+    fault(LoopFault::kMonitor, static_cast<std::uint64_t>(v.reason));
+  }
   recordCycle();
   ++state_.cycles;
   if (inSafeState()) return {StatusCode::kSafeState, "the coupling loop is in its safe state"};
@@ -412,6 +417,9 @@ void CouplingLoop::writeDevice() noexcept {
   }
   if (device_.inSafeState()) {
     fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(device_.safeReason()));
+  }
+  if (warmingUp()) {  // the first cycles: every phase ran, no torque goes out
+    for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
   }
   // the gate: a fault seen in this cycle (or before) sends torque 0 + quick stop now
   if (inSafeState()) {

@@ -115,7 +115,7 @@ struct Rig {
   std::vector<CycleFrames> frames;  // per loop cycle
   std::vector<hal::CanFrame> sniffed;
 
-  explicit Rig(double max_operator_speed_m_s = 2.0) {
+  explicit Rig(double max_operator_speed_m_s = 2.0, std::uint32_t warmup_cycles = 1) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -140,6 +140,7 @@ struct Rig {
     CouplingConfig lc;
     lc.clock = clock;
     lc.max_operator_speed_m_s = max_operator_speed_m_s;
+    lc.warmup_cycles = warmup_cycles;
     plan.clock = &t;
     lc.hook = &testHook;
     lc.hook_user = &plan;
@@ -406,6 +407,38 @@ TEST(CouplingLoop, AStallLongerThanTheHardLimitIsNamedForTheGap) {
   EXPECT_NE(why.find("the loop was late"), std::string::npos) << why;
   EXPECT_NE(why.find("hard limit (3.0 ms)"), std::string::npos) << why;
   EXPECT_EQ(rig.loop->controller().faults.bits(), 0u) << "the controller never saw the step";
+}
+
+// The first cycle is slow everywhere (cold caches, first-touch page faults; under
+// qemu's TCG its code is translated: 100+ ms). It writes no torque and is not
+// judged by the deadline monitor; the same stall in a later cycle is the hard limit.
+TEST(CouplingLoop, TheWarmUpCycleWritesNoTorqueAndIsNotJudged) {
+  for (const std::uint32_t warmup : {1u, 0u}) {
+    Rig rig(2.0, warmup);
+    ASSERT_TRUE(rig.loop);
+    rig.plan.stall_from = 0;  // cycle 0's hook phase takes 100 periods
+    rig.plan.stall_cycles = 1;
+    rig.plan.stall_ns = 100 * kPeriod;
+    rig.run(1);
+    if (warmup == 0) {  // the baseline: judged like any cycle, it is the hard limit
+      EXPECT_EQ(rig.loop->state().fault, LoopFault::kMonitor) << rig.loop->describeSafeState();
+      continue;
+    }
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    ASSERT_EQ(rig.frames.size(), 1u);
+    for (std::size_t d = 0; d < 4; ++d) {
+      EXPECT_TRUE(rig.frames[0].seen[d]) << d;
+      EXPECT_EQ(rig.frames[0].torque[d], 0) << "the warm-up cycle commanded torque on " << d;
+    }
+    rig.run(400);
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    bool torque = false;
+    for (const CycleFrames& f : rig.frames) torque = torque || f.anyTorque();
+    EXPECT_TRUE(torque) << "the coupling never started after the warm-up";
+    rig.plan.stall_from = rig.frames.size();  // the same stall later: the hard limit
+    rig.run(2);
+    EXPECT_EQ(rig.loop->state().fault, LoopFault::kMonitor) << rig.loop->describeSafeState();
+  }
 }
 
 TEST(CouplingLoop, ResumeOnlyOnRequestAndAfterTheCause) {

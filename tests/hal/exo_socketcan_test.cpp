@@ -863,15 +863,23 @@ TEST_F(ExoSocketCan, CansendEmcyReachesTheSafeStateWithinOneCycle) {
 #ifdef HC_EXO_EXE
 // ---- hc-exo, the commissioning tool, against the simulated drives --------------------
 
-/// hc-exo's run is a coupling loop under the deadline monitor. Under qemu's TCG (an
-/// emulated CPU, about 100 times slower; toolchain/vcan-vm.sh says so on the
-/// guest's kernel command line) single cycles take tens of ms: there these tests,
-/// which check behaviour, not timing, relax the monitor to its widest.
-std::vector<std::string> withVmMonitor(std::vector<std::string> argv) {
+/// Under qemu's TCG (an emulated CPU, about 100 times slower; toolchain/vcan-vm.sh
+/// says so on the guest's kernel command line).
+bool underTcg() {
   std::string cmdline;
   if (auto t = app::readFile("/proc/cmdline")) cmdline = *t;
-  if (cmdline.find("hc_accel=tcg") != std::string::npos) {
-    argv.insert(argv.end(), {"--hard-limit-periods", "100", "--max-overruns", "1000"});
+  return cmdline.find("hc_accel=tcg") != std::string::npos;
+}
+
+/// hc-exo's run is a coupling loop under the deadline monitor. Under TCG single
+/// cycles take tens of ms, and more than 100 ms now and then (seen at cycles 3
+/// and 41 of a 1 kHz run, against a hard limit of 100 periods = 100 ms): there
+/// these tests, which check behaviour, not timing, run at 200 Hz with the
+/// monitor at its widest (a hard limit of 500 ms).
+std::vector<std::string> withVmMonitor(std::vector<std::string> argv) {
+  if (underTcg()) {
+    argv.insert(argv.end(),
+                {"--rate-hz", "200", "--hard-limit-periods", "100", "--max-overruns", "1000"});
   }
   return argv;
 }
@@ -945,7 +953,7 @@ TEST_F(ExoSocketCan, HcExoScanThenRun) {
               static_cast<unsigned long long>(run["late_cycles"].get<std::uint64_t>()),
               static_cast<unsigned long long>(run["missed_cycles"].get<std::uint64_t>()),
               static_cast<long long>(run["enabled_after_cycles"].get<std::int64_t>()));
-  EXPECT_GE(cycles, 100u);
+  EXPECT_GE(cycles, underTcg() ? 50u : 100u);  // of 200 (TCG) or 1000 releases
   ASSERT_EQ(run.value("drives", nlohmann::json::array()).size(), kDrives) << run.dump(2);
   for (std::size_t i = 0; i < kDrives; ++i) {
     const auto& d = run["drives"][i];

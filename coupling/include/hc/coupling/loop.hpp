@@ -158,6 +158,13 @@ struct CouplingConfig {
   double cycle_budget_fraction = 0.8;
   double hard_limit_periods = 3.0;
   std::uint32_t max_consecutive_overruns = 5;
+  /// The first cycles after create() run every phase but write torque 0 and are
+  /// not judged by the deadline monitor: a first execution is slow (cold caches
+  /// and TLB, page faults on data first touched; under an emulator the code's
+  /// translation: 100+ ms for the first cycle under qemu's TCG), and a cycle that
+  /// commands no torque cannot hurt by being late. Every other fault latches in
+  /// them as in any cycle. 0..100.
+  std::uint32_t warmup_cycles = 1;
   CycleHook hook = nullptr;
   void* hook_user = nullptr;
   LoopClock clock;
@@ -299,6 +306,9 @@ class CouplingLoop {
   Status requestResume(std::int64_t now_ns) noexcept;
 
   bool inSafeState() const noexcept { return state_.fault != LoopFault::kNone; }
+  /// One of the first CouplingConfig::warmup_cycles cycles (torque 0, not judged
+  /// by the deadline monitor).
+  bool warmingUp() const noexcept { return state_.cycles < cfg_.warmup_cycles; }
   const CouplingState& state() const noexcept { return state_; }
   /// "world step failed (controller: solve) at cycle 1234 (t = 1.234 s)" etc. Setup side.
   std::string describeSafeState() const;
