@@ -114,3 +114,8 @@ endif()
 if(TARGET hc::contact)
   hc_add_test(hc_contact_tests SOURCES contact/lcp_test.cpp DEPS hc::contact)
 endif()
+
+# contact/: collision detection (libccd); the differential test against FCL when found
+if(TARGET hc::contact AND HC_WITH_LIBCCD)
+  hc_add_test(hc_collision_tests SOURCES contact/collision_test.cpp DEPS hc::contact)
+endif()

@@ -1,0 +1,503 @@
+// contact/: shapes, narrow phase (closed forms against analytic references and
+// against libccd), manifolds, the CollisionWorld's filters and broad phases, the
+// allocation guard over the whole contact phase.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <random>
+#include <set>
+
+#include "alloc_guard.hpp"
+#include "hc/contact/collision_world.hpp"
+#include "hc/contact/narrow_phase.hpp"
+#include "humanoid_scene.hpp"
+
+namespace {
+
+using namespace hc::contact;
+using hc::StatusCode;
+
+Se3 randomPose(std::mt19937& rng, double box_m) {
+  std::uniform_real_distribution<double> u(-box_m, box_m);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+  q.normalize();
+  Se3 X;
+  X.R = q.toRotationMatrix();
+  X.p = {u(rng), u(rng), u(rng)};
+  return X;
+}
+
+Se3 at(double x, double y, double z) {
+  Se3 X;
+  X.p = {x, y, z};
+  return X;
+}
+
+// ---- closed forms: analytic references ----
+
+TEST(ClosedForm, SphereSphereIsTheCentreDistanceMinusTheRadii) {
+  std::mt19937 rng(1);
+  const Shape a = Shape::sphere(0.1), b = Shape::sphere(0.05);
+  int checked = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const ShapeInstance ia{&a, randomPose(rng, 0.2), 0.01};
+    const ShapeInstance ib{&b, randomPose(rng, 0.2), 0.02};
+    const PairQuery q = queryPair(ia, ib, {});
+    const double ref = (ib.pose.p - ia.pose.p).norm() - 0.15;
+    ASSERT_EQ(q.method, QueryMethod::kClosedForm);
+    ASSERT_NEAR(q.distance_m, ref, 1e-12);
+    ASSERT_EQ(q.within_margin, ref <= 0.03);
+    ASSERT_NEAR((q.point_b - q.point_a).dot(q.normal), ref, 1e-12);
+    ASSERT_NEAR(q.normal.dot((ib.pose.p - ia.pose.p).normalized()), 1.0, 1e-12);
+    ++checked;
+  }
+  EXPECT_EQ(checked, 2000);
+}
+
+TEST(ClosedForm, CapsuleCasesWithKnownDistances) {
+  const Shape cap = Shape::capsule(0.05, 0.4);  // segment z in [-0.2, 0.2]
+  const Shape sph = Shape::sphere(0.03);
+  // sphere beside the capsule's middle: distance = 0.2 - 0.05 - 0.03
+  PairQuery q = queryPair({&cap, at(0, 0, 0)}, {&sph, at(0.2, 0, 0.1)}, {});
+  EXPECT_NEAR(q.distance_m, 0.12, 1e-12);
+  EXPECT_NEAR(q.normal.x(), 1.0, 1e-12);
+  // beyond the cap: from the cap centre (0, 0, 0.2)
+  q = queryPair({&cap, at(0, 0, 0)}, {&sph, at(0, 0.1, 0.3)}, {});
+  EXPECT_NEAR(q.distance_m, std::sqrt(0.02) - 0.08, 1e-12);
+  // two crossed capsules 0.07 apart on z: distance 0.07 - 0.1 = -0.03
+  Se3 rot = at(0, 0, 0.07);
+  rot.R = Eigen::AngleAxisd(M_PI / 2, Vec3::UnitX()).toRotationMatrix();
+  Se3 lay = at(0, 0, 0);
+  lay.R = Eigen::AngleAxisd(M_PI / 2, Vec3::UnitY()).toRotationMatrix();
+  q = queryPair({&cap, lay}, {&cap, rot}, {});
+  EXPECT_NEAR(q.distance_m, -0.03, 1e-12);
+  EXPECT_NEAR(std::abs(q.normal.z()), 1.0, 1e-12);
+  // parallel capsules side by side, offset along their axis
+  q = queryPair({&cap, at(0, 0, 0)}, {&cap, at(0, 0.12, 0.3)}, {});
+  EXPECT_NEAR(q.distance_m, 0.02, 1e-12);
+}
+
+// The closed forms agree with libccd's margin-inflated MPR where MPR answers.
+TEST(ClosedForm, AgreesWithLibccdOnRandomPoses) {
+  std::mt19937 rng(2);
+  const Shape shapes[] = {Shape::sphere(0.06), Shape::capsule(0.04, 0.2)};
+  NarrowPhaseConfig ccd_only;
+  ccd_only.closed_forms = false;
+  int compared = 0, off = 0;
+  double worst_depth = 0.0, worst_normal = 0.0;
+  for (int k = 0; k < 20000; ++k) {
+    const Shape& a = shapes[k % 2];
+    const Shape& b = shapes[(k / 2) % 2];
+    const ShapeInstance ia{&a, randomPose(rng, 0.12), 0.005};
+    const ShapeInstance ib{&b, randomPose(rng, 0.12), 0.005};
+    const PairQuery cf = queryPair(ia, ib, {});
+    const PairQuery mp = queryPair(ia, ib, ccd_only);
+    ASSERT_EQ(mp.method, QueryMethod::kMpr);
+    // away from the margin's boundary both must say the same
+    if (std::abs(cf.distance_m - 0.01) > 1e-4) {
+      ASSERT_EQ(cf.within_margin, mp.within_margin) << cf.distance_m;
+    }
+    // libccd's answer is a lower bound of the exact signed distance (a gap along a
+    // direction), never above it
+    if (mp.within_margin) {
+      ASSERT_LE(mp.distance_m, cf.distance_m + 1e-9);
+    }
+    if (cf.within_margin && mp.within_margin && cf.distance_m > -0.01) {
+      ++compared;
+      const double e = std::abs(cf.distance_m - mp.distance_m);
+      off += e > 5e-4 ? 1 : 0;
+      worst_depth = std::max(worst_depth, e);
+      worst_normal =
+          std::max(worst_normal, std::acos(std::clamp(cf.normal.dot(mp.normal), -1.0, 1.0)));
+    }
+  }
+  std::printf(
+      "closed forms vs libccd MPR + normal search: %d pairs compared, %d off by > 0.5 mm, "
+      "worst |distance| error %.2e m, worst normal angle %.2e rad\n",
+      compared, off, worst_depth, worst_normal);
+  EXPECT_GT(compared, 1000);
+  // why the closed forms exist: MPR (even with the normal search) is off on crossed
+  // capsules; bound how often
+  EXPECT_LE(off, compared / 15);
+}
+
+// ---- libccd on the other shapes: references ----
+
+TEST(Mpr, BoxOnBoxDepthNormalAndMarginDistance) {
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const Shape box = Shape::box({0.1, 0.1, 0.1});
+  // the box's bottom 3 mm into the table top (z = 0.02)
+  PairQuery q = queryPair({&table, at(0, 0, 0), 0.0}, {&box, at(0.05, 0.02, 0.117), 0.0}, {});
+  ASSERT_TRUE(q.within_margin);
+  EXPECT_EQ(q.method, QueryMethod::kMpr);
+  EXPECT_NEAR(q.distance_m, -0.003, 1e-6);
+  EXPECT_NEAR(q.normal.z(), 1.0, 1e-6);  // from A (table) to B (box)
+  EXPECT_GT(q.support_calls, 0u);
+  // 4 mm apart, margins 3 + 2 mm: within the margin, distance +4 mm
+  q = queryPair({&table, at(0, 0, 0), 0.003}, {&box, at(0.05, 0.02, 0.124), 0.002}, {});
+  ASSERT_TRUE(q.within_margin);
+  EXPECT_NEAR(q.distance_m, 0.004, 1e-6);
+  EXPECT_NEAR(q.point_a.z(), 0.02, 1e-6);
+  EXPECT_NEAR(q.point_b.z(), 0.024, 1e-6);
+  // 6 mm apart: beyond the margins
+  q = queryPair({&table, at(0, 0, 0), 0.003}, {&box, at(0.05, 0.02, 0.126), 0.002}, {});
+  EXPECT_FALSE(q.within_margin);
+  EXPECT_FALSE(intersect({&table, at(0, 0, 0)}, {&box, at(0.05, 0.02, 0.126)}, {}));
+  EXPECT_TRUE(intersect({&table, at(0, 0, 0)}, {&box, at(0.05, 0.02, 0.11)}, {}));
+  EXPECT_TRUE(intersectGjk({&table, at(0, 0, 0)}, {&box, at(0.05, 0.02, 0.11)}, {}));
+  EXPECT_FALSE(intersectGjk({&table, at(0, 0, 0)}, {&box, at(0.05, 0.02, 0.13)}, {}));
+}
+
+TEST(Mpr, CylinderAndHullSupportAndDistance) {
+  const Shape cyl = Shape::cylinder(0.05, 0.2);
+  const Shape hull = test::tetraTool();  // octahedron, x/y tips at 0.04, z tips at 0.06
+  // cylinder standing at the origin; the hull's −x tip 2 mm from its side
+  PairQuery q = queryPair({&cyl, at(0, 0, 0), 0.005}, {&hull, at(0.092, 0, 0), 0.0}, {});
+  ASSERT_TRUE(q.within_margin);
+  EXPECT_NEAR(q.distance_m, 0.002, 1e-5);
+  EXPECT_NEAR(q.normal.x(), 1.0, 1e-3);
+  // the hull's top z tip 1 mm into the cylinder's bottom cap
+  q = queryPair({&hull, at(0, 0, -0.159), 0.0}, {&cyl, at(0, 0, 0), 0.0}, {});
+  ASSERT_TRUE(q.within_margin);
+  EXPECT_NEAR(q.distance_m, -0.001, 1e-5);
+  EXPECT_NEAR(q.normal.z(), 1.0, 1e-3);
+}
+
+TEST(Mpr, IterationCapIsHonoured) {
+  const Shape a = Shape::cylinder(0.05, 0.2), b = Shape::box({0.1, 0.02, 0.03});
+  NarrowPhaseConfig c;
+  std::mt19937 rng(3);
+  std::uint32_t worst = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const PairQuery q =
+        queryPair({&a, randomPose(rng, 0.1), 0.003}, {&b, randomPose(rng, 0.1), 0.003}, c);
+    worst = std::max(worst, q.support_calls);
+  }
+  c.max_iterations = 2;
+  std::uint32_t capped = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const PairQuery q =
+        queryPair({&a, randomPose(rng, 0.1), 0.003}, {&b, randomPose(rng, 0.1), 0.003}, c);
+    capped = std::max(capped, q.support_calls);
+  }
+  std::printf("support calls per MPR query: max %u (cap 100), %u (cap 2)\n", worst, capped);
+  EXPECT_LT(capped, worst);
+}
+
+// ---- manifolds ----
+
+TEST(Manifold, BoxFlatOnATableHasItsFourCorners) {
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const Shape box = Shape::box({0.1, 0.05, 0.1});
+  const ShapeInstance a{&table, at(0, 0, 0), 0.002}, b{&box, at(0.1, 0.1, 0.119), 0.002};
+  const PairQuery q = queryPair(a, b, {});
+  const Manifold m = buildManifold(a, b, q, {});
+  ASSERT_EQ(m.count, 4u);
+  std::set<std::pair<int, int>> corners;
+  for (std::size_t i = 0; i < m.count; ++i) {
+    EXPECT_NEAR(m.points[i].distance_m, -0.001, 1e-9);
+    EXPECT_NEAR(m.points[i].point_a.z(), 0.02, 1e-9);
+    EXPECT_NEAR(m.points[i].point_b.z(), 0.019, 1e-9);
+    corners.insert({m.points[i].point_b.x() > 0.1 ? 1 : 0, m.points[i].point_b.y() > 0.1 ? 1 : 0});
+  }
+  EXPECT_EQ(corners.size(), 4u);
+}
+
+TEST(Manifold, TiltedBoxKeepsOnlyTheCornersWithinTheMargin) {
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const Shape box = Shape::box({0.1, 0.1, 0.1});
+  Se3 X = at(0, 0, 0.119);
+  X.R = Eigen::AngleAxisd(0.05, Vec3::UnitY()).toRotationMatrix();  // one side 10 mm up
+  X.p.z() = 0.02 + 0.1 * std::cos(0.05) + 0.1 * std::sin(0.05) - 0.001;
+  const ShapeInstance a{&table, at(0, 0, 0), 0.001}, b{&box, X, 0.001};
+  const Manifold m = buildManifold(a, b, queryPair(a, b, {}), {});
+  ASSERT_EQ(m.count, 2u);  // the low edge's two corners
+  for (std::size_t i = 0; i < m.count; ++i) EXPECT_NEAR(m.points[i].distance_m, -0.001, 1e-6);
+}
+
+TEST(Manifold, CapsuleLyingOnATableTouchesAlongALine) {
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const Shape cap = Shape::capsule(0.04, 0.3);
+  Se3 X = at(0, 0, 0.02 + 0.04 - 0.002);
+  X.R = Eigen::AngleAxisd(M_PI / 2, Vec3::UnitX()).toRotationMatrix();
+  const ShapeInstance a{&table, at(0, 0, 0), 0.0}, b{&cap, X, 0.0};
+  const Manifold m = buildManifold(a, b, queryPair(a, b, {}), {});
+  ASSERT_EQ(m.count, 2u);
+  EXPECT_NEAR(std::abs(m.points[0].point_b.y() - m.points[1].point_b.y()), 0.3, 1e-6);
+  for (std::size_t i = 0; i < m.count; ++i) EXPECT_NEAR(m.points[i].distance_m, -0.002, 1e-6);
+}
+
+TEST(Manifold, CylinderOnItsCapAndSphereOnATable) {
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const Shape cyl = Shape::cylinder(0.05, 0.2);
+  const ShapeInstance a{&table, at(0, 0, 0), 0.0}, b{&cyl, at(0, 0, 0.119), 0.0};
+  Manifold m = buildManifold(a, b, queryPair(a, b, {}), {});
+  ASSERT_EQ(m.count, 4u);  // 4 of the cap's 8 rim points, spread
+  double span = 0.0;
+  for (std::size_t i = 0; i < m.count; ++i) {
+    EXPECT_NEAR(m.points[i].distance_m, -0.001, 1e-6);
+    span = std::max(span, (m.points[i].point_b - m.points[0].point_b).norm());
+  }
+  EXPECT_NEAR(span, 0.1, 1e-6);  // a diameter
+  const Shape sph = Shape::sphere(0.05);
+  const ShapeInstance s{&sph, at(0, 0, 0.069), 0.0};
+  m = buildManifold(a, s, queryPair(a, s, {}), {});
+  EXPECT_EQ(m.count, 1u);
+}
+
+TEST(Manifold, HullFaceOnABoxFace) {
+  // a cube as a hull (8 corners) on a table, and a table as a hull under a box
+  std::vector<Vec3> cube;
+  for (int i = 0; i < 8; ++i)
+    cube.emplace_back(i & 1 ? 0.05 : -0.05, i & 2 ? 0.05 : -0.05, i & 4 ? 0.05 : -0.05);
+  const Shape hull = *makeHull(cube);
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const ShapeInstance a{&table, at(0, 0, 0), 0.0}, b{&hull, at(0, 0, 0.069), 0.0};
+  Manifold m = buildManifold(a, b, queryPair(a, b, {}), {});
+  ASSERT_EQ(m.count, 4u);
+  for (std::size_t i = 0; i < m.count; ++i) EXPECT_NEAR(m.points[i].distance_m, -0.001, 1e-6);
+  // reference face on B (the hull above), incident box below
+  const Shape small = Shape::box({0.02, 0.02, 0.02});
+  const ShapeInstance c{&small, at(0, 0, -0.069), 0.0}, d{&hull, at(0, 0, 0), 0.0};
+  m = buildManifold(c, d, queryPair(c, d, {}), {});
+  ASSERT_EQ(m.count, 4u);
+  for (std::size_t i = 0; i < m.count; ++i) EXPECT_NEAR(m.points[i].distance_m, -0.001, 1e-6);
+}
+
+// ---- setup errors ----
+
+TEST(Shapes, SetupErrorsNameTheProblem) {
+  std::vector<Vec3> flat = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}};
+  auto h = makeHull(flat);
+  ASSERT_FALSE(h);
+  EXPECT_NE(h.error().message.find("coplanar"), std::string::npos);
+  EXPECT_FALSE(makeHull(std::vector<Vec3>(3, Vec3::Zero())));
+  EXPECT_FALSE(makeHull(std::vector<Vec3>(kMaxHullPoints + 1, Vec3::Zero())));
+  hc::sim::CollisionShape bad;
+  bad.name = "bad";
+  bad.type = hc::sim::ShapeType::kBox;
+  auto s = shapeFromUrdf(bad);
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().message.find("'bad'"), std::string::npos);
+}
+
+TEST(Shapes, AabbContainsSupportPoints) {
+  std::mt19937 rng(4);
+  const Shape shapes[] = {Shape::sphere(0.05), Shape::capsule(0.03, 0.2),
+                          Shape::box({0.1, 0.02, 0.05}), Shape::cylinder(0.04, 0.15),
+                          test::tetraTool()};
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (const Shape& s : shapes) {
+    for (int k = 0; k < 500; ++k) {
+      const Se3 X = randomPose(rng, 1.0);
+      const Aabb b = worldAabb(s, X, 0.0);
+      Vec3 lo = Vec3::Constant(1e9), hi = Vec3::Constant(-1e9);
+      for (int i = 0; i < 3; ++i) {
+        lo[i] = X.act(supportLocal(s, X.R.transpose() * -Vec3::Unit(i)))[i];
+        hi[i] = X.act(supportLocal(s, X.R.transpose() * Vec3::Unit(i)))[i];
+      }
+      // tight: the box's faces are the support points along the axes
+      ASSERT_NEAR((b.lo - lo).cwiseAbs().maxCoeff(), 0.0, 1e-9) << shapeKindName(s.kind);
+      ASSERT_NEAR((b.hi - hi).cwiseAbs().maxCoeff(), 0.0, 1e-9) << shapeKindName(s.kind);
+    }
+  }
+}
+
+// ---- the world ----
+
+struct Scene {
+  std::unique_ptr<CollisionWorld> world;
+  std::unique_ptr<CollisionData> data;
+};
+
+Scene makeScene(const CollisionWorldConfig& c = {}) {
+  auto w = CollisionWorld::create(test::humanoid(), test::environment(), c);
+  if (!w) {
+    ADD_FAILURE() << w.error().message;
+    std::abort();
+  }
+  Scene s;
+  s.world = std::make_unique<CollisionWorld>(std::move(*w));
+  s.data = std::make_unique<CollisionData>(*s.world);
+  return s;
+}
+
+std::size_t objectNamed(const CollisionWorld& w, const std::string& n) {
+  for (std::size_t i = 0; i < w.objectCount(); ++i) {
+    if (w.name(i) == n) return i;
+  }
+  ADD_FAILURE() << "no object " << n;
+  return 0;
+}
+
+TEST(CollisionWorld, FiltersAdjacentLinksGroupsAndClasses) {
+  Scene s = makeScene();
+  const CollisionWorld& w = *s.world;
+  EXPECT_EQ(w.skinCount(), test::humanoid().shapes.size());
+  EXPECT_EQ(w.objectCount(), w.skinCount() + 4);
+  const auto id = [&](const char* n) { return objectNamed(w, n); };
+  // adjacent through massless / fixed links
+  EXPECT_FALSE(w.pairAllowed(id("l_forearm"), id("l_hand")));
+  EXPECT_FALSE(w.pairAllowed(id("l_upper_arm"), id("l_forearm")));
+  EXPECT_FALSE(w.pairAllowed(id("torso_chest"), id("head")));
+  EXPECT_FALSE(w.pairAllowed(id("torso_abdomen"), id("torso_chest")));  // same body
+  EXPECT_FALSE(w.pairAllowed(id("l_thigh"), id("pelvis")));
+  // not adjacent
+  EXPECT_TRUE(w.pairAllowed(id("l_hand"), id("torso_chest")));
+  EXPECT_TRUE(w.pairAllowed(id("r_hand"), id("l_hand")));
+  EXPECT_TRUE(w.pairAllowed(id("l_upper_arm"), id("head")));
+  // environment: skin against it yes, static against static no
+  EXPECT_TRUE(w.pairAllowed(id("r_hand"), id("table")));
+  EXPECT_FALSE(w.pairAllowed(id("table"), id("floor")));
+  for (const auto& [a, b] : w.excludedAtNeutral())
+    std::printf("excluded at neutral: %s / %s\n", a.c_str(), b.c_str());
+
+  CollisionWorldConfig c;
+  c.self_collision = false;
+  c.skin_mask = ~std::uint32_t{2};  // the skin ignores group 2 (the environment's)
+  c.excluded_pairs = {{"l_hand", "r_hand"}};
+  Scene t = makeScene(c);
+  EXPECT_FALSE(t.world->pairAllowed(id("l_hand"), id("torso_chest")));
+  EXPECT_FALSE(t.world->pairAllowed(id("r_hand"), id("table")));
+  CollisionWorldConfig c2;
+  c2.excluded_pairs = {{"l_hand", "r_hand"}};
+  c2.skip_adjacent = false;
+  c2.exclude_touching_at_neutral = false;
+  Scene u = makeScene(c2);
+  EXPECT_FALSE(u.world->pairAllowed(id("l_hand"), id("r_hand")));
+  EXPECT_TRUE(u.world->pairAllowed(id("l_forearm"), id("l_hand")));
+  c2.excluded_pairs = {{"l_hand", "nose"}};
+  auto bad = CollisionWorld::create(test::humanoid(), test::environment(), c2);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("'nose'"), std::string::npos);
+  auto env = test::environment();
+  env[1].name = "floor";
+  bad = CollisionWorld::create(test::humanoid(), env, {});
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("two objects are named 'floor'"), std::string::npos);
+}
+
+TEST(CollisionWorld, TheSceneHasItsContacts) {
+  Scene s = makeScene();
+  const CollisionWorld& w = *s.world;
+  CollisionData& d = *s.data;
+  hc::sim::Data kin(test::humanoid());
+  hc::sim::forwardKinematics(test::humanoid(), kin, test::humanoid().neutral());
+  w.update(d, kin);
+  ASSERT_TRUE(w.detect(d).isOk());
+  std::map<std::string, std::size_t> per_pair;
+  for (const Contact& c : d.contacts()) {
+    per_pair[w.name(c.object_a) + "/" + w.name(c.object_b)]++;
+    EXPECT_LE(c.distance_m, w.margin(c.object_a) + w.margin(c.object_b) + 1e-12);
+    EXPECT_NEAR(c.normal.norm(), 1.0, 1e-9);
+  }
+  for (const auto& [k, n] : per_pair) std::printf("  %s: %zu points\n", k.c_str(), n);
+  EXPECT_EQ(per_pair["l_foot/floor"], 4u);
+  EXPECT_EQ(per_pair["r_foot/floor"], 4u);
+  EXPECT_EQ(per_pair["r_hand/table"], 4u);  // the hand's end face on the table
+  EXPECT_EQ(per_pair["l_hand/wall"], 4u);   // flat on the wall
+  EXPECT_EQ(per_pair["torso_chest/tool"], 1u);
+  // the table contact's depth: 2 mm
+  for (const Contact& c : d.contacts()) {
+    if (w.name(c.object_b) == "table") {
+      EXPECT_NEAR(c.distance_m, -0.002, 1e-6);
+      EXPECT_NEAR(c.normal.z(), -1.0, 1e-6);  // hand → table: down
+    }
+    if (w.name(c.object_b) == "wall") {
+      EXPECT_NEAR(c.distance_m, -0.001, 1e-6);
+    }
+  }
+  EXPECT_EQ(d.stats().contact_overflows, 0u);
+
+  // a kinematic object moves; a static one refuses
+  const std::size_t tool = 3;
+  Se3 away = d.pose(w.environmentObject(tool));
+  away.p.x() += 1.0;
+  EXPECT_TRUE(w.setEnvironmentPose(d, tool, away).isOk());
+  EXPECT_EQ(w.setEnvironmentPose(d, 1, away).code(), StatusCode::kInvalidArgument);
+  w.update(d, kin);
+  ASSERT_TRUE(w.detect(d).isOk());
+  for (const Contact& c : d.contacts()) EXPECT_NE(w.name(c.object_b), "tool");
+  // disabling the left hand removes the wall contact
+  w.setEnabled(d, objectNamed(w, "l_hand"), false);
+  ASSERT_TRUE(w.detect(d).isOk());
+  for (const Contact& c : d.contacts()) EXPECT_NE(w.name(c.object_b), "wall");
+}
+
+TEST(CollisionWorld, SweepAndPruneFindsTheSamePairsAsAllPairs) {
+  Scene s = makeScene();
+  hc::sim::Data kin(test::humanoid());
+  std::size_t total = 0;
+  for (const auto& q : test::nearNeutral(300, 0.6, 5)) {
+    hc::sim::forwardKinematics(test::humanoid(), kin, q);
+    s.world->update(*s.data, kin);
+    s.world->broadPhase(*s.data, BroadPhase::kAllPairs);
+    std::set<std::pair<int, int>> all(s.data->pairs().begin(), s.data->pairs().end());
+    s.world->broadPhase(*s.data, BroadPhase::kSweepAndPrune);
+    std::set<std::pair<int, int>> sap(s.data->pairs().begin(), s.data->pairs().end());
+    ASSERT_EQ(all, sap);
+    ASSERT_EQ(sap.size(), s.data->pairs().size());  // no duplicates
+    total += all.size();
+  }
+  std::printf("300 configurations: %zu candidate pairs\n", total);
+  EXPECT_GT(total, 300u * 4);
+}
+
+TEST(CollisionWorld, FullListsAreCountedNotSilent) {
+  // 16 kinematic boxes piled on one another, environment pairs on: 120 face
+  // contacts of 4 points each, more than kMaxContacts
+  std::vector<EnvironmentObject> env;
+  for (int i = 0; i < 16; ++i) {
+    EnvironmentObject o{"box" + std::to_string(i), Shape::box({0.1, 0.1, 0.1}),
+                        at(5.0, 0, 0.001 * i), 0.001, true};
+    env.push_back(o);
+  }
+  CollisionWorldConfig c;
+  c.environment_environment = true;
+  auto w = CollisionWorld::create(test::humanoid(), env, c);
+  ASSERT_TRUE(w) << w.error().message;
+  auto d = std::make_unique<CollisionData>(*w);
+  hc::sim::Data kin(test::humanoid());
+  hc::sim::forwardKinematics(test::humanoid(), kin, test::humanoid().neutral());
+  w->update(*d, kin);
+  const hc::Status st = w->detect(*d);
+  EXPECT_EQ(st.code(), StatusCode::kCapacityExceeded);
+  EXPECT_EQ(d->contacts().size(), hc::kMaxContacts);
+  EXPECT_GT(d->stats().contact_overflows, 0u);
+  std::printf("pile of 16 boxes: %u touching pairs, %zu contacts kept, %llu dropped\n",
+              d->stats().touching_pairs, d->contacts().size(),
+              static_cast<unsigned long long>(d->stats().contact_overflows));
+}
+
+TEST(CollisionWorld, TheContactPhaseDoesNotAllocate) {
+  Scene s = makeScene();
+  const auto qs = test::nearNeutral(64, 0.2, 6);
+  hc::sim::Data kin(test::humanoid());
+  hc::sim::forwardKinematics(test::humanoid(), kin, qs[0]);
+  s.world->update(*s.data, kin);
+  (void)s.world->detect(*s.data);  // warm-up
+  std::size_t contacts = 0, mpr = 0;
+  Se3 tool = s.data->pose(s.world->environmentObject(3));
+  hc::test::AllocGuard g;
+  for (int k = 0; k < 2000; ++k) {
+    hc::sim::forwardKinematics(test::humanoid(), kin, qs[static_cast<std::size_t>(k) % qs.size()]);
+    tool.p.y() += k % 2 == 0 ? 1e-4 : -1e-4;
+    (void)s.world->setEnvironmentPose(*s.data, 3, tool);
+    s.world->update(*s.data, kin);
+    (void)s.world->detect(*s.data);
+    contacts += s.data->contacts().size();
+    mpr += s.data->stats().mpr_queries;
+  }
+  EXPECT_EQ(g.allocations(), 0u);
+  EXPECT_GT(contacts, 2000u * 5);
+  EXPECT_GT(mpr, 2000u);
+  std::printf("2000 cycles: %zu contacts, %zu MPR queries, max %u support calls in one query\n",
+              contacts, mpr, s.data->stats().max_support_calls);
+}
+
+}  // namespace
