@@ -118,4 +118,11 @@ endif()
 # contact/: collision detection (libccd); the differential test against FCL when found
 if(TARGET hc::contact AND HC_WITH_LIBCCD)
   hc_add_test(hc_collision_tests SOURCES contact/collision_test.cpp DEPS hc::contact)
+  find_package(fcl QUIET)
+  if(fcl_FOUND)
+    hc_add_test(hc_collision_fcl_tests SOURCES contact/fcl_differential_test.cpp
+                DEPS hc::contact fcl)
+  else()
+    message(STATUS "FCL not found: the collision differential test is not built (apt-get install libfcl-dev)")
+  endif()
 endif()

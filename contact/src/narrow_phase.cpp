@@ -203,11 +203,15 @@ PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
   const auto toVec = [](const ccd_vec3_t& v) { return Vec3(v.v[0], v.v[1], v.v[2]); };
   // the separation of the real shapes' projections on n: h_B(−n) and h_A(n) are
   // their support values; for MPR's converged portal this equals margins − depth
+  // also gives w = s_B(−n) − s_A(n): g(n) = min_B b·n − max_A a·n is concave in n
+  // over R³ and w is a supergradient of it
+  Vec3 w = Vec3::Zero();
   const auto gapAlong = [&](const Vec3& n) {
     budget.calls += 2;  // counted as support calls too
-    const double top_a = a.pose.act(supportLocal(*a.shape, a.pose.R.transpose() * n)).dot(n);
-    const double bottom_b = b.pose.act(supportLocal(*b.shape, b.pose.R.transpose() * -n)).dot(n);
-    return bottom_b - top_a;
+    const Vec3 sa = a.pose.act(supportLocal(*a.shape, a.pose.R.transpose() * n));
+    const Vec3 sb = b.pose.act(supportLocal(*b.shape, b.pose.R.transpose() * -n));
+    w = sb - sa;
+    return w.dot(n);
   };
   Vec3 n = toVec(dir);
   n = n.norm() > 0.0 ? Vec3(n.normalized()) : Vec3::UnitZ();
@@ -241,15 +245,50 @@ PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
   // lower bound of the signed distance (separating-axis theorem, for convex shapes),
   // equal to it at the true normal, so any direction that widens the gap is a better
   // answer. Steps from search_step_rad, halved when no neighbour improves.
-  double step = config.search_step_rad;
-  for (int it = 0; it < config.search_evaluations && step >= config.search_min_step_rad;) {
-    const Vec3 t1 = anyPerpendicular(n), t2 = n.cross(t1);
+  // Supergradient ascent on the sphere: rotate n towards the tangential part of w,
+  // by the angle that would align n with w, halved until the gap widens; then a
+  // compass polish (alternating by 45° so that ridges do not trap it) at small steps.
+  int evals = 0;
+  gap = gapAlong(n);
+  Vec3 w_n = w;
+  while (evals < config.search_evaluations) {
+    const Vec3 wt = w_n - n * w_n.dot(n);
+    const double wt_norm = wt.norm();
+    if (wt_norm <= 1e-12) break;
+    const Vec3 u = wt / wt_norm;
+    double theta = std::min(std::atan2(wt_norm, std::abs(w_n.dot(n))), config.search_step_rad * 4);
     bool improved = false;
-    const Vec3 d1 = (t1 + t2) * M_SQRT1_2, d2 = (t1 - t2) * M_SQRT1_2;
-    for (const Vec3& t : {t1, Vec3(-t1), t2, Vec3(-t2), d1, Vec3(-d1), d2, Vec3(-d2)}) {
-      const Vec3 m = (n + t * std::tan(step)).normalized();
+    while (theta >= config.search_min_step_rad && evals < config.search_evaluations) {
+      // renormalised: u is orthogonal to n only up to rounding, which compounds
+      const Vec3 m = (n * std::cos(theta) + u * std::sin(theta)).normalized();
       const double g = gapAlong(m);
-      ++it;
+      ++evals;
+      if (g > gap + 1e-12) {
+        gap = g;
+        n = m;
+        w_n = w;
+        improved = true;
+        break;
+      }
+      theta *= 0.25;
+    }
+    if (!improved) break;
+  }
+  double step = config.search_step_rad;
+  bool diagonal = false;
+  while (evals < config.search_evaluations && step >= config.search_min_step_rad) {
+    Vec3 t1 = anyPerpendicular(n), t2 = n.cross(t1);
+    if (diagonal) {
+      const Vec3 d = (t1 + t2) * M_SQRT1_2;
+      t2 = (t1 - t2) * M_SQRT1_2;
+      t1 = d;
+    }
+    const double tan_step = std::tan(step);
+    bool improved = false;
+    for (const Vec3& t : {t1, Vec3(-t1), t2, Vec3(-t2)}) {
+      const Vec3 m = (n + t * tan_step).normalized();
+      const double g = gapAlong(m);
+      ++evals;
       if (g > gap + 1e-12) {
         gap = g;
         n = m;
@@ -257,7 +296,10 @@ PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
         break;
       }
     }
-    if (!improved) step *= 0.5;
+    if (!improved) {
+      if (diagonal) step *= 0.25;
+      diagonal = !diagonal;
+    }
   }
   q.support_calls = budget.calls;
   q.normal = n;

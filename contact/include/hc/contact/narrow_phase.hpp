@@ -12,6 +12,15 @@
 ///    non-allocating query gives the penetration depth (distance < 0) and the
 ///    separation distance up to m_a + m_b. Beyond that range the pair is "apart"
 ///    and its distance is only known to be > m_a + m_b.
+///    MPR measures the depth along the ray from the shapes' centres, which
+///    overestimates it when that ray is not along the normal (long or crossed
+///    shapes). So its normal is then improved by a bounded search (a supergradient
+///    ascent, then a compass polish) of the direction that maximises the gap between
+///    the real shapes' projections, a lower bound of the signed distance that is
+///    exact at the true normal: the answer never claims more separation than there
+///    is; it is exact in the face-contact tests (box on a table). Against FCL
+///    (tests/contact, 10^5 poses per pair): distance errors > 0.5 mm on 7 % of the
+///    shallow contacts (at worst 18 %, sphere–box); MPR alone: 25 %.
 /// libccd's EPA (ccdGJKPenetration) and ccdGJKSeparate allocate: never used here.
 /// libccd reports no iteration count: the support calls of each query are counted
 /// in the support callbacks (`support_calls`); ccd.max_iterations is always set,
@@ -52,9 +61,9 @@ struct NarrowPhaseConfig {
   /// shapes' projections (a lower bound of the signed distance, exact at the true
   /// normal): first step [rad], smallest step [rad], and a cap on gap evaluations
   /// (2 support calls each). search_evaluations = 0 turns it off.
-  double search_step_rad = 0.2;
-  double search_min_step_rad = 1e-4;
-  int search_evaluations = 128;
+  double search_step_rad = 0.05;
+  double search_min_step_rad = 1e-3;
+  int search_evaluations = 64;
   /// Manifold: a face of a box, cylinder cap or hull counts as a face against the
   /// normal when its normal is within this angle of it [rad].
   double face_angle_tol_rad = 0.1;
