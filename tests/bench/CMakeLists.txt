@@ -23,6 +23,21 @@ if(TARGET hc::contact)
   add_test(NAME bench.contact_smoke COMMAND hc_contact_bench --benchmark_min_time=0.01)
 endif()
 
+# collision detection on the humanoid's skin + 4 environment objects; the same
+# narrow-phase queries through FCL when it is found (the ratio)
+if(TARGET hc::contact AND HC_WITH_LIBCCD)
+  add_executable(hc_collision_bench collision_bench.cpp)
+  target_link_libraries(hc_collision_bench PRIVATE hc::contact benchmark::benchmark hc_warnings)
+  find_package(fcl QUIET)
+  if(fcl_FOUND)
+    target_link_libraries(hc_collision_bench PRIVATE fcl)
+    target_compile_definitions(hc_collision_bench PRIVATE HC_HAVE_FCL=1)
+  endif()
+  set_target_properties(hc_collision_bench PROPERTIES
+                        RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  add_test(NAME bench.collision_smoke COMMAND hc_collision_bench --benchmark_min_time=0.01)
+endif()
+
 # one controller step on the default humanoid (6 points, gravity, joint limits)
 if(TARGET hc::control)
   add_executable(hc_control_bench control_bench.cpp)
