@@ -48,6 +48,9 @@ if [ "$minimal" -eq 0 ]; then
     g++-aarch64-linux-gnu qemu-user
     # socketcan tests: vcan0 natively, or in a VM where the kernel has no CAN (vcan-vm.sh)
     qemu-system-x86 busybox-static cpio xz-utils kmod iproute2 can-utils
+    # an independent collision library, the reference of contact/'s differential
+    # test and benchmark (test-only: the library never links it)
+    libfcl-dev
   )
   # The target's libraries for the aarch64 cross build (toolchain/aarch64-linux-gnu.cmake),
   # from Debian's multiarch archive into /usr/lib/aarch64-linux-gnu; headers are
