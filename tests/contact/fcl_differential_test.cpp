@@ -108,7 +108,14 @@ struct Counts {
 };
 
 TEST(FclDifferential, EveryShapePairOnRandomPoses) {
+  // 10^5 pose pairs per shape pair; 2·10^4 in the ASan build, which checks memory,
+  // not the statistics (its thresholds are fractions; the samples are the first
+  // ones of the same sequences), and where 10^5 took 84 s of CI's time
+#if defined(__SANITIZE_ADDRESS__)
+  long n = 20000;
+#else
   long n = 100000;
+#endif
   if (const char* e = std::getenv("HC_FCL_DIFF_SAMPLES")) n = std::max(1000L, std::atol(e));
   const auto sh = shapes();
   Counts total;
