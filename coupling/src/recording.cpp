@@ -1,5 +1,7 @@
 #include "hc/coupling/recording.hpp"
 
+#include "hc/hal/candump.hpp"
+
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -366,29 +368,13 @@ Expected<std::unique_ptr<Replay>> Replay::load(const std::string& path) {
 
 namespace {
 
-void candumpLine(std::FILE* f, std::int64_t t_ns, const std::string& iface,
-                 const hal::CanFrame& fr) {
-  const std::int64_t t = t_ns > 0 ? t_ns : 0;
-  std::fprintf(f, "(%lld.%06lld) %s ", static_cast<long long>(t / 1'000'000'000),
-               static_cast<long long>((t % 1'000'000'000) / 1000), iface.c_str());
-  if (fr.extended) {
-    std::fprintf(f, "%08X", static_cast<unsigned>(fr.id & 0x1FFFFFFFu));
-  } else {
-    std::fprintf(f, "%03X", static_cast<unsigned>(fr.id & 0x7FFu));
-  }
-  if (fr.fd) {
-    std::fprintf(f, "##%X", (fr.brs ? 1u : 0u) | (fr.esi ? 2u : 0u));
-  } else {
-    std::fputc('#', f);
-    if (fr.rtr) {
-      std::fputc('R', f);
-      if (fr.len > 0) std::fprintf(f, "%u", static_cast<unsigned>(fr.len));
-      std::fputc('\n', f);
-      return;
-    }
-  }
-  const std::size_t n = std::min<std::size_t>(fr.len, fr.data.size());
-  for (std::size_t i = 0; i < n; ++i) std::fprintf(f, "%02X", static_cast<unsigned>(fr.data[i]));
+// one line in hal's candump format (hal/candump.hpp), the frame at time t_ns
+void candumpLine(std::FILE* f, std::int64_t t_ns, const std::string& iface, hal::CanFrame fr) {
+  fr.t_ns = t_ns;
+  std::array<char, hal::kCandumpMaxLine + 1> line{};
+  const std::size_t n = hal::formatCandump(fr, iface, line);
+  if (n == 0) return;  // an interface name longer than IFNAMSIZ: never ours
+  std::fwrite(line.data(), 1, n, f);
   std::fputc('\n', f);
 }
 

@@ -260,7 +260,7 @@ TEST(Recording, CandumpLogWritesEveryKindOfFrame) {
             "(5.000123) can0 000#8201\n"
             "(5.000123) can1 1ABCDE01#DEAD\n"
             "(5.000123) can1 701#R1\n"
-            "(5.000999) can0 181##10102030405060708090A0B0C\n"
+            "(5.000999) can0 181##50102030405060708090A0B0C\n"  // FD: FDF | BRS, as hal writes it
             "(5.001000) can0 182#3706\n");
   // a port without a name, and a file that cannot be written
   auto unnamed = writeCandumpLog(recs, {}, path);
