@@ -6,6 +6,8 @@
 #include <cmath>
 #include <csetjmp>
 
+#include "box_closed_forms.hpp"
+
 namespace hc::contact {
 namespace {
 
@@ -106,42 +108,6 @@ void coreSegment(const ShapeInstance& s, Vec3& p0, Vec3& p1) noexcept {
   p1 = s.pose.p + h;
 }
 
-// Closest points of segments [p1,q1] and [p2,q2] (Ericson, Real-Time Collision
-// Detection, 5.1.9), degenerate segments included.
-void closestSegmentSegment(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,
-                           Vec3& c2) noexcept {
-  constexpr double kEps = 1e-14;
-  const Vec3 d1 = q1 - p1, d2 = q2 - p2, r = p1 - p2;
-  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  double s = 0.0, t = 0.0;
-  if (a <= kEps && e <= kEps) {
-    c1 = p1;
-    c2 = p2;
-    return;
-  }
-  if (a <= kEps) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= kEps) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2), denom = a * e - b * b;
-      s = denom > kEps * a * e ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) {
-        t = 0.0;
-        s = std::clamp(-c / a, 0.0, 1.0);
-      } else if (t > 1.0) {
-        t = 1.0;
-        s = std::clamp((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  c1 = p1 + d1 * s;
-  c2 = p2 + d2 * t;
-}
-
 // any unit vector perpendicular to v (unit or zero)
 Vec3 anyPerpendicular(const Vec3& v) noexcept {
   const Vec3 t = std::abs(v.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
@@ -154,7 +120,7 @@ PairQuery closedForm(const ShapeInstance& a, const ShapeInstance& b) noexcept {
   Vec3 a0, a1, b0, b1, ca, cb;
   coreSegment(a, a0, a1);
   coreSegment(b, b0, b1);
-  closestSegmentSegment(a0, a1, b0, b1, ca, cb);
+  detail::closestSegmentSegment(a0, a1, b0, b1, ca, cb);
   PairQuery q;
   q.method = QueryMethod::kClosedForm;
   const Vec3 d = cb - ca;
@@ -176,12 +142,41 @@ PairQuery closedForm(const ShapeInstance& a, const ShapeInstance& b) noexcept {
   return q;
 }
 
+// a sphere or capsule against a box: the core segment in the box's frame
+// (box_closed_forms.cpp), then grown by the radius
+PairQuery roundBox(const ShapeInstance& round, const ShapeInstance& box, bool round_is_a) noexcept {
+  Vec3 c0, c1;
+  coreSegment(round, c0, c1);
+  const Mat3& R = box.pose.R;
+  const detail::SegmentBox sb =
+      detail::segmentBox(R.transpose() * (c0 - box.pose.p), R.transpose() * (c1 - box.pose.p),
+                         box.shape->half_extents_m);
+  const double r = round.shape->radius_m;
+  const Vec3 n = R * sb.normal;  // box → round
+  const Vec3 on_box = box.pose.act(sb.point_box);
+  const Vec3 on_round = box.pose.act(sb.point_segment) - n * r;
+  PairQuery q;
+  q.method = QueryMethod::kClosedForm;
+  q.distance_m = sb.distance_m - r;
+  q.normal = round_is_a ? Vec3(-n) : n;
+  q.point_a = round_is_a ? on_round : on_box;
+  q.point_b = round_is_a ? on_box : on_round;
+  q.within_margin = q.distance_m <= round.margin_m + box.margin_m;
+  return q;
+}
+
 }  // namespace
 
 PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
                     const NarrowPhaseConfig& config) noexcept {
   if (config.closed_forms && isRound(a.shape->kind) && isRound(b.shape->kind)) {
     return closedForm(a, b);
+  }
+  if (config.closed_forms && isRound(a.shape->kind) && b.shape->kind == ShapeKind::kBox) {
+    return roundBox(a, b, true);
+  }
+  if (config.closed_forms && a.shape->kind == ShapeKind::kBox && isRound(b.shape->kind)) {
+    return roundBox(b, a, false);
   }
   PairQuery q;
   q.method = QueryMethod::kMpr;

@@ -10,6 +10,7 @@
 #include <memory>
 #include <random>
 #include <set>
+#include <vector>
 
 #include "alloc_guard.hpp"
 #include "hc/contact/collision_world.hpp"
@@ -124,6 +125,386 @@ TEST(ClosedForm, AgreesWithLibccdOnRandomPoses) {
   // why the closed forms exist: MPR (even with the normal search) is off on crossed
   // capsules; bound how often
   EXPECT_LE(off, compared / 10);  // measured: 196 of 2303 (MPR alone: 860)
+}
+
+// ---- sphere–box and capsule–box closed forms ----
+
+// the gap between the real shapes' projections on n (unit): a lower bound of the
+// signed distance for every n, equal to it at the true normal (max over n)
+double gapAlong(const ShapeInstance& a, const ShapeInstance& b, const Vec3& n) {
+  const Vec3 sa = a.pose.act(supportLocal(*a.shape, a.pose.R.transpose() * n));
+  const Vec3 sb = b.pose.act(supportLocal(*b.shape, b.pose.R.transpose() * -n));
+  return (sb - sa).dot(n);
+}
+
+// the expected answer of one hand-built case, in the box's frame (box as B here:
+// the normal from the round shape to the box)
+struct BoxCase {
+  const char* what;
+  Vec3 p0, p1;  // the core segment (p0 == p1: a sphere)
+  double radius_m;
+  double distance_m;
+  Vec3 normal;                  // from the round shape towards the box
+  Vec3 on_box;                  // the witness on the box
+  double on_box_tol_m = 1e-12;  // > 0 where the witness may be any point of a set
+};
+
+// A placed as `round` (sphere or capsule along p0 → p1), the box B at X; the
+// expected figures are mapped through X, and both orders (box as A, box as B) checked
+ShapeInstance roundAt(const Shape& s, const Se3& X, const Vec3& p0, const Vec3& p1) {
+  Se3 P;
+  P.p = X.act(0.5 * (p0 + p1));
+  const Vec3 axis = X.R * (p1 - p0);
+  if (axis.norm() > 0.0) {
+    P.R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), axis).toRotationMatrix();
+  }
+  return {&s, P, 0.0};
+}
+
+void checkBoxCase(const BoxCase& c, const Se3& X) {
+  SCOPED_TRACE(c.what);
+  const Shape box = Shape::box({0.1, 0.2, 0.3});
+  const double len = (c.p1 - c.p0).norm();
+  const Shape round = len > 0.0 ? Shape::capsule(c.radius_m, len) : Shape::sphere(c.radius_m);
+  const ShapeInstance r = roundAt(round, X, c.p0, c.p1);
+  const ShapeInstance b{&box, X, 0.0};
+  const Vec3 n = X.R * c.normal.normalized();
+  const Vec3 on_box = X.act(c.on_box);
+  // round as A
+  PairQuery q = queryPair(r, b, {});
+  EXPECT_EQ(q.method, QueryMethod::kClosedForm);
+  EXPECT_NEAR(q.distance_m, c.distance_m, 1e-12);
+  EXPECT_NEAR((q.normal - n).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((q.point_b - on_box).norm(), 0.0, c.on_box_tol_m);
+  EXPECT_NEAR((q.point_b - q.point_a - q.distance_m * q.normal).norm(), 0.0, 1e-12);
+  // box as A: the same contact seen from the other side
+  q = queryPair(b, r, {});
+  EXPECT_NEAR(q.distance_m, c.distance_m, 1e-12);
+  EXPECT_NEAR((q.normal + n).norm(), 0.0, 1e-9);
+  EXPECT_NEAR((q.point_a - on_box).norm(), 0.0, c.on_box_tol_m);
+  EXPECT_NEAR((q.point_b - q.point_a - q.distance_m * q.normal).norm(), 0.0, 1e-12);
+}
+
+// box half extents (0.1, 0.2, 0.3): cases with their distance, normal and witness
+// on the box worked out by hand
+std::vector<BoxCase> boxCases() {
+  const double r = 0.05, rc = 0.02;
+  const Vec3 v(0.1, 0.2, 0.3);  // a vertex
+  const Vec3 u = Vec3(1, 1, 1).normalized();
+  const Vec3 w = Vec3(1, -1, 0).normalized();
+  return {
+      // spheres: face, edge, vertex regions; inside (least-penetration face)
+      {"sphere, face", {0.2, 0.05, 0.1}, {0.2, 0.05, 0.1}, r, 0.05, {-1, 0, 0}, {0.1, 0.05, 0.1}},
+      {"sphere, edge",
+       {0.2, 0.3, 0.0},
+       {0.2, 0.3, 0.0},
+       r,
+       std::sqrt(0.02) - r,
+       {-1, -1, 0},
+       {0.1, 0.2, 0.0}},
+      {"sphere, vertex", {0.2, 0.3, 0.4}, {0.2, 0.3, 0.4}, r, std::sqrt(0.03) - r, {-1, -1, -1}, v},
+      {"sphere, centre inside near +x",
+       {0.08, 0.0, 0.0},
+       {0.08, 0.0, 0.0},
+       r,
+       -0.07,
+       {-1, 0, 0},
+       {0.1, 0.0, 0.0}},
+      {"sphere, centre inside near -y",
+       {0.0, -0.19, 0.1},
+       {0.0, -0.19, 0.1},
+       r,
+       -0.06,
+       {0, 1, 0},
+       {0.0, -0.2, 0.1}},
+      {"sphere, centre on the face",
+       {0.1, 0.0, 0.0},
+       {0.1, 0.0, 0.0},
+       r,
+       -0.05,
+       {-1, 0, 0},
+       {0.1, 0.0, 0.0}},
+      // capsules apart: over a face (parallel: any point of the overlap), edge, vertex
+      {"capsule parallel over the top face",
+       {-0.05, 0, 0.35},
+       {0.05, 0, 0.35},
+       rc,
+       0.03,
+       {0, 0, -1},
+       {0.0, 0.0, 0.3},
+       0.05 + 1e-12},
+      {"capsule parallel, half over the top face",
+       {0.05, 0, 0.35},
+       {0.25, 0, 0.35},
+       rc,
+       0.03,
+       {0, 0, -1},
+       {0.075, 0.0, 0.3},
+       0.025 + 1e-12},
+      {"capsule across the x-z edge",
+       {0.2, -0.1, 0.4},
+       {0.2, 0.1, 0.4},
+       rc,
+       std::sqrt(0.02) - rc,
+       {-1, 0, -1},
+       {0.1, 0.0, 0.3}},
+      {"capsule skew past a vertex", v + 0.1 * u - 0.08 * w, v + 0.1 * u + 0.08 * w, rc, 0.1 - rc,
+       -u, v},
+      {"capsule end towards a face",
+       {0.0, 0.0, 0.34},
+       {0.0, 0.1, 0.6},
+       rc,
+       0.02,
+       {0, 0, -1},
+       {0.0, 0.0, 0.3}},
+      // capsules into the box: endpoint inside, parallel inside, a long one through
+      // an edge (the least overlap is across the edge, not along a face normal)
+      {"capsule end inside, into the top face",
+       {0.0, 0.0, 0.28},
+       {0.0, 0.0, 0.6},
+       rc,
+       -0.04,
+       {0, 0, -1},
+       {0.0, 0.0, 0.3}},
+      {"capsule parallel inside under the top face",
+       {-0.05, 0, 0.29},
+       {0.05, 0, 0.29},
+       rc,
+       -0.03,
+       {0, 0, -1},
+       {0.0, 0.0, 0.3}},
+      {"capsule through the y-z edge",
+       {0.0, 0.0, 0.49},
+       {0.0, 0.45, 0.04},
+       rc,
+       -(0.01 / std::sqrt(2.0) + rc),
+       {0, -1, -1},
+       {0.0, 0.2, 0.3}},
+      {"capsule core on the face",
+       {0.1, -0.1, 0.0},
+       {0.1, 0.1, 0.0},
+       rc,
+       -rc,
+       {-1, 0, 0},
+       {0.1, 0.0, 0.0}},
+  };
+}
+
+TEST(BoxClosedForm, HandBuiltCasesInTheBoxFrameAndPlaced) {
+  std::mt19937 rng(21);
+  for (const BoxCase& c : boxCases()) {
+    checkBoxCase(c, Se3{});
+    for (int k = 0; k < 4; ++k) checkBoxCase(c, randomPose(rng, 1.0));
+  }
+}
+
+// An independent reference for a round shape (a sphere's centre, a capsule's
+// segment, grown by its radius) and a box: the signed distance of the cores is
+// the signed distance from the origin to the hull of their Minkowski difference
+// B − A (the pairwise differences of their vertices: ≤ 16 points), found by brute
+// force over the hull's faces (every triple of points with all the others on one
+// side): origin inside, the nearest face plane; outside, the nearest point of the
+// face triangles (Ericson, Real-Time Collision Detection, 5.1.5).
+Vec3 closestOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Vec3 bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+  const Vec3 cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  }
+  const double den = 1.0 / (va + vb + vc);
+  return a + ab * (vb * den) + ac * (vc * den);
+}
+
+struct HullReference {
+  double distance;  // signed, from the origin to the hull
+  Vec3 nearest;     // outside: the hull's nearest point
+};
+
+HullReference originToHull(const std::vector<Vec3>& pts) {
+  const std::size_t n = pts.size();
+  double scale = 0.0;
+  for (const Vec3& p : pts) scale = std::max(scale, p.norm());
+  const double tol = 1e-12 * std::max(scale, 1e-3);
+  double max_plane = -1e300, nearest = 1e300;
+  Vec3 nearest_p = Vec3::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = i + 1; j < n; ++j) {
+      for (std::size_t k = j + 1; k < n; ++k) {
+        Vec3 nrm = (pts[j] - pts[i]).cross(pts[k] - pts[i]);
+        if (nrm.norm() <= 1e-9 * scale * scale) continue;  // collinear
+        nrm.normalize();
+        int above = 0, below = 0;
+        for (const Vec3& p : pts) {
+          const double h = nrm.dot(p - pts[i]);
+          above += h > tol ? 1 : 0;
+          below += h < -tol ? 1 : 0;
+        }
+        if (above > 0 && below > 0) continue;  // not a face
+        if (above > 0) nrm = -nrm;             // outward
+        max_plane = std::max(max_plane, -nrm.dot(pts[i]));
+        const Vec3 c = closestOnTriangle(Vec3::Zero(), pts[i], pts[j], pts[k]);
+        if (c.norm() < nearest) nearest = c.norm(), nearest_p = c;
+      }
+    }
+  }
+  if (max_plane <= 0.0) return {max_plane, Vec3::Zero()};
+  return {nearest, nearest_p};
+}
+
+// the core vertices (box corners; a capsule's segment ends; a sphere's centre) in
+// the world, and the radius the core is grown by
+std::pair<std::vector<Vec3>, double> coreVertices(const ShapeInstance& s) {
+  std::vector<Vec3> v;
+  if (s.shape->kind == ShapeKind::kBox) {
+    for (int c = 0; c < 8; ++c) {
+      const Vec3& h = s.shape->half_extents_m;
+      v.push_back(
+          s.pose.act(Vec3(c & 1 ? h.x() : -h.x(), c & 2 ? h.y() : -h.y(), c & 4 ? h.z() : -h.z())));
+    }
+    return {v, 0.0};
+  }
+  const Vec3 half = s.pose.R.col(2) * (0.5 * s.shape->length_m);
+  v.push_back(s.pose.p - half);
+  if (s.shape->kind == ShapeKind::kCapsule) v.push_back(s.pose.p + half);
+  return {v, s.shape->radius_m};
+}
+
+HullReference roundBoxReference(const ShapeInstance& a, const ShapeInstance& b) {
+  const auto [va, ra] = coreVertices(a);
+  const auto [vb, rb] = coreVertices(b);
+  std::vector<Vec3> diff;
+  for (const Vec3& x : vb) {
+    for (const Vec3& y : va) diff.push_back(x - y);
+  }
+  HullReference r = originToHull(diff);
+  r.distance -= ra + rb;
+  return r;
+}
+
+// On random poses against that reference: the distance, the normal when apart,
+// and the answer's own consistency (the gap between the shapes' projections on
+// its normal is its distance; the witnesses are the support points along ±n).
+TEST(BoxClosedForm, ExactAgainstTheMinkowskiHullOnRandomPoses) {
+  std::mt19937 rng(22);
+  const Shape box = Shape::box({0.06, 0.03, 0.09});
+  const Shape rounds[] = {Shape::sphere(0.05), Shape::capsule(0.04, 0.15),
+                          Shape::capsule(0.01, 0.3)};
+  int apart = 0, inside = 0, edges = 0;
+  double worst = 0.0;
+  for (int k = 0; k < 3000; ++k) {
+    const Shape& rs = rounds[k % 3];
+    const ShapeInstance b{&box, randomPose(rng, 0.1), 0.0};
+    const ShapeInstance r{&rs, randomPose(rng, 0.1), 0.0};
+    const bool box_first = k % 2 == 0;
+    const ShapeInstance& a = box_first ? b : r;
+    const ShapeInstance& c = box_first ? r : b;
+    const PairQuery q = queryPair(a, c, {});
+    ASSERT_EQ(q.method, QueryMethod::kClosedForm);
+    const HullReference ref = roundBoxReference(a, c);
+    ASSERT_NEAR(q.distance_m, ref.distance, 1e-9) << k;
+    worst = std::max(worst, std::abs(q.distance_m - ref.distance));
+    ASSERT_NEAR(q.normal.norm(), 1.0, 1e-12);
+    if (ref.distance + rs.radius_m > 1e-6) {  // the cores apart: one normal
+      ASSERT_NEAR((q.normal - ref.nearest.normalized()).norm(), 0.0, 1e-6) << k;
+    }
+    ASSERT_NEAR(gapAlong(a, c, q.normal), q.distance_m, 1e-9) << k;
+    ASSERT_NEAR((q.point_b - q.point_a - q.distance_m * q.normal).norm(), 0.0, 1e-9) << k;
+    ASSERT_NEAR(q.point_a.dot(q.normal),
+                a.pose.act(supportLocal(*a.shape, a.pose.R.transpose() * q.normal)).dot(q.normal),
+                1e-9);
+    ASSERT_NEAR(q.point_b.dot(q.normal),
+                c.pose.act(supportLocal(*c.shape, c.pose.R.transpose() * -q.normal)).dot(q.normal),
+                1e-9);
+    (q.distance_m > 0 ? apart : inside)++;
+    // an edge axis: the core inside the box, the normal along no face normal of it
+    const Vec3 nl = (b.pose.R.transpose() * q.normal).cwiseAbs();
+    edges += q.distance_m < -rs.radius_m && nl.maxCoeff() < 1.0 - 1e-6 ? 1 : 0;
+  }
+  std::printf(
+      "box closed forms against the Minkowski hull on 3000 poses: %d apart, %d penetrating "
+      "(%d across a box edge); worst |distance error| %.2e m\n",
+      apart, inside, edges, worst);
+  EXPECT_GT(apart, 300);
+  EXPECT_GT(inside, 300);
+  EXPECT_GT(edges, 10);
+}
+
+// Against libccd's MPR (closed_forms = false, the path these pairs took before):
+// the same contacts away from the margin's boundary, MPR's answer never more than
+// the exact one (it is a gap along a direction), and close on shallow contacts.
+TEST(BoxClosedForm, AgreesWithLibccdOnRandomPoses) {
+  std::mt19937 rng(23);
+  const Shape box = Shape::box({0.06, 0.03, 0.09});
+  const Shape rounds[] = {Shape::sphere(0.05), Shape::capsule(0.04, 0.15)};
+  NarrowPhaseConfig ccd_only;
+  ccd_only.closed_forms = false;
+  int compared[2] = {0, 0}, off[2] = {0, 0};
+  for (int k = 0; k < 20000; ++k) {
+    const int kind = k % 2;
+    const ShapeInstance r{&rounds[kind], randomPose(rng, 0.12), 0.005};
+    const ShapeInstance b{&box, randomPose(rng, 0.12), 0.005};
+    const ShapeInstance& a = k % 4 < 2 ? r : b;
+    const ShapeInstance& c = k % 4 < 2 ? b : r;
+    const PairQuery cf = queryPair(a, c, {});
+    const PairQuery mp = queryPair(a, c, ccd_only);
+    ASSERT_EQ(cf.method, QueryMethod::kClosedForm);
+    ASSERT_EQ(mp.method, QueryMethod::kMpr);
+    if (std::abs(cf.distance_m - 0.01) > 1e-4) {
+      ASSERT_EQ(cf.within_margin, mp.within_margin) << k << " " << cf.distance_m;
+    }
+    if (!mp.within_margin) continue;
+    ASSERT_LE(mp.distance_m, cf.distance_m + 1e-9) << k;
+    if (cf.distance_m > -0.01) {
+      ++compared[kind];
+      off[kind] += std::abs(cf.distance_m - mp.distance_m) > 5e-4 ? 1 : 0;
+    }
+  }
+  std::printf(
+      "box closed forms vs libccd MPR + normal search: sphere-box %d of %d off by > 0.5 mm, "
+      "capsule-box %d of %d\n",
+      off[0], compared[0], off[1], compared[1]);
+  EXPECT_GT(compared[0], 1000);
+  EXPECT_GT(compared[1], 1000);
+  // MPR's overestimated depths (the reason for the closed forms); bounded so that
+  // a broken closed form (off everywhere) fails
+  EXPECT_LE(off[0], compared[0] / 4);
+  EXPECT_LE(off[1], compared[1] / 4);
+}
+
+TEST(BoxClosedForm, CapsuleLyingOnABoxGivesBothEnds) {
+  // the capsule's core parallel to the table top: 2 mm into it, 3 mm apart (within
+  // the margins), and 50 mm into it (the core itself 10 mm under the top face)
+  const Shape table = Shape::box({0.5, 0.5, 0.02});
+  const Shape cap = Shape::capsule(0.04, 0.3);
+  for (const double depth : {0.002, -0.003, 0.05}) {
+    Se3 X = at(0.1, 0.05, 0.02 + 0.04 - depth);
+    X.R = Eigen::AngleAxisd(0.7, Vec3::UnitZ()).toRotationMatrix() *
+          Eigen::AngleAxisd(M_PI / 2, Vec3::UnitX()).toRotationMatrix();
+    const ShapeInstance a{&cap, X, 0.002}, b{&table, at(0, 0, 0), 0.002};
+    const PairQuery q = queryPair(a, b, {});
+    ASSERT_EQ(q.method, QueryMethod::kClosedForm);
+    EXPECT_NEAR(q.distance_m, -depth, 1e-12);
+    EXPECT_NEAR(q.normal.z(), -1.0, 1e-12);
+    const Manifold m = buildManifold(a, b, q, {});
+    ASSERT_EQ(m.count, 2u) << depth;
+    EXPECT_NEAR((m.points[0].point_a - m.points[1].point_a).norm(), 0.3, 1e-9);
+    for (std::size_t i = 0; i < m.count; ++i) {
+      EXPECT_NEAR(m.points[i].distance_m, -depth, 1e-9);
+      EXPECT_NEAR(m.points[i].point_b.z(), 0.02, 1e-9);
+    }
+  }
 }
 
 // ---- libccd on the other shapes: references ----

@@ -1,0 +1,186 @@
+// Segment (capsule core, sphere centre) against a box, exactly; see box_closed_forms.hpp.
+#include "box_closed_forms.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+namespace hc::contact::detail {
+namespace {
+
+// below this the segment touches the box: the penetration branch answers (its
+// depth is then ~0 as well, so the answer is continuous across the switch) [m]
+constexpr double kTouch_m = 1e-12;
+// an edge axis must beat the best face by this much: a face normal keeps the
+// manifold's reference face when the two are equal up to rounding [m]
+constexpr double kFaceBias_m = 1e-10;
+
+double clampedDistance2(const Vec3& p, const Vec3& h) noexcept {
+  return (p - p.cwiseMax(-h).cwiseMin(h)).squaredNorm();
+}
+
+}  // namespace
+
+SegmentBox segmentBox(const Vec3& p0, const Vec3& p1, const Vec3& h) noexcept {
+  const Vec3 d = p1 - p0;
+  const double dd = d.squaredNorm();
+  // the breakpoints of dist²(t): where p0_i + t·d_i crosses ±h_i, t in (0, 1)
+  std::array<double, 8> ts{};
+  std::size_t nt = 0;
+  ts[nt++] = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    if (d[i] == 0.0) continue;
+    for (const double s : {-1.0, 1.0}) {
+      const double t = (s * h[i] - p0[i]) / d[i];
+      if (t > 0.0 && t < 1.0) ts[nt++] = t;
+    }
+  }
+  ts[nt++] = 1.0;
+  for (std::size_t i = 1; i < nt; ++i) {
+    const double v = ts[i];
+    std::size_t j = i;
+    for (; j > 0 && ts[j - 1] > v; --j) ts[j] = ts[j - 1];
+    ts[j] = v;
+  }
+  // on each piece every coordinate stays below, inside or above its slab, so
+  // dist²(t) = Σ_active (p0_i + t d_i − s_i h_i)²: its minimiser in closed form,
+  // clamped to the piece; the best of the pieces is the global minimum (convex)
+  double best_f = std::numeric_limits<double>::infinity(), best_t = 0.0;
+  for (std::size_t k = 0; k + 1 < nt; ++k) {
+    const double lo = ts[k], hi = ts[k + 1], mid = 0.5 * (lo + hi);
+    double a = 0.0, b = 0.0;
+    for (int i = 0; i < 3; ++i) {
+      const double x = p0[i] + d[i] * mid;
+      if (x > h[i]) {
+        a += d[i] * d[i];
+        b += (p0[i] - h[i]) * d[i];
+      } else if (x < -h[i]) {
+        a += d[i] * d[i];
+        b += (p0[i] + h[i]) * d[i];
+      }
+    }
+    // a = 0: dist² is constant on the piece (inside, or parallel to the slabs it
+    // is outside of): its middle, away from the breakpoints' rounding. A segment
+    // parallel up to rounding (a ~ 1e-34 |d|²) counts as parallel: dist² then
+    // differs from its minimum by less than 1e-24 |d|² along the piece
+    const double t = a > 1e-24 * dd ? std::clamp(-b / a, lo, hi) : mid;
+    const double f = clampedDistance2(p0 + d * t, h);
+    if (f < best_f) best_f = f, best_t = t;
+  }
+  SegmentBox r;
+  {
+    const Vec3 p = p0 + d * best_t;
+    const Vec3 q = p.cwiseMax(-h).cwiseMin(h);
+    const double dist = (p - q).norm();
+    if (dist > kTouch_m) {
+      r.distance_m = dist;
+      r.normal = (p - q) / dist;
+      r.point_box = q;
+      r.point_segment = p;
+      return r;
+    }
+  }
+
+  // intersecting: the least overlap over the separating axes. Along a box axis k
+  // the segment spans [min, max] of its ends' coordinates, the box [−h_k, h_k].
+  double depth = std::numeric_limits<double>::infinity();
+  Vec3 n = Vec3::UnitZ();
+  int face = -1, edge = -1;
+  for (int k = 0; k < 3; ++k) {
+    const double up = h[k] - std::min(p0[k], p1[k]);    // push the segment along +e_k
+    const double down = std::max(p0[k], p1[k]) + h[k];  // along −e_k
+    const double o = std::min(up, down);
+    if (o < depth) {
+      depth = o;
+      face = k;
+      n = Vec3::Unit(k) * (up <= down ? 1.0 : -1.0);
+    }
+  }
+  // along d × e_k the whole segment projects to one value s; the box to [−R, R]
+  const double dn = d.norm();
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 c = d.cross(Vec3::Unit(k));
+    const double cn = c.norm();
+    if (!(cn > 1e-9 * dn)) continue;  // parallel to the edges: the faces cover it
+    const Vec3 u = c / cn;
+    const double s = p0.dot(u);
+    const double rr = h.dot(u.cwiseAbs());
+    const double up = rr - s, down = s + rr;
+    const double o = std::min(up, down);
+    if (o < depth - kFaceBias_m) {
+      depth = o;
+      edge = k;
+      face = -1;
+      n = up <= down ? u : Vec3(-u);
+    }
+  }
+  r.distance_m = -depth;
+  r.normal = n;
+  if (face >= 0) {
+    // the segment's deepest point along −n; parallel to the face, the middle of
+    // its part over the face (clipped to the other two slabs)
+    const double v0 = p0.dot(n), v1 = p1.dot(n);
+    double t = v0 <= v1 ? 0.0 : 1.0;
+    if (std::abs(v0 - v1) <= 1e-12) {
+      double lo = 0.0, hi = 1.0;
+      for (int i = 0; i < 3; ++i) {
+        if (i == face) continue;
+        if (d[i] == 0.0) continue;
+        double ta = (-h[i] - p0[i]) / d[i], tb = (h[i] - p0[i]) / d[i];
+        if (ta > tb) std::swap(ta, tb);
+        lo = std::max(lo, ta);
+        hi = std::min(hi, tb);
+      }
+      t = lo <= hi ? 0.5 * (lo + hi) : 0.5;
+    }
+    r.point_segment = p0 + d * t;
+    r.point_box = r.point_segment + n * depth;
+  } else {
+    // the box's edge along e_edge that supports it along n, against the segment
+    Vec3 v0, v1;
+    for (int i = 0; i < 3; ++i) v0[i] = n[i] >= 0.0 ? h[i] : -h[i];
+    v1 = v0;
+    v0[edge] = -h[edge];
+    v1[edge] = h[edge];
+    closestSegmentSegment(p0, p1, v0, v1, r.point_segment, r.point_box);
+    r.edge_axis = true;
+  }
+  return r;
+}
+
+void closestSegmentSegment(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,
+                           Vec3& c2) noexcept {
+  constexpr double kEps = 1e-14;
+  const Vec3 d1 = q1 - p1, d2 = q2 - p2, r = p1 - p2;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0.0, t = 0.0;
+  if (a <= kEps && e <= kEps) {
+    c1 = p1;
+    c2 = p2;
+    return;
+  }
+  if (a <= kEps) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= kEps) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2), denom = a * e - b * b;
+      s = denom > kEps * a * e ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) {
+        t = 0.0;
+        s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1.0) {
+        t = 1.0;
+        s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  c1 = p1 + d1 * s;
+  c2 = p2 + d2 * t;
+}
+
+}  // namespace hc::contact::detail

@@ -1,0 +1,34 @@
+#pragma once
+// Exact closed forms against a box, private to the narrow phase: a segment (a
+// capsule's core; a point for a sphere) against an axis-aligned box centred at the
+// origin, in the box's frame. RT-safe (noexcept, no allocation, bounded loops).
+#include "hc/contact/shapes.hpp"
+
+namespace hc::contact::detail {
+
+/// The segment [p0, p1] against the box |x_i| <= half_i (box frame, [m]).
+struct SegmentBox {
+  /// Signed: > 0 the distance between the segment and the box; <= 0 minus the
+  /// segment's penetration depth (the shortest translation that separates them).
+  double distance_m = 0.0;
+  Vec3 normal = Vec3::UnitZ();        ///< unit, from the box towards the segment
+  Vec3 point_box = Vec3::Zero();      ///< on the box's surface
+  Vec3 point_segment = Vec3::Zero();  ///< on the segment: point_box + distance_m · normal
+  bool edge_axis = false;             ///< penetration along a segment × box-edge axis
+};
+
+/// Exact: separated, the closest points (the distance² to the box is convex and
+/// piecewise quadratic in the segment's parameter, with at most 6 breakpoints where
+/// a coordinate enters or leaves the box's slab: minimised piece by piece);
+/// intersecting, the least-overlap axis among the box's 3 face normals and the 3
+/// segment × box-edge directions (for a segment and a box these are all the face
+/// normals of their Minkowski difference, so the least overlap among them is the
+/// penetration depth). RT-safe.
+SegmentBox segmentBox(const Vec3& p0, const Vec3& p1, const Vec3& half) noexcept;
+
+/// Closest points c1 on [p1, q1] and c2 on [p2, q2] (Ericson, Real-Time Collision
+/// Detection, 5.1.9), degenerate segments included. RT-safe.
+void closestSegmentSegment(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,
+                           Vec3& c2) noexcept;
+
+}  // namespace hc::contact::detail
