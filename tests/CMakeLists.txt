@@ -61,6 +61,7 @@ if(TARGET hc::control)
   hc_add_test(hc_control_tests SOURCES control/controller_test.cpp control/passivity_test.cpp
               control/infeasibility_test.cpp control/limits_test.cpp
               control/internal_test.cpp control/faults_test.cpp control/cycle_alloc_test.cpp
+              control/contacts_test.cpp
               DEPS hc::control)
   target_sources(hc_control_tests PRIVATE control/trajectory_test.cpp)
 endif()

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cstdint>
 
-// The constraint solve: the joint-limit rows active at q, their LCP (PGS, then
+// The constraint solve: the rows active at q (joint limits, contacts), their LCP (PGS, then
 // Lemke as the fallback) with a warm start keyed by row, and the torque J_cᵀλ.
 
 namespace hc::control::detail {
@@ -45,10 +45,16 @@ void rememberRows(ControllerData& cd, int m) noexcept {
 // reaches the operator through q̇ and the point wrenches, so no force is safer
 // than a wrong one; the caller sees a non-OK step and holds, or goes to its
 // safe state. A fallback that is accepted is as good as a converged PGS: OK.
-Status solveConstraints(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
-                        const sim::ConfigVector& q, std::int64_t now_ns) noexcept {
+void collectConstraintRows(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
+                           const sim::ConfigVector& q, std::int64_t now_ns) noexcept {
   cd.rows.clear(model.nv);
   if (cm.jointLimits()) addJointLimitRows(model, q, cm.limitMargin(), cd.rows);
+  addContactRows(model, cm, cd, now_ns);
+}
+
+Status solveConstraints(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
+                        std::int64_t now_ns) noexcept {
+  (void)model;
   const int m = cd.rows.rows;
   if (m == 0) {
     cd.lambda.resize(0);

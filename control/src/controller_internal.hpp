@@ -41,12 +41,22 @@ void checkFirstTargets(const sim::Model& model, const ControllerModel& cm, Contr
 void solveInternal(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
                    const sim::ConfigVector& q) noexcept;
 
-// constraint_solve.cpp
+// constraint_solve.cpp, contact_rows.cpp
 
-/// λ of the rows active at q for the velocity so far: held in cd.tau_c, its
+/// The constraint rows active at q (FK done): the joint limits, then the
+/// contacts. Before the internal task, whose extended projection covers the
+/// contact rows too.
+void collectConstraintRows(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
+                           const sim::ConfigVector& q, std::int64_t now_ns) noexcept;
+
+/// The contact rows at the kinematics in cd.kin, appended to cd.rows.
+void addContactRows(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
+                    std::int64_t now_ns) noexcept;
+
+/// λ of the rows collected (collectConstraintRows) for the velocity so far: held in cd.tau_c, its
 /// velocity added to cd.qdot. Non-OK (latched) when no solve is accepted.
 Status solveConstraints(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
-                        const sim::ConfigVector& q, std::int64_t now_ns) noexcept;
+                        std::int64_t now_ns) noexcept;
 
 // energy_booking.cpp
 

@@ -50,6 +50,8 @@ const char* controllerFaultName(std::size_t bit) noexcept {
       return "lcp_not_converged";
     case kFaultLcpFailed:
       return "lcp_failed";
+    case kFaultContactsDropped:
+      return "contacts_dropped";
     default:
       return "unknown";
   }

@@ -35,8 +35,8 @@ Expected<void> budgetConstraintSolve(const ControllerConfig& c, int rows, contac
   const double pgs_ns = contact::pgsWorstCaseNs(lcp, rows);
   const std::string where =
       "controller: the constraint solve of up to " + std::to_string(rows) +
-      " rows (joint limits) must fit lcp_budget_fraction x dt_s = " + microseconds(budget_ns) +
-      "; ";
+      " rows (joint limits and contacts) must fit lcp_budget_fraction x dt_s = " +
+      microseconds(budget_ns) + "; ";
   const double sweep_ns = pgs_ns / lcp.maxIterations();
   if (pgs_ns > budget_ns) {
     return fail(StatusCode::kInvalidArgument,
@@ -73,6 +73,32 @@ Expected<void> budgetConstraintSolve(const ControllerConfig& c, int rows, contac
   worst_ns = pgs_ns + contact::lemkeWorstCaseNs(lcp, rows);
   return {};
 }
+
+}  // namespace
+
+// The collision world of ContactConfig, and its row budget.
+Expected<void> ControllerModel::setupContacts(const sim::Model& model, const ContactConfig& c,
+                                              ControllerModel& cm) {
+  if (c.max_rows < 1 || c.max_rows > static_cast<int>(kMaxContacts)) {
+    return fail(StatusCode::kInvalidArgument, "controller: contacts.max_rows must be in [1, " +
+                                                  std::to_string(kMaxContacts) + "], got " +
+                                                  std::to_string(c.max_rows));
+  }
+  if (!(c.bias_fraction > 0.0 && c.bias_fraction <= 1.0)) {
+    return fail(StatusCode::kInvalidArgument,
+                "controller: contacts.bias_fraction must be in (0, 1], got " +
+                    std::to_string(c.bias_fraction));
+  }
+  auto world = contact::CollisionWorld::create(model, c.environment, c.collision);
+  if (!world) return fail(world.error().withContext("controller: contacts"));
+  cm.world_ = std::make_shared<const contact::CollisionWorld>(std::move(*world));
+  cm.environment_count_ = c.environment.size();
+  cm.max_contact_rows_ = c.max_rows;
+  cm.contact_bias_ = c.bias_fraction;
+  return {};
+}
+
+namespace {
 
 Expected<void> resolveInternal(const sim::Model& model, const ControllerConfig& c,
                                const std::vector<std::string>& names, sim::ConfigVector& rest_q,
@@ -198,6 +224,11 @@ Expected<ControllerModel> ControllerModel::create(const sim::Model& model,
   if (!lcp) return fail(lcp.error().withContext("controller: lcp"));
   cm.lcp_ = *lcp;
   cm.max_rows_ = c.joint_limits ? maxJointLimitRows(model, c.limit_margin) : 0;
+  if (c.contacts.enabled) {
+    if (auto w = setupContacts(model, c.contacts, cm); !w) return fail(w.error());
+    cm.max_rows_ =
+        std::min(cm.max_rows_ + cm.max_contact_rows_, static_cast<int>(kMaxConstraintRows));
+  }
   if (auto b = budgetConstraintSolve(c, cm.max_rows_, cm.lcp_, cm.lcp_worst_ns_); !b) {
     return fail(b.error());
   }
@@ -277,6 +308,14 @@ std::optional<std::size_t> ControllerModel::findPoint(std::string_view n) const 
   return std::nullopt;
 }
 
+std::optional<std::size_t> ControllerModel::findEnvironmentObject(
+    std::string_view n) const noexcept {
+  for (std::size_t e = 0; e < environment_count_; ++e) {
+    if (world_->name(world_->environmentObject(e)) == n) return e;
+  }
+  return std::nullopt;
+}
+
 std::optional<std::size_t> ControllerModel::findWrenchPort(std::string_view n) const noexcept {
   for (std::size_t i = 0; i < wrench_count_; ++i) {
     if (wrench_names_[i] == n) return i;
@@ -323,6 +362,10 @@ ControllerData::ControllerData(const sim::Model& model, const sim::DynamicsModel
   AAt.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints),
               6 * static_cast<Eigen::Index>(kMaxControlPoints));
   y.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints));
+  if (const contact::CollisionWorld* w = cm.collisionWorld()) {
+    collision = std::make_unique<contact::CollisionData>(*w);
+  }
+  for (Vec6& twist : environment_twist) twist.setZero();
 }
 
 }  // namespace hc::control

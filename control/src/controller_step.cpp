@@ -68,9 +68,11 @@ Status controllerStep(const sim::Model& model, const sim::DynamicsModel& dyn,
     cd.faults.raise(kFaultSolve, now_ns);  // q̇ = 0, no force: hold still, say why
     return s;
   }
-  // 2. the internal task, then the constraints (which see its velocity)
+  // 2. the constraint rows at q (limits, contacts), the internal task (projected
+  // off the control points and the contact rows), then the LCP (which sees its velocity)
+  detail::collectConstraintRows(model, cm, cd, q, now_ns);
   if (cm.internalEnabled()) detail::solveInternal(model, cm, cd, q);
-  if (const Status s = detail::solveConstraints(model, cm, cd, q, now_ns); !s.isOk()) {
+  if (const Status s = detail::solveConstraints(model, cm, cd, now_ns); !s.isOk()) {
     detail::zeroOutputs(model, cm, cd);
     return s;
   }

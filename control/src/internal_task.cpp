@@ -31,6 +31,17 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
       rows += 6;
     }
   }
+  // the extended projection covers the contact ports too: a posture that pushes
+  // the hand into the table is a force on the environment's port (the paper's
+  // "second port"). The rows beyond A's capacity are left out (with more rows
+  // than nv the null space is empty anyway).
+  if (in.projection == InternalProjection::kAllPorts) {
+    for (int k = 0; k < cd.rows.rows && rows < cd.A.rows(); ++k) {
+      if (cd.rows.kind[static_cast<std::size_t>(k)] != RowKind::kContact) continue;
+      cd.A.row(rows).noalias() = cd.rows.J.row(k) * cd.Ba_inv;
+      ++rows;
+    }
+  }
   if (rows > 0) {
     const auto A = cd.A.topRows(rows);
     cd.AAt.resize(rows, rows);

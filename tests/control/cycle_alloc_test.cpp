@@ -246,5 +246,62 @@ TEST(ControllerCycleAlloc, LcpFallbackAndFailure) {
   }
 }
 
+// Contacts: a table 2 cm under the right hand (which moves down 10 cm into it),
+// a kinematic plate moved every cycle against the left hand, self-collision on,
+// the extended projection over the contact rows; with max_rows = 1 the
+// dropped-contacts branch too.
+TEST(ControllerCycleAlloc, ContactRowsTableKinematicPlateSelfCollision) {
+  const Model& m = humanoid();
+  sim::Data d(m);
+  sim::forwardKinematics(m, d, m.neutral());
+  auto aabbOf = [&](const char* shape) {
+    for (const auto& s : m.shapes) {
+      if (s.name == shape) {
+        return contact::worldAabb(*contact::shapeFromUrdf(s), d.oMi[s.body] * s.placement, 0.0);
+      }
+    }
+    ADD_FAILURE() << shape;
+    return contact::Aabb{};
+  };
+  const contact::Aabb rh = aabbOf("r_hand"), lh = aabbOf("l_hand");
+  for (int max_rows : {16, 1}) {
+    ControllerConfig c;
+    c.contacts.enabled = true;
+    c.contacts.max_rows = max_rows;
+    contact::EnvironmentObject table{
+        "table", contact::Shape::box({0.1, 0.08, 0.02}), {}, 0.002, false};
+    table.pose.p = {0.5 * (rh.lo.x() + rh.hi.x()), 0.5 * (rh.lo.y() + rh.hi.y()),
+                    rh.lo.z() - 0.02 - 0.02};
+    contact::EnvironmentObject plate{
+        "plate", contact::Shape::box({0.1, 0.02, 0.1}), {}, 0.002, true};
+    plate.pose.p = {0.5 * (lh.lo.x() + lh.hi.x()), lh.hi.y() + 0.02 - 0.001,
+                    0.5 * (lh.lo.z() + lh.hi.z())};
+    c.contacts.environment = {table, plate};
+    c.internal.enabled = true;
+    c.internal.rest_stiffness = 5.0;
+    c.internal.rest_posture = {{"r_elbow", {0.8}}};
+    c.internal.projection = InternalProjection::kAllPorts;
+    Rig r = makeRig(c);
+    ControllerData& cd = *r.cd;
+    int most_rows = 0;
+    std::uint64_t dropped = 0;
+    expectNoHeapInTheCycle(max_rows == 1 ? "contacts, rows dropped" : "contacts", [&](int k) {
+      if (k == kWarmUp) dropped = cd.contact_rows_dropped;
+      sim::Se3 p = plate.pose;
+      p.p.y() += 0.002 * std::sin(5e-3 * k);
+      Vec6 twist = Vec6::Zero();
+      twist[1] = 1e-2 * std::cos(5e-3 * k);
+      EXPECT_TRUE(setEnvironmentPose(r.cm, cd, 1, p, twist).isOk());
+      EXPECT_TRUE(stepWithMovingHand(r, k).isOk());
+      if (k >= kWarmUp) most_rows = std::max(most_rows, cd.contact_rows);
+    });
+    if (max_rows == 1) {
+      EXPECT_GT(cd.contact_rows_dropped, dropped) << "the dropping branch was not taken";
+    } else {
+      EXPECT_GE(most_rows, 2) << "no contact rows in the guarded cycles";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hc::control

@@ -22,6 +22,7 @@ enum class RowKind : std::uint8_t {
   kLowerLimit = 0,  ///< q − lower ≥ 0 of a revolute/prismatic joint
   kUpperLimit = 1,  ///< upper − q ≥ 0 of a revolute/prismatic joint
   kConeLimit = 2,   ///< max_angle − |log R| ≥ 0 of a spherical joint
+  kContact = 3,     ///< signed distance ≥ 0 along a contact normal (contact_rows.cpp)
 };
 
 /// The key of a row: (joint index, kind), ascending in the order addJointLimitRows
@@ -30,15 +31,27 @@ constexpr std::uint32_t constraintRowKey(RowKind kind, std::size_t joint) noexce
   return (static_cast<std::uint32_t>(joint) << 2U) | static_cast<std::uint32_t>(kind);
 }
 
+/// The key of a contact row: the pair of collision objects (a < b) and the point's
+/// place in the pair's manifold. Above every joint-limit key, ascending in (a, b,
+/// point), the order the controller pushes contact rows in. RT-safe.
+constexpr std::uint32_t contactRowKey(std::size_t object_a, std::size_t object_b,
+                                      std::size_t point) noexcept {
+  return (1U << 31U) | (static_cast<std::uint32_t>(object_a & 0xFFU) << 19U) |
+         (static_cast<std::uint32_t>(object_b & 0xFFU) << 8U) |
+         (static_cast<std::uint32_t>(point & 0x3U) << 2U) |
+         static_cast<std::uint32_t>(RowKind::kContact);
+}
+
 /// Rows of the constraint Jacobian (m × nv) and their gaps. Bounded: never allocates.
 struct ConstraintRows {
   using Matrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor,
                                static_cast<int>(kMaxConstraintRows), static_cast<int>(kMaxDof)>;
   Matrix J;                ///< row k < rows: j_k (kMaxConstraintRows × nv, rows used)
   contact::LcpVector gap;  ///< [rad] or [m] (≥ 0 when satisfied; < 0 when violated)
-  std::array<std::uint16_t, kMaxConstraintRows> source{};  ///< joint index (limits)
-  std::array<RowKind, kMaxConstraintRows> kind{};          ///< what row k constrains
-  std::array<std::uint32_t, kMaxConstraintRows> key{};     ///< constraintRowKey of row k
+  /// joint index (limits), or the contact's index in the collision data's list (contacts)
+  std::array<std::uint16_t, kMaxConstraintRows> source{};
+  std::array<RowKind, kMaxConstraintRows> kind{};       ///< what row k constrains
+  std::array<std::uint32_t, kMaxConstraintRows> key{};  ///< constraintRowKey of row k
   int rows = 0;
   std::uint64_t dropped = 0;  ///< rows that did not fit (counted, never silent)
 

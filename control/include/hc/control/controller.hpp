@@ -31,11 +31,13 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "hc/contact/collision_world.hpp"
 #include "hc/contact/lcp.hpp"
 #include "hc/control/constraints.hpp"
 #include "hc/control/control_point.hpp"
@@ -111,6 +113,30 @@ struct WrenchPortConfig {
   std::string frame;
 };
 
+/// Contacts of the manikin's convex skin with the environment and with itself
+/// (contact/collision_world.hpp) as rows of the constraint LCP, beside the joint
+/// limits: each contact point within the margins gives the row
+///   nᵀ (v_B(p_B) − v_A(p_A)) + gap / dt ≥ 0,
+/// n the unit normal from A to B, so the signed distance stays ≥ 0 after the step
+/// (a velocity-level bias without restitution: the first-order dynamics have no
+/// momentum to bounce with). gap is the signed distance when positive (the row
+/// lets the surfaces close the gap in one step, no further) and bias_fraction ×
+/// distance when they penetrate. No friction: the normal rows only.
+struct ContactConfig {
+  bool enabled = false;
+  /// static (table, wall) and kinematic (a tool: setEnvironmentPose) objects
+  std::vector<contact::EnvironmentObject> environment;
+  /// margins (the distance under which a pair gives rows [m]), filters, narrow phase
+  contact::CollisionWorldConfig collision;
+  /// The most contact rows one step may have, in [1, kMaxContacts]: with more
+  /// contacts the deepest are kept, the others counted
+  /// (ControllerData::contact_rows_dropped). The constraint solve's budget
+  /// (lcp_budget_fraction) is checked at the joint-limit rows plus these.
+  int max_rows = 16;
+  /// Share of a penetration a step removes, in (0, 1] (dimensionless)
+  double bias_fraction = 1.0;
+};
+
 struct ControllerConfig {
   std::vector<ControlPointConfig> points;
   std::vector<WrenchPortConfig> wrench_ports;  ///< at most kMaxControlPoints
@@ -147,6 +173,7 @@ struct ControllerConfig {
   /// with lcp.max_pivots = kAutoPivots the Lemke cap is the most pivots that fit
   /// (at most Drake's min(1000, 50 n)), and at least n + 1 must fit.
   double lcp_budget_fraction = 0.25;
+  ContactConfig contacts;  ///< off by default
 };
 
 /// Fault bits latched in ControllerData::faults (names: controllerFaultName).
@@ -165,8 +192,11 @@ enum ControllerFault : std::size_t {
   /// neither PGS nor Lemke reached lcp.accept_residual (or the LCP input was not
   /// finite): the step was not taken, no force output
   kFaultLcpFailed = 9,
+  /// more contacts than contacts.max_rows, or than the collision lists hold: the
+  /// shallowest were left out of the step (counted in contact_rows_dropped)
+  kFaultContactsDropped = 10,
 };
-inline constexpr std::size_t kControllerFaultCount = 10;
+inline constexpr std::size_t kControllerFaultCount = 11;
 
 /// "non_finite_target", "target_jump", ... for a ControllerFault bit; "unknown"
 /// otherwise. RT-safe.
@@ -201,6 +231,15 @@ class ControllerModel {
   /// The constraint solve's worst case at maxConstraintRows(), PGS + Lemke [ns].
   double lcpWorstCaseNs() const noexcept { return lcp_worst_ns_; }
 
+  // contacts
+  bool contactsEnabled() const noexcept { return world_ != nullptr; }
+  /// The collision world (null without contacts).
+  const contact::CollisionWorld* collisionWorld() const noexcept { return world_.get(); }
+  int maxContactRows() const noexcept { return max_contact_rows_; }
+  double contactBiasFraction() const noexcept { return contact_bias_; }
+  /// Index of the environment object called `name` (ContactConfig::environment order).
+  std::optional<std::size_t> findEnvironmentObject(std::string_view name) const noexcept;
+
   /// Columns (velocity coordinates) point i's Jacobian can be non-zero in: the
   /// joints on its frame's chain to the root, ascending.
   const FixedVector<int, kMaxDof>& chain(std::size_t i) const noexcept { return chain_[i]; }
@@ -219,6 +258,9 @@ class ControllerModel {
   bool projectsOn(std::size_t i) const noexcept { return project_mask_[i]; }
 
  private:
+  static Expected<void> setupContacts(const sim::Model& model, const ContactConfig& c,
+                                      ControllerModel& cm);
+
   std::size_t count_ = 0;
   std::array<std::size_t, kMaxControlPoints> frame_{};
   std::array<Mat6, kMaxControlPoints> K_{};
@@ -238,6 +280,10 @@ class ControllerModel {
   contact::LcpModel lcp_;
   int max_rows_ = 0;
   double lcp_worst_ns_ = 0.0;
+  std::shared_ptr<const contact::CollisionWorld> world_;  // immutable, shared by copies
+  std::size_t environment_count_ = 0;
+  int max_contact_rows_ = 0;
+  double contact_bias_ = 1.0;
   std::array<FixedVector<int, kMaxDof>, kMaxControlPoints> chain_{};
   std::size_t wrench_count_ = 0;
   std::array<std::size_t, kMaxControlPoints> wrench_frame_{};
@@ -312,6 +358,17 @@ struct ControllerData {
   double lcp_fallback_residual = 0.0;
   double lcp_worst_fallback_residual = 0.0;
 
+  // contacts (contactsEnabled() only; collision is null otherwise)
+  std::unique_ptr<contact::CollisionData> collision;
+  /// the twist of each kinematic environment object [m/s; rad/s], world-aligned,
+  /// at its frame's origin (setEnvironmentPose)
+  std::array<Vec6, contact::kMaxEnvironmentObjects> environment_twist{};
+  int contact_rows = 0;  ///< contact rows of the last step
+  /// deepest penetration among the last step's contacts, before its solve [m] (≥ 0)
+  double max_penetration_m = 0.0;
+  std::uint64_t contact_rows_dropped = 0;  ///< since construction (kFaultContactsDropped)
+  std::array<std::uint8_t, kMaxContacts> contact_order{};  ///< workspace: contacts kept
+
   // external wrench ports
   std::array<Vec6, kMaxControlPoints> port_wrench{};  ///< [N; N·m], world-aligned, at the frame
   std::array<Vec6, kMaxControlPoints> port_velocity{};
@@ -361,6 +418,15 @@ void clearTarget(ControllerData& cd, std::size_t point) noexcept;
 /// port goes to zero wrench, kFaultNonFiniteWrench is latched). RT-safe.
 Status setPortWrench(const ControllerModel& cm, ControllerData& cd, std::size_t port,
                      const Vec6& wrench, std::int64_t now_ns) noexcept;
+
+/// Moves kinematic environment object `environment_index` (ContactConfig::environment
+/// order) to `pose` (its shape frame in the world) with `twist` [m/s; rad/s]
+/// (world-aligned, at the frame's origin; the contact rows' bias uses it), for
+/// the next step. kInvalidArgument and no change without contacts, for a static or
+/// unknown object, or a non-finite pose or twist. RT-safe.
+Status setEnvironmentPose(const ControllerModel& cm, ControllerData& cd,
+                          std::size_t environment_index, const Se3& pose,
+                          const Vec6& twist = Vec6::Zero()) noexcept;
 
 /// q̇ of eq. 10 at q, into cd.qdot; also fills errors, energies, wrenches and
 /// point velocities, and runs the pending first-target checks. On a non-finite q
