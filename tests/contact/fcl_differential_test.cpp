@@ -4,7 +4,9 @@
 // signed distance is <= 10 mm. Counted per pair: missed contacts (FCL within the
 // margin by more than the band, we see none), phantom contacts (we report one,
 // FCL is beyond the margin by more than the band), distance errors and normal
-// errors. Thresholds below can fail; the counts are printed.
+// errors; of those errors, the ones a certificate does not refute as FCL's (the
+// "ours?" columns, see fclDistanceRefuted). Thresholds below can fail; the counts
+// are printed.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -99,9 +101,65 @@ TEST(FclDifferential, ConventionsMatch) {
   EXPECT_NEAR(g.normal.x(), 1.0, 1e-9);
 }
 
+// The gap between the real shapes' projections on n (unit): by the separating-axis
+// theorem a lower bound of the signed distance for every n (equal to it at the
+// true normal). Our answers are such gaps (the closed forms' and MPR's alike).
+double gapAlong(const ShapeInstance& a, const ShapeInstance& b, const Vec3& n) {
+  const Vec3 sa = a.pose.act(supportLocal(*a.shape, a.pose.R.transpose() * n));
+  const Vec3 sb = b.pose.act(supportLocal(*b.shape, b.pose.R.transpose() * -n));
+  return (sb - sa).dot(n);
+}
+
+// x (world) in the shape, up to tol [m]; hulls are never claimed (no face list)
+bool contains(const ShapeInstance& s, const Vec3& x, double tol) {
+  const Vec3 l = s.pose.R.transpose() * (x - s.pose.p);
+  const Shape& sh = *s.shape;
+  const double hz = 0.5 * sh.length_m;
+  switch (sh.kind) {
+    case ShapeKind::kSphere:
+      return l.norm() <= sh.radius_m + tol;
+    case ShapeKind::kCapsule:
+      return Vec3(l.x(), l.y(), l.z() - std::clamp(l.z(), -hz, hz)).norm() <= sh.radius_m + tol;
+    case ShapeKind::kBox:
+      return (l.cwiseAbs() - sh.half_extents_m).maxCoeff() <= tol;
+    case ShapeKind::kCylinder:
+      return std::hypot(l.x(), l.y()) <= sh.radius_m + tol && std::abs(l.z()) <= hz + tol;
+    case ShapeKind::kHull:
+      return false;
+  }
+  return false;
+}
+
+// A disagreement is FCL's when a certificate refutes FCL's answer: its signed
+// distance below the gap along our normal (no pose can be deeper than a separating
+// axis allows), or, apart, above the distance of our witness points (both checked
+// to lie in their shapes); its normal when the gap along it is narrower than along
+// ours (it is then not the maximising direction). Otherwise it counts as ours.
+bool fclDistanceRefuted(const ShapeInstance& a, const ShapeInstance& b, const PairQuery& q,
+                        double fcl_distance_m) {
+  constexpr double kTol = 1e-9;
+  if (fcl_distance_m < gapAlong(a, b, q.normal) - kTol) return true;
+  return q.distance_m > 0.0 && contains(a, q.point_a, kTol) && contains(b, q.point_b, kTol) &&
+         fcl_distance_m > (q.point_b - q.point_a).norm() + kTol;
+}
+bool fclNormalRefuted(const ShapeInstance& a, const ShapeInstance& b, const PairQuery& q,
+                      const Vec3& fcl_normal) {
+  return gapAlong(a, b, fcl_normal) < gapAlong(a, b, q.normal) - 1e-9;
+}
+
+// pairs our narrow phase answers in closed form (exact): a disagreement with FCL
+// there must be FCL's
+bool closedFormPair(ShapeKind a, ShapeKind b) {
+  const auto ok = [](ShapeKind k) {
+    return k == ShapeKind::kSphere || k == ShapeKind::kCapsule || k == ShapeKind::kBox;
+  };
+  return ok(a) && ok(b) && !(a == ShapeKind::kBox && b == ShapeKind::kBox);
+}
+
 struct Counts {
   long samples = 0, fcl_contacts = 0, ours = 0, missed = 0, phantom = 0;
   long shallow = 0, shallow_dist_err = 0, normal_checked = 0, normal_err = 0;
+  long dist_err_ours = 0, normal_err_ours = 0, deep_err_ours = 0;  // not refuted as FCL's
   long deep = 0, deep_dist_err = 0;
   double max_shallow_err = 0.0, max_deep_err = 0.0;
   std::uint32_t max_support_calls = 0;
@@ -119,9 +177,9 @@ TEST(FclDifferential, EveryShapePairOnRandomPoses) {
   if (const char* e = std::getenv("HC_FCL_DIFF_SAMPLES")) n = std::max(1000L, std::atol(e));
   const auto sh = shapes();
   Counts total;
-  std::printf("%-18s %8s %8s %7s %7s %8s %8s %9s %8s %8s %9s %7s\n", "pair", "contacts", "ours",
-              "missed", "phantom", "shallow", "d>0.5mm", "max|d| mm", "normals", ">0.1rad", "deep",
-              "support");
+  std::printf("%-18s %8s %8s %7s %7s %8s %8s %6s %9s %8s %8s %6s %22s %7s\n", "pair", "contacts",
+              "ours", "missed", "phantom", "shallow", "d>0.5mm", "ours?", "max|d| mm", "normals",
+              ">0.1rad", "ours?", "deep: d>0.5mm/ours?/of", "support");
   for (std::size_t ka = 0; ka < sh.size(); ++ka) {
     for (std::size_t kb = ka; kb < sh.size(); ++kb) {
       std::mt19937 rng(static_cast<unsigned>(100 + 10 * ka + kb));
@@ -140,7 +198,8 @@ TEST(FclDifferential, EveryShapePairOnRandomPoses) {
         fb.setTransform(test::fclPose(Xb));
         fb.computeAABB();
         const FclAnswer f = fclQuery(fa, fb);
-        const PairQuery q = queryPair({&sh[ka], Xa, kMargin}, {&sh[kb], Xb, kMargin}, {});
+        const ShapeInstance ia{&sh[ka], Xa, kMargin}, ib{&sh[kb], Xb, kMargin};
+        const PairQuery q = queryPair(ia, ib, {});
         ++c.samples;
         c.max_support_calls = std::max(c.max_support_calls, q.support_calls);
         c.fcl_contacts += f.distance_m <= kThreshold ? 1 : 0;
@@ -151,38 +210,57 @@ TEST(FclDifferential, EveryShapePairOnRandomPoses) {
         const double err = std::abs(q.distance_m - f.distance_m);
         if (f.distance_m >= -kShallow) {
           ++c.shallow;
-          c.shallow_dist_err += err > kDistTol ? 1 : 0;
+          if (err > kDistTol) {
+            ++c.shallow_dist_err;
+            c.dist_err_ours += fclDistanceRefuted(ia, ib, q, f.distance_m) ? 0 : 1;
+          }
           c.max_shallow_err = std::max(c.max_shallow_err, err);
           if (std::abs(f.distance_m) >= 5e-4) {
             ++c.normal_checked;
             const double ang = std::acos(std::clamp(q.normal.dot(f.normal), -1.0, 1.0));
-            c.normal_err += ang > kNormalTol ? 1 : 0;
+            if (ang > kNormalTol) {
+              ++c.normal_err;
+              c.normal_err_ours += fclNormalRefuted(ia, ib, q, f.normal) ? 0 : 1;
+            }
           }
         } else {
           ++c.deep;
-          c.deep_dist_err += err > kDistTol ? 1 : 0;
+          if (err > kDistTol) {
+            ++c.deep_dist_err;
+            c.deep_err_ours += fclDistanceRefuted(ia, ib, q, f.distance_m) ? 0 : 1;
+          }
           c.max_deep_err = std::max(c.max_deep_err, err);
         }
       }
       char name[32];
       std::snprintf(name, sizeof name, "%s-%s", shapeKindName(sh[ka].kind),
                     shapeKindName(sh[kb].kind));
-      std::printf("%-18s %8ld %8ld %7ld %7ld %8ld %8ld %9.3f %8ld %8ld %4ld/%-4ld %7u\n", name,
-                  c.fcl_contacts, c.ours, c.missed, c.phantom, c.shallow, c.shallow_dist_err,
-                  1e3 * c.max_shallow_err, c.normal_checked, c.normal_err, c.deep_dist_err, c.deep,
-                  c.max_support_calls);
+      std::printf(
+          "%-18s %8ld %8ld %7ld %7ld %8ld %8ld %6ld %9.3f %8ld %8ld %6ld %7ld/%6ld/%-7ld %7u\n",
+          name, c.fcl_contacts, c.ours, c.missed, c.phantom, c.shallow, c.shallow_dist_err,
+          c.dist_err_ours, 1e3 * c.max_shallow_err, c.normal_checked, c.normal_err,
+          c.normal_err_ours, c.deep_dist_err, c.deep_err_ours, c.deep, c.max_support_calls);
       // per pair: no missed or phantom contact beyond 0.01 % of the samples; distance
       // errors > 0.5 mm and normal errors > 0.1 rad each on at most 1/4 of the shallow
       // contacts. Loose, and measured (10^5 samples per pair): libccd's MPR with the
-      // normal search is not exact (at worst 18 % distance errors, sphere-box, and
+      // normal search is not exact (at worst 13 % distance errors, box-cylinder, and
       // 20 % normal errors, capsule-hull; MPR alone: 25 % and more); FCL is not
-      // exact either: on capsule-capsule, where our closed form is (it meets the
-      // analytic references in hc_collision_tests), FCL differs on 2 % / 16 %
+      // exact either: on capsule-capsule and capsule-box, where our closed forms are
+      // (they meet the analytic references in hc_collision_tests), FCL differs on
+      // 2 % / 16 % and 1 % / 8 %
       EXPECT_LE(c.missed, c.samples / 10000) << name;
       EXPECT_LE(c.phantom, c.samples / 10000) << name;
       EXPECT_LE(c.shallow_dist_err, c.shallow / 4) << name;
       EXPECT_LE(c.normal_err, c.normal_checked / 4) << name;
       EXPECT_GT(c.shallow, c.samples / 50) << name << ": too few shallow contacts sampled";
+      // the closed forms are exact: where FCL differs, a certificate must refute FCL
+      // (measured: none left; FCL is off on capsule-capsule and capsule-box, its
+      // GJK / EPA path, with deeper depths and narrower-gap normals)
+      if (closedFormPair(sh[ka].kind, sh[kb].kind)) {
+        EXPECT_LE(c.dist_err_ours, c.samples / 10000) << name;
+        EXPECT_LE(c.normal_err_ours, c.samples / 10000) << name;
+        EXPECT_LE(c.deep_err_ours, c.samples / 10000) << name;
+      }
       total.samples += c.samples;
       total.missed += c.missed;
       total.phantom += c.phantom;
@@ -190,17 +268,20 @@ TEST(FclDifferential, EveryShapePairOnRandomPoses) {
       total.shallow_dist_err += c.shallow_dist_err;
       total.normal_checked += c.normal_checked;
       total.normal_err += c.normal_err;
+      total.dist_err_ours += c.dist_err_ours;
+      total.normal_err_ours += c.normal_err_ours;
       total.deep += c.deep;
       total.deep_dist_err += c.deep_dist_err;
     }
   }
   std::printf(
       "total: %ld samples, %ld missed, %ld phantom, shallow distance errors > %.1f mm: "
-      "%ld of %ld, normal errors > %.2f rad: %ld of %ld; deep (> %.0f mm) distance errors: "
-      "%ld of %ld (not judged: MPR's depth is not the minimal one)\n",
+      "%ld of %ld (%ld not refuted as FCL's), normal errors > %.2f rad: %ld of %ld (%ld not "
+      "refuted); deep (> %.0f mm) distance errors: %ld of %ld (not judged: MPR's depth is not "
+      "the minimal one)\n",
       total.samples, total.missed, total.phantom, 1e3 * kDistTol, total.shallow_dist_err,
-      total.shallow, kNormalTol, total.normal_err, total.normal_checked, 1e3 * kShallow,
-      total.deep_dist_err, total.deep);
+      total.shallow, total.dist_err_ours, kNormalTol, total.normal_err, total.normal_checked,
+      total.normal_err_ours, 1e3 * kShallow, total.deep_dist_err, total.deep);
 }
 
 }  // namespace
