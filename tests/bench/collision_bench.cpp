@@ -10,8 +10,10 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "../contact/humanoid_scene.hpp"
@@ -161,6 +163,51 @@ void BM_NarrowPhaseOursMprOnly(benchmark::State& state) {
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_NarrowPhaseOursMprOnly);
+
+// where the narrow phase's time goes: the same queries grouped by shape-kind pair,
+// each group timed on its own; per group its queries per contact phase (the 64
+// configurations' average), how many of them are answered in closed form, and
+// the time of one query
+void BM_NarrowPhasePerPairKind(benchmark::State& state) {
+  struct Group {
+    std::vector<Query> q;
+    double seconds = 0.0;
+    std::size_t closed = 0;
+  };
+  std::array<Group, kShapeKindCount * kShapeKindCount> groups;
+  for (const Query& q : queries()) {
+    const auto ka = static_cast<std::size_t>(q.a.shape->kind);
+    const auto kb = static_cast<std::size_t>(q.b.shape->kind);
+    Group& g = groups[std::min(ka, kb) * kShapeKindCount + std::max(ka, kb)];
+    g.q.push_back(q);
+    g.closed += queryPair(q.a, q.b, {}).method == QueryMethod::kClosedForm ? 1 : 0;
+  }
+  double sum = 0.0;
+  for (auto _ : state) {
+    for (Group& g : groups) {
+      if (g.q.empty()) continue;
+      const auto t0 = std::chrono::steady_clock::now();
+      for (const Query& q : g.q) sum += queryPair(q.a, q.b, {}).distance_m;
+      g.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    benchmark::DoNotOptimize(sum);
+  }
+  const double configs = static_cast<double>(bench().poses.size());
+  for (std::size_t i = 0; i < groups.size(); ++i) {
+    const Group& g = groups[i];
+    if (g.q.empty()) continue;
+    const std::string name =
+        std::string(shapeKindName(static_cast<ShapeKind>(i / kShapeKindCount))) + "-" +
+        shapeKindName(static_cast<ShapeKind>(i % kShapeKindCount));
+    const double n = static_cast<double>(g.q.size());
+    state.counters[name + "_per_phase"] = n / configs;
+    state.counters[name + "_closed"] = static_cast<double>(g.closed) / n;
+    state.counters[name + "_ns"] =
+        1e9 * g.seconds /
+        (n * static_cast<double>(std::max<benchmark::IterationCount>(1, state.iterations())));
+  }
+}
+BENCHMARK(BM_NarrowPhasePerPairKind);
 
 #ifdef HC_HAVE_FCL
 struct FclPair {

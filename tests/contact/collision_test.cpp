@@ -507,6 +507,28 @@ TEST(BoxClosedForm, CapsuleLyingOnABoxGivesBothEnds) {
   }
 }
 
+// queryPair and buildManifold on the closed forms against a box (the humanoid
+// scene, in TheContactPhaseDoesNotAllocate, has no sphere-box pair)
+TEST(BoxClosedForm, DoesNotAllocate) {
+  std::mt19937 rng(24);
+  const Shape box = Shape::box({0.06, 0.03, 0.09});
+  const Shape rounds[] = {Shape::sphere(0.05), Shape::capsule(0.04, 0.15)};
+  std::vector<std::pair<ShapeInstance, ShapeInstance>> pairs;
+  for (int k = 0; k < 2000; ++k) {
+    const ShapeInstance r{&rounds[k % 2], randomPose(rng, 0.1), 0.005};
+    const ShapeInstance b{&box, randomPose(rng, 0.1), 0.005};
+    pairs.emplace_back(k % 4 < 2 ? r : b, k % 4 < 2 ? b : r);
+  }
+  std::size_t points = 0;
+  hc::test::AllocGuard g;
+  for (const auto& [a, b] : pairs) {
+    const PairQuery q = queryPair(a, b, {});
+    if (q.within_margin) points += buildManifold(a, b, q, {}).count;
+  }
+  EXPECT_EQ(g.allocations(), 0u);
+  EXPECT_GT(points, 500u);
+}
+
 // ---- libccd on the other shapes: references ----
 
 TEST(Mpr, BoxOnBoxDepthNormalAndMarginDistance) {

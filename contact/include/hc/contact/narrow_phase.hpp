@@ -22,7 +22,8 @@
 ///    exact at the true normal: the answer never claims more separation than there
 ///    is; it is exact in the face-contact tests (box on a table). Against FCL
 ///    (tests/contact, 10^5 poses per pair): distance errors > 0.5 mm on 7 % of the
-///    shallow contacts (at worst 18 %, sphere–box); MPR alone: 25 %.
+///    shallow contacts of the pairs MPR answers (at worst 13 %, box–cylinder); MPR
+///    alone: 25 %. Where the closed forms and FCL differ, FCL is provably off.
 /// libccd's EPA (ccdGJKPenetration) and ccdGJKSeparate allocate: never used here.
 /// libccd reports no iteration count: the support calls of each query are counted
 /// in the support callbacks (`support_calls`); ccd.max_iterations is always set,
