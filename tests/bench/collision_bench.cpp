@@ -4,8 +4,9 @@
 // each broad phase alone, and the narrow-phase queries of the scene's candidate
 // pairs through our narrow phase and, when FCL is found, through FCL (collide with
 // contacts, then distance when apart: the same answer, a signed distance within the
-// margins), with the ratio FCL / ours. Poses: 64 configurations near neutral, the
-// body poses precomputed (forward kinematics is not part of the contact phase).
+// margins), with the ratio FCL / ours; and those queries per shape-kind pair (where
+// the narrow phase's time goes). Poses: 64 configurations near neutral, the body
+// poses precomputed (forward kinematics is not part of the contact phase).
 // Nothing is asserted; the figures go to the README.
 #include <benchmark/benchmark.h>
 
