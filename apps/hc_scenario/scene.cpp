@@ -236,9 +236,10 @@ Scene parseScene(const Reader& p, const YAML::Node& root, const fs::path& base_d
   if (!root.IsDefined() || root.IsNull()) {
     p.fail(At{root, "", 0}, "the scene is empty (it needs at least model and control_points)");
   }
-  const MapView m(p, At{root, "", lineOf(root, 1)},
-                  {"name", "description", "duration", "model", "dynamics", "controller",
-                   "control_points", "wrench_ports", "internal", "infeasibility", "initial"});
+  const MapView m(
+      p, At{root, "", lineOf(root, 1)},
+      {"name", "description", "duration", "model", "dynamics", "controller", "control_points",
+       "wrench_ports", "internal", "infeasibility", "initial", "environment"});
   Scene s;
   s.source = p.source();
   if (auto a = m.get("name")) {
@@ -289,6 +290,7 @@ Scene parseScene(const Reader& p, const YAML::Node& root, const fs::path& base_d
   if (auto a = m.get("internal")) internal(p, *a, s.controller);
   if (auto a = m.get("infeasibility")) s.infeasibility = infeasibility(p, *a);
   if (auto a = m.get("initial")) s.initial_q = jointValues(p, *a);
+  if (auto a = m.get("environment")) app::scene::environment(p, *a, s.controller.contacts);
   return s;
 }
 

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "hc/rt/clock.hpp"
+
 // Contacts as constraint rows: the collision world at q (FK done), the contacts
 // kept (the deepest, at most contacts.max_rows), and for each the row
 //   j = nᵀ (J_B(p_B) − J_A(p_A)),   gap = d (d > 0) or bias_fraction · d (d ≤ 0),
@@ -67,6 +69,7 @@ void addContactRows(const sim::Model& model, const ControllerModel& cm, Controll
   cd.max_penetration_m = 0.0;
   const contact::CollisionWorld* w = cm.collisionWorld();
   if (w == nullptr) return;
+  const std::int64_t t0 = monotonicNs();
   contact::CollisionData& col = *cd.collision;
   w->update(col, cd.kin);
   const std::uint64_t lost_before = col.stats().pair_overflows + col.stats().contact_overflows;
@@ -142,6 +145,7 @@ void addContactRows(const sim::Model& model, const ControllerModel& cm, Controll
     ++cd.contact_rows;
   }
   if (dropped) cd.faults.raise(kFaultContactsDropped, now_ns);
+  cd.contact_phase_ns = monotonicNs() - t0;
 }
 
 }  // namespace hc::control::detail

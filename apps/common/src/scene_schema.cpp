@@ -313,6 +313,123 @@ std::vector<control::NamedJointValue> jointValues(const Reader& p, const At& at)
   return out;
 }
 
+namespace {
+
+// sizes of environment shapes [m]: positive, at most kMaxPositionM
+constexpr Range kSize{0.0, true, kMaxPositionM, false};
+
+contact::Shape environmentShape(const Reader& p, const At& at) {
+  const MapView m(p, at, {"box", "sphere", "capsule", "cylinder", "hull"});
+  std::optional<At> kind;
+  std::string kind_name;
+  for (const char* k : {"box", "sphere", "capsule", "cylinder", "hull"}) {
+    if (auto a = m.get(k)) {
+      if (kind) {
+        p.fail(*a, "a shape is exactly one of box, sphere, capsule, cylinder, hull: '" + kind_name +
+                       "' is already given");
+      }
+      kind = a;
+      kind_name = k;
+    }
+  }
+  if (!kind) p.fail(at, "give exactly one of box, sphere, capsule, cylinder, hull");
+  if (kind_name == "box") {
+    const MapView b(p, *kind, {"size"});
+    const At size_at = b.require("size");
+    const sim::Vec3 size = vec3(p, size_at, "[x, y, z] edge lengths in m");
+    const std::vector<At> list = items(p, size_at);
+    for (int k = 0; k < 3; ++k) (void)numberIn(p, list[static_cast<std::size_t>(k)], kSize);
+    return contact::Shape::box(0.5 * size);
+  }
+  if (kind_name == "sphere") {
+    const MapView b(p, *kind, {"radius"});
+    return contact::Shape::sphere(numberIn(p, b.require("radius"), kSize));
+  }
+  if (kind_name == "capsule" || kind_name == "cylinder") {
+    const MapView b(p, *kind, {"radius", "length"});
+    const double radius = numberIn(p, b.require("radius"), kSize);
+    const double length = numberIn(p, b.require("length"), kSize);
+    return kind_name == "capsule" ? contact::Shape::capsule(radius, length)
+                                  : contact::Shape::cylinder(radius, length);
+  }
+  const MapView b(p, *kind, {"points"});
+  const At points_at = b.require("points");
+  std::vector<sim::Vec3> pts;
+  for (const At& item : items(p, points_at)) pts.push_back(position3(p, item));
+  auto hull = contact::makeHull(pts);
+  if (!hull) p.fail(points_at, hull.error().message);
+  return *hull;
+}
+
+sim::Mat3 rotationFromRpy(const sim::Vec3& rpy) {
+  return (Eigen::AngleAxisd(rpy.z(), sim::Vec3::UnitZ()) *
+          Eigen::AngleAxisd(rpy.y(), sim::Vec3::UnitY()) *
+          Eigen::AngleAxisd(rpy.x(), sim::Vec3::UnitX()))
+      .toRotationMatrix();
+}
+
+std::uint32_t groupBits(const Reader& p, const At& at) {
+  return static_cast<std::uint32_t>(integerIn(p, at, 0, 0xFFFFFFFFLL));
+}
+
+}  // namespace
+
+void environment(const Reader& p, const At& at, control::ContactConfig& c) {
+  const MapView m(p, at,
+                  {"objects", "skin_margin", "self_collision", "exclude_touching_at_neutral",
+                   "excluded_pairs", "max_rows", "bias_fraction"});
+  c.enabled = true;
+  if (auto a = m.get("skin_margin")) {
+    c.collision.skin_margin_m = numberIn(p, *a, Range{0.0, false, 0.1, false});
+  }
+  if (auto a = m.get("self_collision")) c.collision.self_collision = boolean(p, *a);
+  if (auto a = m.get("exclude_touching_at_neutral")) {
+    c.collision.exclude_touching_at_neutral = boolean(p, *a);
+  }
+  if (auto a = m.get("max_rows")) {
+    c.max_rows = static_cast<int>(integerIn(p, *a, 1, static_cast<std::int64_t>(kMaxContacts)));
+  }
+  if (auto a = m.get("bias_fraction")) {
+    c.bias_fraction = numberIn(p, *a, Range{0.0, true, 1.0, false});
+  }
+  if (auto a = m.get("excluded_pairs")) {
+    for (const At& item : items(p, *a)) {
+      const std::vector<At> two = items(p, item);
+      if (two.size() != 2) {
+        p.fail(item, "a pair is [object, object], got " + std::to_string(two.size()) + " names");
+      }
+      c.collision.excluded_pairs.emplace_back(nonEmptyText(p, two[0]), nonEmptyText(p, two[1]));
+    }
+  }
+  if (auto a = m.get("objects")) {
+    const std::vector<At> list = items(p, *a);
+    if (list.size() > contact::kMaxEnvironmentObjects) {
+      p.fail(*a, "at most " + std::to_string(contact::kMaxEnvironmentObjects) +
+                     " objects (contact::kMaxEnvironmentObjects), got " +
+                     std::to_string(list.size()));
+    }
+    for (const At& item : list) {
+      const MapView om(
+          p, item, {"name", "shape", "position", "rpy", "margin", "kinematic", "group", "mask"});
+      contact::EnvironmentObject o;
+      const At name_at = om.require("name");
+      o.name = safeName(p, name_at);
+      for (const contact::EnvironmentObject& prev : c.environment) {
+        if (prev.name == o.name) p.fail(name_at, "object name '" + o.name + "' is used twice");
+      }
+      o.shape = environmentShape(p, om.require("shape"));
+      o.pose.p = position3(p, om.require("position"));
+      if (auto r = om.get("rpy"))
+        o.pose.R = rotationFromRpy(vec3(p, *r, "[roll, pitch, yaw] in rad"));
+      if (auto r = om.get("margin")) o.margin_m = numberIn(p, *r, Range{0.0, false, 0.1, false});
+      if (auto r = om.get("kinematic")) o.kinematic = boolean(p, *r);
+      if (auto r = om.get("group")) o.group = groupBits(p, *r);
+      if (auto r = om.get("mask")) o.mask = groupBits(p, *r);
+      c.environment.push_back(std::move(o));
+    }
+  }
+}
+
 ModelSpec model(const Reader& p, const At& at, const fs::path& base_dir, const char* base_what) {
   const MapView m(p, at, {"file", "scale", "free_floating"});
   ModelSpec s;

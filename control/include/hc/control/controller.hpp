@@ -367,6 +367,9 @@ struct ControllerData {
   /// deepest penetration among the last step's contacts, before its solve [m] (≥ 0)
   double max_penetration_m = 0.0;
   std::uint64_t contact_rows_dropped = 0;  ///< since construction (kFaultContactsDropped)
+  /// what the last step's contact phase took (collision detection and the rows),
+  /// monotonic clock [ns]; a coupling loop judges it against its own budget
+  std::int64_t contact_phase_ns = 0;
   std::array<std::uint8_t, kMaxContacts> contact_order{};  ///< workspace: contacts kept
 
   // external wrench ports

@@ -86,6 +86,14 @@ void controlPoints(const yaml::Reader& r, const yaml::At& at, control::Controlle
 /// `wrench_ports:`: at most kMaxControlPoints maps {name, frame}, names unique.
 void wrenchPorts(const yaml::Reader& r, const yaml::At& at, control::ControllerConfig& c);
 
+/// `environment:` the objects the manikin's skin touches and how contacts are
+/// handled (SCENES.md, "environment"): {objects: [{name, shape: {box: {size} |
+/// sphere: {radius} | capsule: {radius, length} | cylinder: {radius, length} |
+/// hull: {points}}, position, rpy, margin, kinematic, group, mask}], skin_margin,
+/// self_collision, exclude_touching_at_neutral, excluded_pairs, max_rows,
+/// bias_fraction}. Sets c.enabled; sizes in m, angles in rad.
+void environment(const yaml::Reader& r, const yaml::At& at, control::ContactConfig& c);
+
 /// `model:` {file, scale, free_floating}. `file` is resolved: absolute as it is;
 /// else relative to `base_dir` (the file's directory, or the current one,
 /// `base_what` in messages) if it exists there; else a shipped model
