@@ -3,7 +3,7 @@
 set(HC_CONTACT_SOURCES src/lcp.cpp)
 if(HC_WITH_LIBCCD)
   find_package(ccd REQUIRED)
-  list(APPEND HC_CONTACT_SOURCES src/shapes.cpp src/narrow_phase.cpp src/box_closed_forms.cpp
+  list(APPEND HC_CONTACT_SOURCES src/shapes.cpp src/narrow_phase.cpp src/closed_forms.cpp
        src/manifold.cpp src/collision_world.cpp)
 endif()
 hc_add_module(contact SOURCES ${HC_CONTACT_SOURCES} DEPS hc::rt hc::sim)

@@ -1,5 +1,6 @@
-// Segment (capsule core, sphere centre) against a box, exactly; see box_closed_forms.hpp.
-#include "box_closed_forms.hpp"
+// Exact closed forms: segment (capsule core, sphere centre) against a box, point
+// against a cylinder, segment against segment; see closed_forms.hpp.
+#include "closed_forms.hpp"
 
 #include <algorithm>
 #include <array>
@@ -145,6 +146,38 @@ SegmentBox segmentBox(const Vec3& p0, const Vec3& p1, const Vec3& h) noexcept {
     v1[edge] = h[edge];
     closestSegmentSegment(p0, p1, v0, v1, r.point_segment, r.point_box);
     r.edge_axis = true;
+  }
+  return r;
+}
+
+SegmentBox pointCylinder(const Vec3& c, double radius_m, double half_length_m) noexcept {
+  SegmentBox r;
+  r.point_segment = c;
+  const double rho = std::hypot(c.x(), c.y());
+  // the radial unit vector (any one on the axis)
+  const Vec3 radial = rho > 0.0 ? Vec3(c.x() / rho, c.y() / rho, 0.0) : Vec3::UnitX();
+  const double side = rho - radius_m, cap = std::abs(c.z()) - half_length_m;  // > 0: outside
+  const double zs = c.z() >= 0.0 ? 1.0 : -1.0;
+  if (side > 0.0 || cap > 0.0) {
+    const Vec3 q = radial * std::min(rho, radius_m) +
+                   Vec3(0.0, 0.0, std::clamp(c.z(), -half_length_m, half_length_m));
+    const Vec3 d = c - q;
+    const double dist = d.norm();
+    r.distance_m = dist;
+    r.point_box = q;
+    // on the surface up to rounding: the region's own normal
+    r.normal = dist > kTouch_m ? Vec3(d / dist) : (side > cap ? radial : Vec3(0.0, 0.0, zs));
+    return r;
+  }
+  // inside: out through the side or through the nearer cap, whichever is shorter
+  if (side >= cap) {
+    r.distance_m = side;
+    r.normal = radial;
+    r.point_box = radial * radius_m + Vec3(0.0, 0.0, c.z());
+  } else {
+    r.distance_m = cap;
+    r.normal = Vec3(0.0, 0.0, zs);
+    r.point_box = Vec3(c.x(), c.y(), zs * half_length_m);
   }
   return r;
 }

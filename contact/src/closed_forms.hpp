@@ -1,7 +1,8 @@
 #pragma once
-// Exact closed forms against a box, private to the narrow phase: a segment (a
-// capsule's core; a point for a sphere) against an axis-aligned box centred at the
-// origin, in the box's frame. RT-safe (noexcept, no allocation, bounded loops).
+// Exact closed forms of the narrow phase (private to it), each in the frame of its
+// second shape: a segment (a capsule's core; a point for a sphere) against a box
+// centred at the origin, a point against a cylinder, and segment–segment closest
+// points. RT-safe (noexcept, no allocation, bounded loops).
 #include "hc/contact/shapes.hpp"
 
 namespace hc::contact::detail {
@@ -25,6 +26,11 @@ struct SegmentBox {
 /// normals of their Minkowski difference, so the least overlap among them is the
 /// penetration depth). RT-safe.
 SegmentBox segmentBox(const Vec3& p0, const Vec3& p1, const Vec3& half) noexcept;
+
+/// The point c against the cylinder ρ <= radius, |z| <= half_length (its frame,
+/// [m]), the same fields (point_segment = c): apart, the clamped point; inside, the
+/// nearer of the side and the cap. RT-safe.
+SegmentBox pointCylinder(const Vec3& c, double radius_m, double half_length_m) noexcept;
 
 /// Closest points c1 on [p1, q1] and c2 on [p2, q2] (Ericson, Real-Time Collision
 /// Detection, 5.1.9), degenerate segments included. RT-safe.

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <csetjmp>
 
-#include "box_closed_forms.hpp"
+#include "closed_forms.hpp"
 
 namespace hc::contact {
 namespace {
@@ -142,15 +142,19 @@ PairQuery closedForm(const ShapeInstance& a, const ShapeInstance& b) noexcept {
   return q;
 }
 
-// a sphere or capsule against a box: the core segment in the box's frame
-// (box_closed_forms.cpp), then grown by the radius
-PairQuery roundBox(const ShapeInstance& round, const ShapeInstance& box, bool round_is_a) noexcept {
+// a sphere or capsule against a box, a sphere against a cylinder: the core
+// segment or point in the other shape's frame (closed_forms.cpp), then grown by
+// the radius
+PairQuery roundAgainst(const ShapeInstance& round, const ShapeInstance& box,
+                       bool round_is_a) noexcept {
   Vec3 c0, c1;
   coreSegment(round, c0, c1);
   const Mat3& R = box.pose.R;
+  const Vec3 l0 = R.transpose() * (c0 - box.pose.p);
   const detail::SegmentBox sb =
-      detail::segmentBox(R.transpose() * (c0 - box.pose.p), R.transpose() * (c1 - box.pose.p),
-                         box.shape->half_extents_m);
+      box.shape->kind == ShapeKind::kBox
+          ? detail::segmentBox(l0, R.transpose() * (c1 - box.pose.p), box.shape->half_extents_m)
+          : detail::pointCylinder(l0, box.shape->radius_m, 0.5 * box.shape->length_m);
   const double r = round.shape->radius_m;
   const Vec3 n = R * sb.normal;  // box → round
   const Vec3 on_box = box.pose.act(sb.point_box);
@@ -173,10 +177,18 @@ PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
     return closedForm(a, b);
   }
   if (config.closed_forms && isRound(a.shape->kind) && b.shape->kind == ShapeKind::kBox) {
-    return roundBox(a, b, true);
+    return roundAgainst(a, b, true);
   }
   if (config.closed_forms && a.shape->kind == ShapeKind::kBox && isRound(b.shape->kind)) {
-    return roundBox(b, a, false);
+    return roundAgainst(b, a, false);
+  }
+  if (config.closed_forms && a.shape->kind == ShapeKind::kSphere &&
+      b.shape->kind == ShapeKind::kCylinder) {
+    return roundAgainst(a, b, true);
+  }
+  if (config.closed_forms && a.shape->kind == ShapeKind::kCylinder &&
+      b.shape->kind == ShapeKind::kSphere) {
+    return roundAgainst(b, a, false);
   }
   PairQuery q;
   q.method = QueryMethod::kMpr;

@@ -507,16 +507,96 @@ TEST(BoxClosedForm, CapsuleLyingOnABoxGivesBothEnds) {
   }
 }
 
-// queryPair and buildManifold on the closed forms against a box (the humanoid
-// scene, in TheContactPhaseDoesNotAllocate, has no sphere-box pair)
+// ---- sphere–cylinder closed form ----
+
+TEST(CylinderClosedForm, HandBuiltCasesAndRandomPosesAgainstTheDiscTimesInterval) {
+  const Shape cyl = Shape::cylinder(0.05, 0.2);  // ρ <= 0.05, |z| <= 0.1
+  const Shape sph = Shape::sphere(0.02);
+  struct Case {
+    const char* what;
+    Vec3 c;  // the sphere's centre in the cylinder's frame
+    double distance_m;
+    Vec3 normal;  // cylinder → sphere
+    Vec3 on_cylinder;
+  };
+  const double s2 = std::sqrt(0.5);
+  const Case cases[] = {
+      {"side", {0.0, 0.09, 0.03}, 0.02, {0, 1, 0}, {0.0, 0.05, 0.03}},
+      {"cap", {0.01, -0.02, -0.15}, 0.03, {0, 0, -1}, {0.01, -0.02, -0.1}},
+      {"rim",
+       {0.08 * s2, 0.08 * s2, 0.13},
+       std::sqrt(0.03 * 0.03 + 0.03 * 0.03) - 0.02,
+       {s2 * s2, s2 * s2, s2},
+       {0.05 * s2, 0.05 * s2, 0.1}},
+      {"inside near the side", {0.04, 0.0, 0.0}, -0.03, {1, 0, 0}, {0.05, 0.0, 0.0}},
+      {"inside near the cap", {0.0, 0.01, 0.095}, -0.025, {0, 0, 1}, {0.0, 0.01, 0.1}},
+      {"on the axis, at the middle", {0.0, 0.0, 0.0}, -0.07, {1, 0, 0}, {0.05, 0.0, 0.0}},
+  };
+  std::mt19937 rng(25);
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    for (int k = 0; k < 5; ++k) {
+      const Se3 X = k == 0 ? Se3{} : randomPose(rng, 1.0);
+      const ShapeInstance a{&cyl, X, 0.0}, b{&sph, at(0, 0, 0), 0.0};
+      ShapeInstance s = b;
+      s.pose.p = X.act(c.c);
+      PairQuery q = queryPair(a, s, {});
+      EXPECT_EQ(q.method, QueryMethod::kClosedForm);
+      EXPECT_NEAR(q.distance_m, c.distance_m, 1e-12);
+      EXPECT_NEAR((q.normal - X.R * c.normal.normalized()).norm(), 0.0, 1e-9);
+      EXPECT_NEAR((q.point_a - X.act(c.on_cylinder)).norm(), 0.0, 1e-12);
+      EXPECT_NEAR((q.point_b - q.point_a - q.distance_m * q.normal).norm(), 0.0, 1e-12);
+      q = queryPair(s, a, {});  // the other order
+      EXPECT_NEAR(q.distance_m, c.distance_m, 1e-12);
+      EXPECT_NEAR((q.normal + X.R * c.normal.normalized()).norm(), 0.0, 1e-9);
+      EXPECT_NEAR((q.point_b - X.act(c.on_cylinder)).norm(), 0.0, 1e-12);
+    }
+  }
+  // random poses: the signed distance of a point to a disc × interval (outside:
+  // the hypotenuse of the radial and axial excesses; inside: the smaller margin),
+  // minus the radius; the gap along the normal; MPR never above it
+  NarrowPhaseConfig ccd_only;
+  ccd_only.closed_forms = false;
+  int inside = 0, mpr_off = 0, compared = 0;
+  for (int k = 0; k < 5000; ++k) {
+    const ShapeInstance a{&cyl, randomPose(rng, 0.1), 0.005};
+    const ShapeInstance b{&sph, randomPose(rng, 0.1), 0.005};
+    const Vec3 l = a.pose.R.transpose() * (b.pose.p - a.pose.p);
+    const double er = std::hypot(l.x(), l.y()) - 0.05, ez = std::abs(l.z()) - 0.1;
+    const double ref =
+        (er > 0 || ez > 0 ? std::hypot(std::max(er, 0.0), std::max(ez, 0.0)) : std::max(er, ez)) -
+        0.02;
+    const PairQuery q = k % 2 == 0 ? queryPair(a, b, {}) : queryPair(b, a, {});
+    ASSERT_NEAR(q.distance_m, ref, 1e-12) << k;
+    ASSERT_NEAR(k % 2 == 0 ? gapAlong(a, b, q.normal) : gapAlong(b, a, q.normal), ref, 1e-9);
+    inside += ref < -0.02 ? 1 : 0;
+    const PairQuery m = queryPair(a, b, ccd_only);
+    if (std::abs(ref - 0.01) > 1e-4) {
+      ASSERT_EQ(m.within_margin, q.within_margin) << k;
+    }
+    if (m.within_margin) {
+      ASSERT_LE(m.distance_m, ref + 1e-9);
+      ++compared;
+      mpr_off += std::abs(m.distance_m - ref) > 5e-4 ? 1 : 0;
+    }
+  }
+  std::printf("sphere-cylinder: %d of 5000 centres inside; MPR off by > 0.5 mm on %d of %d\n",
+              inside, mpr_off, compared);
+  EXPECT_GT(inside, 100);
+  EXPECT_GT(compared, 1000);
+}
+
+// queryPair and buildManifold on the closed forms against a box or a cylinder (the
+// humanoid scene, in TheContactPhaseDoesNotAllocate, has no sphere-box pair)
 TEST(BoxClosedForm, DoesNotAllocate) {
   std::mt19937 rng(24);
   const Shape box = Shape::box({0.06, 0.03, 0.09});
+  const Shape cyl = Shape::cylinder(0.05, 0.12);
   const Shape rounds[] = {Shape::sphere(0.05), Shape::capsule(0.04, 0.15)};
   std::vector<std::pair<ShapeInstance, ShapeInstance>> pairs;
-  for (int k = 0; k < 2000; ++k) {
-    const ShapeInstance r{&rounds[k % 2], randomPose(rng, 0.1), 0.005};
-    const ShapeInstance b{&box, randomPose(rng, 0.1), 0.005};
+  for (int k = 0; k < 3000; ++k) {
+    const ShapeInstance r{&rounds[k % 3 == 2 ? 0 : k % 2], randomPose(rng, 0.1), 0.005};
+    const ShapeInstance b{k % 3 == 2 ? &cyl : &box, randomPose(rng, 0.1), 0.005};
     pairs.emplace_back(k % 4 < 2 ? r : b, k % 4 < 2 ? b : r);
   }
   std::size_t points = 0;

@@ -153,7 +153,9 @@ bool closedFormPair(ShapeKind a, ShapeKind b) {
   const auto ok = [](ShapeKind k) {
     return k == ShapeKind::kSphere || k == ShapeKind::kCapsule || k == ShapeKind::kBox;
   };
-  return ok(a) && ok(b) && !(a == ShapeKind::kBox && b == ShapeKind::kBox);
+  const bool sphere_cylinder = (a == ShapeKind::kSphere && b == ShapeKind::kCylinder) ||
+                               (a == ShapeKind::kCylinder && b == ShapeKind::kSphere);
+  return sphere_cylinder || (ok(a) && ok(b) && !(a == ShapeKind::kBox && b == ShapeKind::kBox));
 }
 
 struct Counts {

@@ -5,10 +5,10 @@
 ///
 /// Queries, per pair (QueryMethod says which one answered):
 ///  - closed forms, exact, for sphere–sphere, sphere–capsule, capsule–capsule
-///    (segment–segment closest points) and sphere–box, capsule–box (the core point
+///    (segment–segment closest points), sphere–box, capsule–box (the core point
 ///    or segment against the box: closest points when apart, the least-overlap
-///    separating axis when they intersect); they also give the distance of
-///    separated shapes, at any range;
+///    separating axis when they intersect) and sphere–cylinder; they also give the
+///    distance of separated shapes, at any range;
 ///  - otherwise libccd's MPR (ccdMPRPenetration) on the margin-inflated shapes
 ///    A⊕m_a, B⊕m_b: for convex shapes their depth is (m_a + m_b) − distance, so one
 ///    non-allocating query gives the penetration depth (distance < 0) and the
@@ -55,7 +55,8 @@ struct ShapeInstance {
 struct NarrowPhaseConfig {
   int max_iterations = 100;       ///< libccd's cap (its default is unbounded), >= 1
   double mpr_tolerance_m = 1e-7;  ///< libccd's MPR boundary tolerance [m], > 0
-  bool closed_forms = true;  ///< sphere/capsule pairs, and either against a box, in closed form
+  /// sphere/capsule pairs, either against a box, and sphere–cylinder in closed form
+  bool closed_forms = true;
   /// Extra MPR queries from interior points across the contact along the current
   /// normal (MPR alone overestimates the depth of crossed long shapes), >= 0.
   int mpr_refinements = 0;
