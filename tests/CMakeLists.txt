@@ -69,6 +69,14 @@ endif()
 if(TARGET hc::coupling)
   hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp coupling/recording_test.cpp
               DEPS hc::coupling)
+  # the loop on a coupling scene with an environment: the shipped couple-table.yaml,
+  # read from the source tree (the scene reader is hc-couple's, in apps/common)
+  if(TARGET hc_app_scene)
+    hc_add_test(hc_coupling_contact_tests SOURCES coupling/contact_loop_test.cpp
+                DEPS hc::coupling hc_app_scene)
+    target_compile_definitions(hc_coupling_contact_tests PRIVATE
+      HC_COUPLE_SCENES_DIR="${PROJECT_SOURCE_DIR}/apps/hc_couple/scenes")
+  endif()
   # the README's example main, on the shipped simulated device and scene, in real
   # time (serial: it is timed by the deadline monitor like any deployment)
   if(TARGET hc-couple-minimal)

@@ -62,6 +62,7 @@ nlohmann::json recordingHeader(const CoupleOptions& o, const std::string& device
           {"virtual_time", o.virtual_time},
           {"hard_limit_periods", o.hard_limit_periods},
           {"max_consecutive_overruns", o.max_consecutive_overruns},
+          {"contact_budget_fraction", o.contact_budget_fraction},
           {"device_source", o.device_path.empty() ? "(shipped sim-exo4)" : o.device_path},
           {"scene_source", o.scene_path.empty() ? "(shipped couple)" : o.scene_path},
           {"device_yaml", device_yaml},
@@ -99,6 +100,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     o.virtual_time = h.value("virtual_time", o.virtual_time);
     o.hard_limit_periods = h.value("hard_limit_periods", o.hard_limit_periods);
     o.max_consecutive_overruns = h.value("max_consecutive_overruns", o.max_consecutive_overruns);
+    o.contact_budget_fraction = h.value("contact_budget_fraction", o.contact_budget_fraction);
     device_yaml = h.value("device_yaml", "");
     scene_yaml = h.value("scene_yaml", "");
     device_source = o.replay_path + " (device)";
@@ -239,6 +241,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   lc.max_operator_rate_rad_s = scene->max_operator_rate_rad_s;
   lc.hard_limit_periods = o.hard_limit_periods;
   lc.max_consecutive_overruns = o.max_consecutive_overruns;
+  lc.contact_budget_fraction = o.contact_budget_fraction;
   lc.clock = clock;
   auto loop = coupling::CouplingLoop::create(m, *dyn, scene->controller, *q, *exo_model, *dev, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
@@ -261,6 +264,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     std::size_t joints = 0;
     std::unique_ptr<LatencyHistogram> tracking = std::make_unique<LatencyHistogram>();
     std::unique_ptr<LatencyHistogram> force = std::make_unique<LatencyHistogram>();
+    std::unique_ptr<LatencyHistogram> penetration = std::make_unique<LatencyHistogram>();
+    int contact_rows_max = 0;
     double travel = 0.0;
     bool origin_set = false;
     sim::Vec3 exo0 = sim::Vec3::Zero();
@@ -282,8 +287,10 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     auto& x = *static_cast<Metrics*>(u);
     const coupling::CouplingState& s = l.state();
     if (l.inSafeState()) ++x.safe_cycles;
-    x.tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));  // µm
-    x.force->record(static_cast<std::int64_t>(s.force_n.norm() * 1e3));       // mN
+    x.tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));      // µm
+    x.force->record(static_cast<std::int64_t>(s.force_n.norm() * 1e3));           // mN
+    x.penetration->record(static_cast<std::int64_t>(s.max_penetration_m * 1e9));  // nm
+    x.contact_rows_max = std::max(x.contact_rows_max, s.contact_rows);
     if (!x.origin_set && s.operator_hand.p.norm() > 0.0) {
       x.exo0 = s.operator_hand.p;
       x.origin_set = true;
@@ -349,6 +356,15 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   res.world_us = pct(md.phase_hist[coupling::kPhaseWorld], 1e-3);
   res.haptic_us = pct(md.phase_hist[coupling::kPhaseHaptic], 1e-3);
   res.write_us = pct(md.phase_hist[coupling::kPhaseWrite], 1e-3);
+  res.contact_us = pct(md.phase_hist[coupling::kPhaseContact], 1e-3);
+  res.contact_budget_us =
+      static_cast<double>(cl.monitorModel().phaseBudgetNs(coupling::kPhaseContact)) * 1e-3;
+  res.contact_overruns = md.phase_overruns[coupling::kPhaseContact];
+  res.contacts = cl.controllerModel().contactsEnabled();
+  res.environment_objects = scene->controller.contacts.environment.size();
+  res.contact_rows_max = mx.contact_rows_max;
+  res.penetration_mm = pct(*mx.penetration, 1e-6);
+  res.contact_rows_dropped = cd.contact_rows_dropped;
   res.plant_us = pct(cl.pollHistogram(), 1e-3);
   res.tracking_mm = pct(*mx.tracking, 1e-3);
   res.force_n = pct(*mx.force, 1e-3);
@@ -433,11 +449,13 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
 std::string statusLine(const coupling::LoopStatus& s, double rate_hz) {
   return app::strPrintf(
       "hc-couple: %.1f s, %llu cycles, overruns %llu, worst wake-up %.0f us, worst cycle %.0f us, "
-      "tracking %.1f mm, force %.1f N, observer %.3f J (min %.3f J), %s",
+      "tracking %.1f mm, force %.1f N, observer %.3f J (min %.3f J), contacts %d (deepest %.2f "
+      "mm, worst %.2f mm), %s",
       static_cast<double>(s.cycles) / rate_hz, static_cast<unsigned long long>(s.cycles),
       static_cast<unsigned long long>(s.overruns), static_cast<double>(s.worst_wake_ns) * 1e-3,
       static_cast<double>(s.worst_cycle_ns) * 1e-3, s.tracking_error_m * 1e3, s.force_n,
-      s.observer_j, s.observer_min_j,
+      s.observer_j, s.observer_min_j, s.contact_rows, s.max_penetration_m * 1e3,
+      s.worst_penetration_m * 1e3,
       s.fault == coupling::LoopFault::kNone ? "ok" : coupling::loopFaultName(s.fault));
 }
 
@@ -505,7 +523,16 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
         {"world", p(r.world_us)},
         {"haptic", p(r.haptic_us)},
         {"write", p(r.write_us)},
+        {"contact", p(r.contact_us)},
         {"plant", p(r.plant_us)}}},
+      {"contacts",
+       {{"enabled", r.contacts},
+        {"environment_objects", r.environment_objects},
+        {"phase_budget_us", r.contact_budget_us},
+        {"phase_overruns", r.contact_overruns},
+        {"rows_max", r.contact_rows_max},
+        {"rows_dropped", r.contact_rows_dropped},
+        {"penetration_mm", p(r.penetration_mm)}}},
       {"cycle_budget_us", r.budget_us},
       {"tracking_mm", p(r.tracking_mm)},
       {"feedback_force_n", p(r.force_n)},
@@ -559,6 +586,7 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
   row("  read (exo driver)", r.read_us);
   row("  targets (exo FK)", r.targets_us);
   row("  world (manikin)", r.world_us);
+  if (r.contacts) row("  contact (in world)", r.contact_us);
   row("  haptic port", r.haptic_us);
   row("  write (exo driver)", r.write_us);
   row("plant (sim drives)", r.plant_us);
@@ -567,6 +595,17 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
       r.tracking_mm.p50, r.tracking_mm.p99, r.tracking_mm.max, r.hand_travel_mm);
   s += app::strPrintf("force fed back [N]     %9.2f %9.2f %9.2f\n", r.force_n.p50, r.force_n.p99,
                       r.force_n.max);
+  if (r.contacts) {
+    s += app::strPrintf(
+        "penetration [mm]       %9.3f %9.3f %9.3f   (deepest contact of each step)\n",
+        r.penetration_mm.p50, r.penetration_mm.p99, r.penetration_mm.max);
+    s += app::strPrintf(
+        "contacts: %zu environment objects, at most %d rows in a step, %llu dropped; contact "
+        "phase budget %.1f us, %llu overruns\n",
+        r.environment_objects, r.contact_rows_max,
+        static_cast<unsigned long long>(r.contact_rows_dropped), r.contact_budget_us,
+        static_cast<unsigned long long>(r.contact_overruns));
+  }
   s += app::strPrintf(
       "energy through the control points: min %.4f J, final %.4f J (S(0) = %.4f J)\n",
       r.external_min_j, r.external_final_j, r.initial_storage_j);
@@ -597,7 +636,11 @@ std::string usageText() {
          "  --device FILE         the device file (apps/DEVICES.md; default: the shipped\n"
          "                        sim-exo4, 4 simulated drives with a scripted operator)\n"
          "  --scene FILE          the coupling scene (apps/hc_couple/SCENE.md; default: the\n"
-         "                        shipped couple.yaml, the humanoid's right hand follows)\n"
+         "                        shipped couple.yaml, the humanoid's right hand follows;\n"
+         "                        scenes/couple-table.yaml puts a table under that hand).\n"
+         "                        A scene's environment: section gives the manikin contacts:\n"
+         "                        the report then shows the contact phase (its own deadline-\n"
+         "                        monitor budget), the contact rows and the deepest penetration\n"
          "  --duration-s S        run time [s] (default 10)\n"
          "  --rate-hz R           loop rate [Hz], 100..4000 (default: the device file's)\n"
          "  --record FILE         record every input of the loop (clock readings, frames\n"
@@ -610,6 +653,9 @@ std::string usageText() {
          "                        the loop (safe state), 1..100 (default 3)\n"
          "  --max-overruns N      deadline monitor: N overruns in a row stop the loop,\n"
          "                        1..1000 (default 5)\n"
+         "  --contact-budget F    deadline monitor: the contact phase's budget as a share of\n"
+         "                        the period, taken out of the world phase's, (0, 0.2]\n"
+         "                        (default 0.1: 100 us at 1 kHz)\n"
          "  --prio P              SCHED_FIFO priority 1..99 (default: none)\n"
          "  --cpu N               pin the loop to CPU N\n"
          "  --feedback-gain G     share of the hand force fed back to the operator, 0..1\n"
@@ -702,6 +748,9 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
     } else if (a.name == "--hard-limit-periods") {
       x = real(a.name, *v, 1, 100);
       if (x) o.hard_limit_periods = *x;
+    } else if (a.name == "--contact-budget") {
+      x = real(a.name, *v, 1e-6, 0.2);
+      if (x) o.contact_budget_fraction = *x;
     } else if (a.name == "--max-overruns") {
       auto n = app::parseInteger(a.name, *v, 1, 1000);
       if (!n) return fail(n.error());

@@ -12,8 +12,11 @@
 /// hardware the drives themselves). Any fault puts the exoskeleton in its safe
 /// state in the cycle that saw it. Reports wake-up latency, per-phase and cycle
 /// compute times, overruns, the manikin's tracking of the operator, the force
-/// fed back and the controller's energy through its ports. Setup only, except
-/// the cycle body.
+/// fed back and the controller's energy through its ports. A scene with an
+/// `environment:` (objects the manikin touches, its self-collision) gives the
+/// controller contacts: the report adds the contact phase (its own budget in the
+/// deadline monitor), the contact rows and the deepest penetration. Setup only,
+/// except the cycle body.
 
 #include <atomic>
 #include <cstdint>
@@ -47,7 +50,10 @@ struct CoupleOptions {
       candump_path;  ///< a candump log of the recording's bus traffic; needs --record or --replay
   double hard_limit_periods = 3.0;  ///< deadline monitor: one cycle longer → safe state
   std::uint32_t max_consecutive_overruns =
-      5;                  ///< deadline monitor: this many in a row → safe state
+      5;  ///< deadline monitor: this many in a row → safe state
+  /// deadline monitor: the contact phase's budget, a share of the period (taken
+  /// out of the world phase's; CouplingConfig::contact_budget_fraction)
+  double contact_budget_fraction = 0.1;
   std::string json_path;  ///< empty: no JSON file
   std::string csv_path;   ///< empty: no trace
   RtPolicy policy = RtPolicy::kBestEffort;
@@ -62,6 +68,16 @@ struct Percentiles {
 struct CoupleResult {
   std::uint64_t cycles = 0, overruns = 0, missed = 0;
   Percentiles wake_us, cycle_us, read_us, targets_us, world_us, haptic_us, write_us;
+  /// the contact phase (collision detection + contact rows, inside the world step;
+  /// the world figure excludes it), on the monotonic clock even under --virtual-time
+  Percentiles contact_us;
+  double contact_budget_us = 0.0;          ///< its deadline-monitor budget
+  std::uint64_t contact_overruns = 0;      ///< its phase overruns
+  std::size_t environment_objects = 0;     ///< the scene's environment (0: no contacts)
+  bool contacts = false;                   ///< the controller has contacts (an environment:)
+  int contact_rows_max = 0;                ///< the most contact rows of one step
+  Percentiles penetration_mm;              ///< each step's deepest penetration [mm]
+  std::uint64_t contact_rows_dropped = 0;  ///< contacts left out (more than max_rows)
   Percentiles plant_us;         ///< the simulated drives' answer, outside the loop's cycle
   Percentiles tracking_mm;      ///< |target − manikin hand| [mm]
   Percentiles force_n;          ///< |f| fed back [N]

@@ -18,6 +18,8 @@ const char* loopPhaseName(std::size_t phase) noexcept {
       return "targets";
     case kPhaseWorld:
       return "world";
+    case kPhaseContact:
+      return "contact";
     case kPhaseHaptic:
       return "haptic";
     case kPhaseHook:
@@ -76,24 +78,47 @@ LoopClock VirtualClock::clock() noexcept {
 /// Times one phase on the monitor (RAII: begun here, ended when the scope
 /// closes); a phase the monitor ends with kSafeState is a loop fault now, so
 /// the write phase of this same cycle already sends the safe command.
+///
+/// carveOut(sub, ns): the last `ns` of the span were another phase's, measured
+/// by whoever did the work (the controller's contact phase inside its step):
+/// the span ends `ns` early (never before it began) and `sub` is reported from
+/// there to the span's end with exactly `ns`, so the two are disjoint shares of
+/// the cycle, each judged against its own budget.
 class PhaseSpan {
  public:
-  PhaseSpan(CouplingLoop& loop, std::size_t phase) noexcept : loop_(loop), phase_(phase) {
-    beginPhase(loop_.monitor_, *loop_.mdata_, phase_, loop_.now());
+  PhaseSpan(CouplingLoop& loop, std::size_t phase) noexcept
+      : loop_(loop), phase_(phase), start_(loop.now()) {
+    beginPhase(loop_.monitor_, *loop_.mdata_, phase_, start_);
+  }
+  void carveOut(std::size_t sub, std::int64_t ns) noexcept {
+    sub_ = sub;
+    sub_ns_ = ns > 0 ? ns : 0;
   }
   ~PhaseSpan() {
-    const Status s =
-        endPhase(loop_.monitor_, *loop_.mdata_, phase_, loop_.now(), loop_.cfg_.events);
-    if (s.code() == StatusCode::kSafeState && !loop_.warmingUp()) {
-      loop_.fault(LoopFault::kMonitor, static_cast<std::uint64_t>(loop_.mdata_->safe_state_reason));
+    const std::int64_t end = loop_.now();
+    if (sub_ >= kPhaseCount) {
+      check(endPhase(loop_.monitor_, *loop_.mdata_, phase_, end, loop_.cfg_.events));
+      return;
     }
+    check(endPhase(loop_.monitor_, *loop_.mdata_, phase_, std::max(start_, end - sub_ns_),
+                   loop_.cfg_.events));
+    beginPhase(loop_.monitor_, *loop_.mdata_, sub_, end - sub_ns_);
+    check(endPhase(loop_.monitor_, *loop_.mdata_, sub_, end, loop_.cfg_.events));
   }
   PhaseSpan(const PhaseSpan&) = delete;
   PhaseSpan& operator=(const PhaseSpan&) = delete;
 
  private:
+  void check(const Status& s) noexcept {
+    if (s.code() == StatusCode::kSafeState && !loop_.warmingUp()) {
+      loop_.fault(LoopFault::kMonitor, static_cast<std::uint64_t>(loop_.mdata_->safe_state_reason));
+    }
+  }
   CouplingLoop& loop_;
   std::size_t phase_;
+  std::int64_t start_;
+  std::size_t sub_ = kPhaseCount;  // none
+  std::int64_t sub_ns_ = 0;
 };
 
 CouplingLoop::CouplingLoop(const sim::Model* manikin, const sim::DynamicsModel* dyn,
@@ -130,20 +155,37 @@ Expected<DeadlineMonitorModel> loopMonitor(const CouplingConfig& c, std::int64_t
   }
   if (!in(c.hard_limit_periods, 1.0, 100.0)) return bad("hard_limit_periods must be in [1, 100]");
   if (c.warmup_cycles > 100) return bad("warmup_cycles must be in [0, 100]");
+  // the world phase's share of the period, before the contact phase's is taken out
+  constexpr double kShare[kPhaseCount] = {0.10, 0.05, 0.40, 0.0, 0.05, 0.10, 0.10};
+  const double world_share = c.cycle_budget_fraction * kShare[kPhaseWorld] / 0.80;
+  if (!(c.contact_budget_fraction > 0.0) || !(c.contact_budget_fraction <= 0.5 * world_share)) {
+    char m[320];
+    std::snprintf(m, sizeof m,
+                  "contact_budget_fraction must be in (0, %g] (a share of the period): it is "
+                  "taken out of the world phase's budget (%g of the period at "
+                  "cycle_budget_fraction %g) and may take at most half of it; got %g",
+                  0.5 * world_share, world_share, c.cycle_budget_fraction,
+                  c.contact_budget_fraction);
+    return bad(m);
+  }
   *period_ns = static_cast<std::int64_t>(std::llround(1e9 / c.rate_hz));
-  // the monitor: the cycle budget split over the phases (shares of 80 %)
+  // the monitor: the cycle budget split over the phases (shares of 80 %); the
+  // contact phase's budget is taken out of the world phase's (they are disjoint
+  // parts of the controller's step: PhaseSpan::carveOut)
   DeadlineMonitorConfig mc;
-  const double budget = c.cycle_budget_fraction * static_cast<double>(*period_ns);
+  const double period = static_cast<double>(*period_ns);
+  const double budget = c.cycle_budget_fraction * period;
   mc.cycle_budget_ns = static_cast<std::int64_t>(budget);
-  mc.hard_limit_ns =
-      static_cast<std::int64_t>(c.hard_limit_periods * static_cast<double>(*period_ns));
+  mc.hard_limit_ns = static_cast<std::int64_t>(c.hard_limit_periods * period);
   if (mc.hard_limit_ns <= mc.cycle_budget_ns) mc.hard_limit_ns = mc.cycle_budget_ns + 1;
   mc.max_consecutive_overruns = c.max_consecutive_overruns;
-  constexpr double kShare[kPhaseCount] = {0.10, 0.05, 0.40, 0.05, 0.10, 0.10};
+  const double contact_ns = c.contact_budget_fraction * period;
   for (std::size_t p = 0; p < kPhaseCount; ++p) {
+    double ns = budget * kShare[p] / 0.80 * 0.999;
+    if (p == kPhaseWorld) ns -= contact_ns;
+    if (p == kPhaseContact) ns = contact_ns;
     mc.phases.push_back(
-        {loopPhaseName(p),
-         std::max<std::int64_t>(1, static_cast<std::int64_t>(budget * kShare[p] / 0.80 * 0.999))});
+        {loopPhaseName(p), std::max<std::int64_t>(1, static_cast<std::int64_t>(ns))});
   }
   auto monitor = DeadlineMonitorModel::create(mc);
   if (!monitor) return fail(monitor.error().withContext("coupling loop"));
@@ -285,6 +327,7 @@ Status CouplingLoop::cycle(std::int64_t wake_ns) noexcept {
   {
     PhaseSpan span(*this, kPhaseWorld);
     worldStep();
+    span.carveOut(kPhaseContact, state_.contact_phase_ns);  // measured inside the step
   }
   {
     PhaseSpan span(*this, kPhaseHaptic);
@@ -376,11 +419,19 @@ void CouplingLoop::operatorTargets() noexcept {
 }
 
 void CouplingLoop::worldStep() noexcept {
+  state_.contact_phase_ns = 0;
   if (!world_) return;
+  // a step that fails before its contact phase leaves the last figure: this
+  // cycle's contact phase is 0 unless the step measures one
+  cd_->contact_phase_ns = 0;
   const Status s = control::controllerStep(*m_, *dyn_, *cm_, *cd_, q_, wake_ns_);
   if (!s.isOk()) fault(LoopFault::kWorldStepFailed, cd_->faults.bits());
   state_.force_n = cd_->wrench[hand_point_].head<3>();
   state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
+  state_.contact_rows = cd_->contact_rows;
+  state_.max_penetration_m = cd_->max_penetration_m;
+  state_.worst_penetration_m = std::max(state_.worst_penetration_m, cd_->max_penetration_m);
+  state_.contact_phase_ns = cd_->contact_phase_ns;
 }
 
 void CouplingLoop::hapticPort() noexcept {
@@ -486,6 +537,9 @@ void CouplingLoop::publishStatus() noexcept {
   s.force_n = state_.force_n.norm();
   s.observer_j = cd_ ? cd_->ledger.external.energy_j : 0.0;
   s.observer_min_j = cd_ ? cd_->ledger.external.min_energy_j : 0.0;
+  s.contact_rows = state_.contact_rows;
+  s.max_penetration_m = state_.max_penetration_m;
+  s.worst_penetration_m = state_.worst_penetration_m;
   s.fault = state_.fault;
   s.device_reason = device_.safeReason();
   status_.publish();

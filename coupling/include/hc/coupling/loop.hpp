@@ -7,7 +7,12 @@
 ///   targets  the exoskeleton's forward kinematics → the operator's hand → the
 ///            target of the manikin's hand control point (by displacement from
 ///            where both started), checked against a maximum operator speed
-///   world    the manikin's controller step (eq. 10, joint limits)
+///   world    the manikin's controller step (eq. 10, joint limits, contacts)
+///   contact  the part of the world step that is its contact phase (collision
+///            detection of the manikin's skin against the scene's environment and
+///            itself, and the contact rows): the controller measures it
+///            (ControllerData::contact_phase_ns) and the loop reports it as its own
+///            phase with its own budget, carved out of the world phase's (see below)
 ///   haptic   the haptic port: the hand spring's force reflected to the
 ///            operator, τ = −g J_exoᵀ f (linear part)
 ///   hook     the user's noexcept hook, between "state computed" and "command
@@ -23,6 +28,23 @@
 /// raised at endCycle (the N-th overrun) reaches the bus in the next cycle's
 /// write. The loop's reason is latched (first cause, its time) and pushed to the
 /// event ring; nothing leaves it but requestResume() after the cause is gone.
+///
+/// The contact phase happens inside the controller's step, so the loop cannot
+/// open a span around it; the monitor's phases are disjoint shares of the cycle
+/// (their budgets add up to at most the cycle budget), so the world phase's
+/// figure is its span *minus* the contact phase's duration and the contact phase
+/// is closed right after it with the controller's figure: world + contact = the
+/// span of the step, each judged against its own budget (the contact budget,
+/// CouplingConfig::contact_budget_fraction, is taken out of the world phase's).
+/// The controller times its contact phase on the monotonic clock, the loop its
+/// phases on the loop's clock: on the real clock (a deployment) they are the
+/// same clock; under a VirtualClock or a replayed clock the other phases read the
+/// simulated time (0 unless a test moves it) while the contact phase is still a
+/// real measurement of this machine's work (the world phase's figure is then
+/// clamped at 0). A contact overrun is a phase overrun like any other (counted,
+/// an event on the first of a streak); it escalates only through the cycle time
+/// (hard limit, N overruns in a row), as every phase does. Without contacts (no
+/// environment, or a device loop) the contact phase records 0.
 ///
 /// The device's joints are mapped to the exoskeleton model's joints by name
 /// (HapticDevice::jointName = the URDF joint), never by position.
@@ -70,10 +92,11 @@ enum LoopPhase : std::size_t {
   kPhaseRead = 0,
   kPhaseTargets = 1,
   kPhaseWorld = 2,
-  kPhaseHaptic = 3,
-  kPhaseHook = 4,
-  kPhaseWrite = 5,
-  kPhaseCount = 6,
+  kPhaseContact = 3,  ///< measured by the controller inside the world step (file comment)
+  kPhaseHaptic = 4,
+  kPhaseHook = 5,
+  kPhaseWrite = 6,
+  kPhaseCount = 7,
 };
 const char* loopPhaseName(std::size_t phase) noexcept;
 
@@ -158,6 +181,12 @@ struct CouplingConfig {
   double cycle_budget_fraction = 0.8;
   double hard_limit_periods = 3.0;
   std::uint32_t max_consecutive_overruns = 5;
+  /// The contact phase's budget, as a share of the period (dimensionless: 0.1 is
+  /// 100 µs at 1 kHz), taken out of the world phase's budget (the world phase
+  /// keeps the rest; file comment). In (0, half the world phase's share]: the
+  /// world phase has 0.5 × cycle_budget_fraction of the period (0.4 at the
+  /// default 0.8), so at most 0.2 by default.
+  double contact_budget_fraction = 0.1;
   /// The first cycles after create() run every phase but write torque 0 and are
   /// not judged by the deadline monitor: a first execution is slow (cold caches
   /// and TLB, page faults on data first touched; under an emulator the code's
@@ -194,8 +223,11 @@ struct LoopStatus {
   std::int64_t now_ns = 0;
   double tracking_error_m = 0.0;
   double force_n = 0.0;
-  double observer_j = 0.0;      ///< energy in through the control points
-  double observer_min_j = 0.0;  ///< its minimum (the passivity observer)
+  double observer_j = 0.0;           ///< energy in through the control points
+  double observer_min_j = 0.0;       ///< its minimum (the passivity observer)
+  int contact_rows = 0;              ///< the last step's contact rows (0 without an environment)
+  double max_penetration_m = 0.0;    ///< the last step's deepest penetration [m]
+  double worst_penetration_m = 0.0;  ///< the deepest since create() [m]
   LoopFault fault = LoopFault::kNone;
   hal::SafeReason device_reason = hal::SafeReason::kNone;
 };
@@ -219,7 +251,13 @@ struct CouplingState {
   Command command;                        ///< what the write phase sent (after the gate)
   sim::Vec3 force_n = sim::Vec3::Zero();  ///< the hand spring's force on the manikin [N]
   double tracking_error_m = 0.0;          ///< |hand target − manikin hand| [m]
-  std::int64_t last_target_ns = 0;        ///< time of the last accepted hand target
+  int contact_rows = 0;                   ///< contact rows of the last world step
+  /// the deepest penetration of the last world step's contacts, before its
+  /// solve (ControllerData::max_penetration_m) [m], and the deepest since create()
+  double max_penetration_m = 0.0;
+  double worst_penetration_m = 0.0;
+  std::int64_t contact_phase_ns = 0;  ///< the last step's contact phase (monotonic clock) [ns]
+  std::int64_t last_target_ns = 0;    ///< time of the last accepted hand target
   // the last kFaultLogCycles cycles (a ring), frozen at the first fault
   std::array<CycleRecord, kFaultLogCycles> ring{};
   std::size_t ring_next = 0;
@@ -261,7 +299,8 @@ class CouplingLoop {
   /// and `device` must outlive the loop; every 1-DOF joint of `exo_model` must be
   /// one of the device's joints (by name) and the other way round. The
   /// controller is created here from `controller` (its step is the loop's period,
-  /// its jump bound derived from max_operator_speed; the hand point must exist).
+  /// its jump bound derived from max_operator_speed; the hand point must exist),
+  /// with its contacts as `controller.contacts` says (a scene's `environment:`).
   /// `q0` is the manikin's start configuration; the hand target starts where the
   /// manikin's hand is. Setup only.
   static Expected<std::unique_ptr<CouplingLoop>> create(
