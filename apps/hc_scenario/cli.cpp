@@ -35,11 +35,15 @@ bool isDir(const std::string& p) {
 }  // namespace
 
 std::string usageText() {
-  return "usage: hc-scenario reach|retarget|passivity [options]\n"
+  return "usage: hc-scenario reach|retarget|table|collision|passivity [options]\n"
          "  reach      the humanoid reaches feasible targets with hands, feet, head\n"
          "  retarget   a dwarf given the targets recorded on a giant raising his hands:\n"
          "             the hands are flagged infeasible, the feet not; the flags clear\n"
          "             when the targets come back within reach\n"
+         "  table      the paper's Fig. 9: the hand's target goes below a table's\n"
+         "             surface; the hand stops on it\n"
+         "  collision  the paper's Fig. 8: a hand pushed between two bars (a double\n"
+         "             contact) and into the chest (a self-collision) (no scene)\n"
          "  passivity  the energy cases of the paper's section II (no scene)\n"
          "options:\n"
          "  --scene FILE      a scene (apps/hc_scenario/SCENES.md); default: the shipped\n"
@@ -60,7 +64,8 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
     const app::Arg a = rd.next();
     if (!a.isOption()) {
       if (!c.name.empty()) return fail(app::usageError("unexpected argument '" + a.text + "'"));
-      auto n = app::parseChoice("scenario", a.text, {"reach", "retarget", "passivity"});
+      auto n = app::parseChoice("scenario", a.text,
+                                {"reach", "retarget", "table", "collision", "passivity"});
       if (!n) return fail(n.error());
       c.name = *n;
     } else if (a.name == "--help" || a.name == "-h") {
@@ -97,9 +102,14 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
     }
   }
   if (c.help) return c;
-  if (c.name.empty()) return fail(app::usageError("which scenario? reach, retarget or passivity"));
+  if (c.name.empty()) {
+    return fail(app::usageError("which scenario? reach, retarget, table, collision or passivity"));
+  }
   if (c.name == "passivity" && !c.scene.empty()) {
     return fail(app::usageError("--scene: passivity runs its own four cases and takes no scene"));
+  }
+  if (c.name == "collision" && !c.scene.empty()) {
+    return fail(app::usageError("--scene: collision runs its own two cases and takes no scene"));
   }
   return c;
 }
@@ -157,6 +167,48 @@ nlohmann::json toJson(const PassivityResult& r) {
                           {"final_energy_j", c.final_energy_j},
                           {"bound_j", c.bound_j},
                           {"passive", c.passive}};
+  }
+  return j;
+}
+
+nlohmann::json toJson(const TableResult& r) {
+  nlohmann::json j;
+  j["scene"] = r.run.scene;
+  j["duration_s"] = r.run.duration_s;
+  j["table_height_m"] = r.table_height_m;
+  j["hand"] = {{"min_clearance_m", r.min_clearance_m}, {"max_penetration_m", r.max_penetration_m}};
+  j["target_min_height_m"] = r.target_min_height_m;
+  j["max_contact_rows"] = r.max_contact_rows;
+  j["contact_rows_dropped"] = r.contact_rows_dropped;
+  j["step_us"] = {{"p50", r.run.step.p50_us},
+                  {"p99", r.run.step.p99_us},
+                  {"max", r.run.step.max_us},
+                  {"steps", r.run.step.steps}};
+  j["lcp_iteration_caps"] = r.run.lcp_iteration_caps;
+  j["controller_faults"] = r.run.controller_faults;
+  return j;
+}
+
+nlohmann::json toJson(const CollisionResult& r) {
+  nlohmann::json j;
+  j["duration_s"] = r.duration_s;
+  j["cases"] = nlohmann::json::object();
+  for (const CollisionCase& c : r.cases) {
+    j["cases"][c.name] = {
+        {"max_penetration_m", c.max_penetration_m},
+        {"contact_rows", {{"max", c.max_contact_rows}, {"mean", c.mean_contact_rows}}},
+        {"max_objects_touched", c.max_objects_touched},
+        {"pairs_seen", c.pairs_seen},
+        {"lcp",
+         {{"max_iterations", c.max_lcp_iterations},
+          {"iteration_caps", c.lcp_iteration_caps},
+          {"fallbacks", c.lcp_fallbacks},
+          {"failures", c.lcp_failures}}},
+        {"step_us",
+         {{"p50", c.step.p50_us},
+          {"p99", c.step.p99_us},
+          {"max", c.step.max_us},
+          {"steps", c.step.steps}}}};
   }
   return j;
 }
@@ -242,6 +294,60 @@ Verdict verdictRetarget(const RunResult& r) {
   }
   if (hands == 0 || feet == 0) return {false, "RETARGET NOT SHOWN: the scene needs hands and feet"};
   return {true, "retargeted: the hands were flagged infeasible and cleared, the feet never"};
+}
+
+Verdict verdictTable(const TableResult& r) {
+  if (auto f = runFailure("TABLE", r.run)) return *f;
+  const double tol = kContactTolerance_m;
+  if (r.max_penetration_m > tol) {
+    return {false, app::strPrintf("TABLE NOT SHOWN: the hand went %.3g mm into the table (at "
+                                  "most %.3g mm)",
+                                  r.max_penetration_m * 1e3, tol * 1e3)};
+  }
+  if (r.min_clearance_m > tol) {
+    return {false, app::strPrintf("TABLE NOT SHOWN: the hand never came within %.3g mm of the "
+                                  "table (closest %.3g mm)",
+                                  tol * 1e3, r.min_clearance_m * 1e3)};
+  }
+  if (r.target_min_height_m > r.table_height_m - 0.05) {
+    return {false, app::strPrintf("TABLE NOT SHOWN: the target went only %.3g mm below the "
+                                  "table (at least 50 mm)",
+                                  (r.table_height_m - r.target_min_height_m) * 1e3)};
+  }
+  return {true, app::strPrintf("the hand stopped on the table: %.3g mm in at most, its target "
+                               "%.0f mm below the surface",
+                               r.max_penetration_m * 1e3,
+                               (r.table_height_m - r.target_min_height_m) * 1e3)};
+}
+
+Verdict verdictCollision(const CollisionResult& r) {
+  for (const char* name : {"double_contact", "self_collision"}) {
+    const CollisionCase* c = nullptr;
+    for (const CollisionCase& k : r.cases) {
+      if (k.name == name) c = &k;
+    }
+    const std::string no = std::string("COLLISION NOT SHOWN: ") + name;
+    if (c == nullptr) return {false, no + ": no such case"};
+    if (c->step.steps == 0) return {false, no + ": no step ran"};
+    if (c->lcp_failures > 0) return {false, no + ": the LCP failed in some steps"};
+    if (c->max_penetration_m > kContactTolerance_m) {
+      return {false, no + app::strPrintf(": %.3g mm in (at most %.3g mm)",
+                                         c->max_penetration_m * 1e3, kContactTolerance_m * 1e3)};
+    }
+    if (std::string(name) == "double_contact" && c->max_objects_touched < 2) {
+      return {false, no + ": the hand never touched both bars at once"};
+    }
+    if (std::string(name) == "self_collision" &&
+        std::find(c->pairs_seen.begin(), c->pairs_seen.end(), "torso_chest-r_hand") ==
+            c->pairs_seen.end() &&
+        std::find(c->pairs_seen.begin(), c->pairs_seen.end(), "r_hand-torso_chest") ==
+            c->pairs_seen.end()) {
+      return {false, no + ": the hand never touched the chest"};
+    }
+  }
+  return {true,
+          "both cases held within 1 mm: the hand wedged between two bars, and stopped "
+          "at the chest"};
 }
 
 Verdict verdictPassivity(const PassivityResult& r) {
@@ -382,6 +488,36 @@ int run(const Command& cmd) {
                      "port energy of the four cases (passive: bounded below)", "energy [J]");
     return w != app::kExitOk ? w : (v.ok ? app::kExitOk : app::kExitFailure);
   }
+  if (cmd.name == "collision") {
+    auto r = runCollision(cmd.duration_s);
+    if (!r) {
+      std::fprintf(stderr, "hc-scenario: %s\n", r.error().message.c_str());
+      return app::kExitFailure;
+    }
+    const Verdict v = verdictCollision(*r);
+    if (cmd.json) {
+      nlohmann::json j = toJson(*r);
+      j["verdict"] = {{"ok", v.ok}, {"why", v.why}};
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      std::printf("collision, %.1f s per case\n", r->duration_s);
+      std::printf("%-16s %10s %9s %8s %8s %9s %6s %8s\n", "case", "pen [mm]", "rows max",
+                  "rows avg", "objects", "lcp iters", "caps", "p99 [us]");
+      for (const CollisionCase& c : r->cases) {
+        std::printf("%-16s %10.4f %9d %8.2f %8d %9d %6llu %8.1f\n", c.name.c_str(),
+                    c.max_penetration_m * 1e3, c.max_contact_rows, c.mean_contact_rows,
+                    c.max_objects_touched, c.max_lcp_iterations,
+                    static_cast<unsigned long long>(c.lcp_iteration_caps), c.step.p99_us);
+        std::string pairs;
+        for (const std::string& p : c.pairs_seen) pairs += (pairs.empty() ? "" : ", ") + p;
+        std::printf("                 pairs: %s\n", pairs.c_str());
+      }
+      std::printf("verdict: %s\n", v.why.c_str());
+    }
+    const int w = writeOutputs(cmd, r->series, {1, 3}, "collision: contact rows of the two cases",
+                               "contact rows");
+    return w != app::kExitOk ? w : (v.ok ? app::kExitOk : app::kExitFailure);
+  }
   std::string scene_path = cmd.scene;
   if (scene_path.empty()) {
     const std::string dir = scenesDir();
@@ -396,6 +532,30 @@ int run(const Command& cmd) {
   if (!scene) {
     std::fprintf(stderr, "hc-scenario: %s\n", scene.error().message.c_str());
     return app::kExitUsage;
+  }
+  if (cmd.name == "table") {
+    auto r = runTable(*scene, cmd.duration_s);
+    if (!r) {
+      std::fprintf(stderr, "hc-scenario: %s\n", r.error().message.c_str());
+      return r.error().code == StatusCode::kInvalidArgument ? app::kExitUsage : app::kExitFailure;
+    }
+    const Verdict v = verdictTable(*r);
+    if (cmd.json) {
+      nlohmann::json j = toJson(*r);
+      j["verdict"] = {{"ok", v.ok}, {"why", v.why}};
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      printRun(r->run, false);
+      std::printf(
+          "table top at z = %.4f m; hand: closest %.4f mm above, %.4f mm in at most; "
+          "target down to %.4f m; up to %d contact rows\n",
+          r->table_height_m, r->min_clearance_m * 1e3, r->max_penetration_m * 1e3,
+          r->target_min_height_m, r->max_contact_rows);
+      std::printf("verdict: %s\n", v.why.c_str());
+    }
+    const int w = writeOutputs(cmd, r->series, {1, 2, 3},
+                               "table (Fig. 9): the hand's lowest point and its target", "z [m]");
+    return w != app::kExitOk ? w : (v.ok ? app::kExitOk : app::kExitFailure);
   }
   const bool retarget = cmd.name == "retarget";
   auto r = retarget ? runRetarget(*scene, cmd.duration_s) : runScene(*scene, cmd.duration_s);

@@ -17,7 +17,7 @@ namespace hc::scenario {
 
 struct Command {
   bool help = false;
-  std::string name;          ///< reach | retarget | passivity
+  std::string name;          ///< reach | retarget | table | collision | passivity
   std::string scene;         ///< --scene (empty: the shipped scene of that name)
   double duration_s = -1.0;  ///< --duration (< 0: the scene's own; passivity: 10 s)
   bool json = false;
@@ -44,6 +44,13 @@ struct Verdict {
 };
 Verdict verdictReach(const RunResult& r);
 Verdict verdictRetarget(const RunResult& r);
+/// table: the hand touched the table (within 1 mm), never went more than 1 mm
+/// in, and its target went at least 5 cm below the surface.
+Verdict verdictTable(const TableResult& r);
+/// collision: every case within 1 mm, the double contact touched both objects at
+/// once, the self-collision saw the hand and the chest, no LCP failure.
+Verdict verdictCollision(const CollisionResult& r);
+inline constexpr double kContactTolerance_m = 1e-3;  ///< the verdicts' penetration bound [m]
 Verdict verdictPassivity(const PassivityResult& r);
 
 /// The whole program after parsing: exit 0 when the verdict holds, 1 when it does

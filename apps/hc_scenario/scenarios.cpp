@@ -2,9 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <random>
+#include <string>
+
+#include "hc/contact/collision_world.hpp"
 
 #include "hc/app/text.hpp"
 #include "hc/control/infeasibility.hpp"
@@ -76,12 +80,13 @@ StepTimes stepTimes(const LatencyHistogram& h) {
 
 // The loop every scene-driven scenario shares: targets from `target_at(i, t)`
 // (nullopt: no target yet), one controllerStep per dt, timed, the infeasibility
-// monitor after it, a sample of the series every 10 ms.
-template <class TargetAt>
+// monitor after it, `observe(k, t)` after each step (outside the timing), a
+// sample of the series every 10 ms.
+template <class TargetAt, class Observe>
 Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
                             const std::string& scene_name, double duration_s,
                             const std::string& duration_what, const std::string& dt_what,
-                            TargetAt&& target_at) {
+                            TargetAt&& target_at, Observe&& observe) {
   if (auto v = control::validateInfeasibilityConfig(icfg); !v) return fail(v.error());
   auto step_count = runSteps(duration_s, rig.cm.dt(), duration_what, dt_what);
   if (!step_count) return fail(step_count.error());
@@ -122,6 +127,7 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
     const std::int64_t t0 = monotonicNs();
     const Status s = control::controllerStep(rig.model, rig.dyn, cm, cd, rig.q, k);
     hist->record(monotonicNs() - t0);
+    observe(k, t);
     if (!s.isOk()) {
       // the loader range-checks what feeds this step; if it still fails, say where to look
       return fail(StatusCode::kInternal,
@@ -173,6 +179,15 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
   return res;
 }
 
+template <class TargetAt>
+Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
+                            const std::string& scene_name, double duration_s,
+                            const std::string& duration_what, const std::string& dt_what,
+                            TargetAt&& target_at) {
+  return runLoop(rig, icfg, scene_name, duration_s, duration_what, dt_what,
+                 std::forward<TargetAt>(target_at), [](std::int64_t, double) {});
+}
+
 }  // namespace
 
 namespace {
@@ -185,28 +200,296 @@ const char* const kDtWhat = "controller.dt";
 
 }  // namespace
 
-Expected<RunResult> runScene(const Scene& scene, double duration_s) {
-  const double duration = duration_s > 0.0 ? duration_s : scene.duration_s;
+namespace {
+
+// A scene's rig at its initial configuration, and the frames' poses there (what
+// relative targets are relative to).
+struct PreparedScene {
+  std::unique_ptr<Rig> rig;
+  std::vector<sim::Se3> initial;
+};
+
+Expected<PreparedScene> prepareScene(const Scene& scene) {
   auto model = loadModel(scene.model_file, scene.model_scale, scene.free_floating);
   if (!model) return fail(model.error().withContext(scene.source + ": model.file"));
   auto q0 = initialConfiguration(scene, *model);
   if (!q0) return fail(q0.error());
   auto rig = makeRig(std::move(*model), scene.dynamics, scene.controller, scene.source);
   if (!rig) return fail(rig.error());
-  Rig& r = **rig;
+  PreparedScene p{std::move(*rig), {}};
+  Rig& r = *p.rig;
   r.q = *q0;
-  // the frames' poses at t = 0: what relative targets are relative to
+  sim::forwardKinematics(r.model, r.cd->kin, r.q);
+  for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
+    p.initial.push_back(sim::framePlacement(r.model, r.cd->kin, r.cm.frame(i)));
+  }
+  return p;
+}
+
+// The scene's own targets (control/trajectory.hpp).
+auto sceneTargets(const Scene& scene, const std::vector<sim::Se3>& initial) {
+  return [&scene, &initial](std::size_t i, double t) -> std::optional<Target> {
+    const TargetSpec& spec = scene.targets[i];
+    if (t < spec.start_s) return std::nullopt;
+    return control::evaluateTrajectory(spec, initial[i], t);
+  };
+}
+
+}  // namespace
+
+Expected<RunResult> runScene(const Scene& scene, double duration_s) {
+  const double duration = duration_s > 0.0 ? duration_s : scene.duration_s;
+  auto p = prepareScene(scene);
+  if (!p) return fail(p.error());
+  return runLoop(*p->rig, scene.infeasibility, scene.name, duration,
+                 durationWhat(scene, duration_s), kDtWhat, sceneTargets(scene, p->initial));
+}
+
+// ---------------------------------------------------------------------------
+// table and collision: contacts (control/src/contact_rows.cpp)
+
+namespace {
+
+// The lowest point of skin object `o` at the kinematics in `d`: its support
+// point along −z [m].
+double lowestZ(const Model& m, const contact::CollisionWorld& w, const sim::Data& d,
+               std::size_t o) {
+  const sim::Se3 pose = d.oMi[m.shapes[o].body] * m.shapes[o].placement;
+  return pose.act(contact::supportLocal(w.shape(o), pose.R.transpose() * Vec3(0, 0, -1))).z();
+}
+
+// The skin objects that move with control point `point`'s frame: on its body, or
+// on a body it hangs from by fixed joints (the humanoid's r_hand link is fixed
+// to r_hand_segment, which carries the hand's box).
+std::vector<std::size_t> pointObjects(const Rig& r, std::size_t point) {
+  std::vector<std::size_t> out;
+  const contact::CollisionWorld& w = *r.cm.collisionWorld();
+  std::vector<std::size_t> bodies{r.model.frames[r.cm.frame(point)].body};
+  while (bodies.back() != 0 && r.model.joint_type[bodies.back()] == sim::JointType::kFixed) {
+    bodies.push_back(r.model.parent[bodies.back()]);
+  }
+  for (std::size_t o = 0; o < w.skinCount(); ++o) {
+    if (std::find(bodies.begin(), bodies.end(), w.body(o)) != bodies.end()) out.push_back(o);
+  }
+  return out;
+}
+
+}  // namespace
+
+Expected<TableResult> runTable(const Scene& scene, double duration_s) {
+  const double duration = duration_s > 0.0 ? duration_s : scene.duration_s;
+  auto prepared = prepareScene(scene);
+  if (!prepared) return fail(prepared.error());
+  Rig& r = *prepared->rig;
+  const contact::CollisionWorld* w = r.cm.collisionWorld();
+  const auto table = r.cm.findEnvironmentObject("table");
+  if (w == nullptr || !table) {
+    return fail(StatusCode::kInvalidArgument,
+                scene.source + ": table: the scene needs an environment with an object 'table'");
+  }
+  const auto hand = r.cm.findPoint("r_hand");
+  if (!hand) {
+    return fail(StatusCode::kInvalidArgument,
+                scene.source + ": table: the scene needs a control point 'r_hand'");
+  }
+  const std::vector<std::size_t> hand_objects = pointObjects(r, *hand);
+  if (hand_objects.empty()) {
+    return fail(StatusCode::kInvalidArgument,
+                scene.source + ": table: the body of r_hand's frame carries no skin shape");
+  }
+  const contact::EnvironmentObject& tobj = scene.controller.contacts.environment[*table];
+  const double top =
+      tobj.pose.act(contact::supportLocal(tobj.shape, tobj.pose.R.transpose() * Vec3(0, 0, 1))).z();
+  sim::Data d(r.model);
+  auto handLowest = [&] {
+    sim::forwardKinematics(r.model, d, r.q);
+    double z = std::numeric_limits<double>::infinity();
+    for (std::size_t o : hand_objects) z = std::min(z, lowestZ(r.model, *w, d, o));
+    return z;
+  };
+  // the target of the hand's lowest point: the frame's target less the offset at t = 0
+  const double offset = prepared->initial[*hand].p.z() - handLowest();
+  TableResult out;
+  out.table_height_m = top;
+  out.min_clearance_m = std::numeric_limits<double>::infinity();
+  out.target_min_height_m = std::numeric_limits<double>::infinity();
+  out.series.columns = {"t_s", "hand_z_m", "target_z_m", "table_z_m", "contact_rows", "pull_n"};
+  const ControllerData& cd = *r.cd;
+  const auto sample_every = std::max<std::int64_t>(1, std::llround(kSampleEvery_s / r.cm.dt()));
+  auto observe = [&](std::int64_t k, double t) {
+    const double hz = handLowest();
+    const double tz = cd.has_target[*hand] ? cd.target[*hand].pose.p.z() - offset : hz;
+    out.min_clearance_m = std::min(out.min_clearance_m, hz - top);
+    out.target_min_height_m = std::min(out.target_min_height_m, tz);
+    out.max_contact_rows = std::max(out.max_contact_rows, cd.contact_rows);
+    if (k % sample_every == 0) {
+      out.series.rows.push_back({t + r.cm.dt(), hz, tz, top, static_cast<double>(cd.contact_rows),
+                                 cd.wrench[*hand].head<3>().norm()});
+    }
+  };
+  auto run = runLoop(r, scene.infeasibility, scene.name, duration, durationWhat(scene, duration_s),
+                     kDtWhat, sceneTargets(scene, prepared->initial), observe);
+  if (!run) return fail(run.error());
+  out.run = std::move(*run);
+  out.max_penetration_m = std::max(0.0, -out.min_clearance_m);
+  out.contact_rows_dropped = cd.contact_rows_dropped;
+  return out;
+}
+
+namespace {
+
+// One case of `collision`: the humanoid (gravity off), pelvis, feet and head
+// held, the right hand pulled to `hand_target`; `env` the objects.
+Expected<CollisionCase> runCollisionCase(const std::string& name, const Model& model,
+                                         const ConfigVector& q0,
+                                         std::vector<contact::EnvironmentObject> env,
+                                         bool self_collision, const sim::Vec3& hand_target,
+                                         double duration_s, Series& series, std::size_t column) {
+  sim::DynamicsConfig dc;
+  dc.gravity = false;
+  ControllerConfig cc;
+  cc.max_first_target_distance_m = 0.5;
+  using control::ControlPointConfig;
+  cc.points.push_back(ControlPointConfig::diagonal("r_hand", "r_hand", 1000.0, 50.0, 200.0, 20.0));
+  for (const char* f : {"pelvis", "head", "l_foot", "r_foot"}) {
+    cc.points.push_back(ControlPointConfig::diagonal(f, f, 5000.0, 500.0, 500.0, 50.0));
+  }
+  cc.contacts.enabled = true;
+  cc.contacts.environment = std::move(env);
+  cc.contacts.collision.self_collision = self_collision;
+  auto rig = makeRig(model, dc, cc, "collision: " + name);
+  if (!rig) return fail(rig.error());
+  Rig& r = **rig;
+  r.q = q0;
   sim::forwardKinematics(r.model, r.cd->kin, r.q);
   std::vector<sim::Se3> initial;
   for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
     initial.push_back(sim::framePlacement(r.model, r.cd->kin, r.cm.frame(i)));
   }
-  return runLoop(r, scene.infeasibility, scene.name, duration, durationWhat(scene, duration_s),
-                 kDtWhat, [&](std::size_t i, double t) -> std::optional<Target> {
-                   const TargetSpec& spec = scene.targets[i];
-                   if (t < spec.start_s) return std::nullopt;
-                   return control::evaluateTrajectory(spec, initial[i], t);
-                 });
+  const contact::CollisionWorld& w = *r.cm.collisionWorld();
+  const std::vector<std::size_t> hand_objects = pointObjects(r, 0);
+  CollisionCase out;
+  out.name = name;
+  std::vector<std::string> pairs;
+  double rows_sum = 0.0;
+  const ControllerData& cd = *r.cd;
+  const auto sample_every = std::max<std::int64_t>(1, std::llround(kSampleEvery_s / r.cm.dt()));
+  std::size_t sample = 0;
+  auto observe = [&](std::int64_t k, double t) {
+    out.max_penetration_m = std::max(out.max_penetration_m, cd.max_penetration_m);
+    out.max_contact_rows = std::max(out.max_contact_rows, cd.contact_rows);
+    rows_sum += cd.contact_rows;
+    out.max_lcp_iterations = std::max(out.max_lcp_iterations, cd.lcp_pgs_result.iterations);
+    std::array<bool, contact::kMaxCollisionObjects> touched{};
+    int objects = 0;
+    for (const contact::Contact& c : cd.collision->contacts()) {
+      const std::string pair = w.name(c.object_a) + "-" + w.name(c.object_b);
+      if (std::find(pairs.begin(), pairs.end(), pair) == pairs.end()) pairs.push_back(pair);
+      for (std::size_t h : hand_objects) {
+        const std::size_t other = c.object_a == h ? c.object_b : c.object_b == h ? c.object_a : h;
+        if (other != h && !touched[other]) {
+          touched[other] = true;
+          ++objects;
+        }
+      }
+    }
+    out.max_objects_touched = std::max(out.max_objects_touched, objects);
+    if (k % sample_every == 0) {
+      if (series.rows.size() <= sample) series.rows.push_back({t + r.cm.dt()});
+      std::vector<double>& row = series.rows[sample++];
+      row.resize(std::max(row.size(), column + 2));
+      row[column] = cd.contact_rows;
+      row[column + 1] = cd.max_penetration_m;
+    }
+  };
+  auto run = runLoop(
+      r, control::InfeasibilityConfig{}, name, duration_s, "--duration", "the collision step",
+      [&](std::size_t i, double) -> std::optional<Target> {
+        Target t;
+        t.pose = initial[i];
+        if (i == 0) t.pose.p = hand_target;
+        return t;
+      },
+      observe);
+  if (!run) return fail(run.error());
+  out.mean_contact_rows = run->step.steps ? rows_sum / static_cast<double>(run->step.steps) : 0.0;
+  out.pairs_seen = std::move(pairs);
+  out.lcp_iteration_caps = cd.lcp_iteration_caps;
+  out.lcp_fallbacks = cd.lcp_fallbacks;
+  out.lcp_failures = cd.lcp_failures;
+  out.step = run->step;
+  return out;
+}
+
+}  // namespace
+
+Expected<CollisionResult> runCollision(double duration_s) {
+  if (!(duration_s > 0.0)) duration_s = 3.0;
+  auto loaded = sim::loadHumanoid();
+  if (!loaded) return fail(loaded.error().withContext("collision: the shipped humanoid"));
+  const Model& m = *loaded;
+  CollisionResult out;
+  out.duration_s = duration_s;
+  out.series.columns = {"t_s", "double_contact.contact_rows", "double_contact.penetration_m",
+                        "self_collision.contact_rows", "self_collision.penetration_m"};
+  const std::size_t hand_shape = [&] {
+    for (std::size_t i = 0; i < m.shapes.size(); ++i) {
+      if (m.shapes[i].name == "r_hand") return i;
+    }
+    return m.shapes.size();
+  }();
+  const std::size_t chest_shape = [&] {
+    for (std::size_t i = 0; i < m.shapes.size(); ++i) {
+      if (m.shapes[i].name == "torso_chest") return i;
+    }
+    return m.shapes.size();
+  }();
+  if (hand_shape == m.shapes.size() || chest_shape == m.shapes.size()) {
+    return fail(StatusCode::kInternal, "collision: the humanoid has no r_hand or torso_chest skin");
+  }
+  sim::Data d(m);
+  auto shapeAabb = [&](std::size_t i) {
+    const auto& s = m.shapes[i];
+    return contact::worldAabb(*contact::shapeFromUrdf(s), d.oMi[s.body] * s.placement, 0.0);
+  };
+  // 1. double contact: the forearm forward, two bars across under the hand
+  //    (along x, 2 cm apart: narrower than the hand's 3 cm), the hand pulled
+  //    10 cm down between them
+  {
+    ConfigVector q = m.neutral();
+    q[m.idx_q[*m.findJoint("r_elbow")]] = 1.3;
+    sim::forwardKinematics(m, d, q);
+    const contact::Aabb h = shapeAabb(hand_shape);
+    const double radius = 0.015;  // [m]
+    const double yc = 0.5 * (h.lo.y() + h.hi.y());
+    const double half_gap = 0.01;  // [m]: the bars' facing sides 2 cm apart
+    std::vector<contact::EnvironmentObject> env;
+    for (const char* side : {"bar_left", "bar_right"}) {
+      contact::EnvironmentObject bar{side, contact::Shape::capsule(radius, 0.3), {}, 0.002, false};
+      bar.pose.R = Eigen::AngleAxisd(M_PI / 2, Vec3::UnitY()).toRotationMatrix();  // along x
+      const double sign = std::string(side) == "bar_left" ? 1.0 : -1.0;
+      bar.pose.p = {h.hi.x() - 0.05, yc + sign * (half_gap + radius), h.lo.z() - 0.01 - radius};
+      env.push_back(bar);
+    }
+    sim::forwardKinematics(m, d, q);
+    const sim::Se3 hand0 = sim::framePlacement(m, d, *m.findFrame("r_hand"));
+    auto c = runCollisionCase("double_contact", m, q, std::move(env), true,
+                              hand0.p - Vec3(0, 0, 0.1), duration_s, out.series, 1);
+    if (!c) return fail(c.error());
+    out.cases.push_back(std::move(*c));
+  }
+  // 2. self-collision: the elbow bent 1.5 rad, the hand pulled to the chest's centre
+  {
+    ConfigVector q = m.neutral();
+    q[m.idx_q[*m.findJoint("r_elbow")]] = 1.5;
+    sim::forwardKinematics(m, d, q);
+    const contact::Aabb chest = shapeAabb(chest_shape);
+    auto c = runCollisionCase("self_collision", m, q, {}, true, 0.5 * (chest.lo + chest.hi),
+                              duration_s, out.series, 3);
+    if (!c) return fail(c.error());
+    out.cases.push_back(std::move(*c));
+  }
+  return out;
 }
 
 Expected<RunResult> runRetarget(const Scene& scene, double duration_s, double giant_scale) {

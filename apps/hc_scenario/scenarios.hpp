@@ -9,6 +9,10 @@
 ///  retarget   a dwarf (scale 0.7) given the targets recorded on a giant (1.3)
 ///             raising his hands: the hands are flagged infeasible, the feet not,
 ///             and the flags clear when the giant's hands come back down
+///  table      the paper's Fig. 9: the hand's target goes below a table's
+///             surface, the hand stops on it (contact rows of the LCP)
+///  collision  the paper's Fig. 8: a hand pushed between two objects (a double
+///             contact) and a hand driven into the torso (a self-collision)
 ///  passivity  the energy of section II: the non-prioritised controller is
 ///             passive; prioritised external tasks (eq. 3-8) are not; a projected
 ///             internal potential injects energy at a second port (eq. 13), and
@@ -76,6 +80,48 @@ Expected<RunResult> runScene(const Scene& scene, double duration_s);
 /// Retargeting is by displacement: each point's target is its own pose at t = 0
 /// moved as the giant's frame of the same name moved since t = 0.
 Expected<RunResult> runRetarget(const Scene& scene, double duration_s, double giant_scale = 1.3);
+
+/// `table` (a scene with a control point `r_hand` on a body with skin shapes and
+/// an environment object `table`): the hand's lowest skin point against the
+/// table's top, and where its target went.
+struct TableResult {
+  RunResult run;                     ///< the run's figures, as for any scene
+  double table_height_m = 0.0;       ///< z of the table's top [m]
+  double min_clearance_m = 0.0;      ///< least (hand's lowest point − table top) [m]
+  double max_penetration_m = 0.0;    ///< max(0, −min_clearance_m) [m]
+  double target_min_height_m = 0.0;  ///< the lowest the target took that point [m]
+  int max_contact_rows = 0;          ///< most contact rows in one step
+  std::uint64_t contact_rows_dropped = 0;
+  Series series;  ///< t_s, hand_z_m, target_z_m, table_z_m, contact_rows, pull_n
+};
+
+/// Runs the `table` scene (hc-scenario table). Setup only.
+Expected<TableResult> runTable(const Scene& scene, double duration_s);
+
+struct CollisionCase {
+  std::string name;                ///< double_contact, self_collision
+  double max_penetration_m = 0.0;  ///< deepest any contact went, at a step's start [m]
+  int max_contact_rows = 0;
+  double mean_contact_rows = 0.0;
+  /// the most distinct objects the hand touched in one step (2 for a double contact)
+  int max_objects_touched = 0;
+  std::vector<std::string> pairs_seen;  ///< "r_hand-post_left", ... (object names)
+  int max_lcp_iterations = 0;           ///< PGS sweeps of the worst step
+  std::uint64_t lcp_iteration_caps = 0;
+  std::uint64_t lcp_fallbacks = 0;
+  std::uint64_t lcp_failures = 0;
+  StepTimes step;
+};
+
+struct CollisionResult {
+  double duration_s = 0.0;
+  std::vector<CollisionCase> cases;
+  Series series;  ///< t_s, then per case contact_rows and penetration_m
+};
+
+/// `collision`: the two cases on the shipped humanoid (gravity off, dt = 1 ms);
+/// `duration_s` <= 0: 3 s. Setup only.
+Expected<CollisionResult> runCollision(double duration_s);
 
 struct PassivityCase {
   std::string name;

@@ -166,7 +166,11 @@ struct ControllerConfig {
   /// lcp.accept_residual, Lemke (pivot-capped) from scratch. 50 sweeps: the
   /// humanoid's limit rows took at most 10 in 5000 steps of the benchmark's rig
   /// with moving hands, and 50 leave room for the fallback at 4 kHz.
-  contact::LcpConfig lcp{.max_iterations = 50};
+  /// accept_residual 1e-5 (m/s or rad/s: 10 nm or 10 µrad a step at 1 kHz): the
+  /// points of one face or edge on a table give nearly parallel rows (a 2 × 2
+  /// block of W with condition ~1e4 in the table scene), on which PGS gains
+  /// slowly; at 1e-6 half the steps in contact fell back to Lemke.
+  contact::LcpConfig lcp{.max_iterations = 50, .accept_residual = 1e-5};
   /// Share of the cycle (dt_s) the constraint solve may take in the worst case,
   /// in (0, 1]: create() refuses caps whose worst case (contact::pgsWorstCaseNs +
   /// lemkeWorstCaseNs at the most rows the model's limits can give) exceeds it;
