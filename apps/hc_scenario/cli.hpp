@@ -35,6 +35,8 @@ std::string scenesDir();
 
 nlohmann::json toJson(const RunResult& r, bool with_flags);
 nlohmann::json toJson(const PassivityResult& r);
+nlohmann::json toJson(const TableResult& r);
+nlohmann::json toJson(const CollisionResult& r);
 std::string toCsv(const Series& s);
 
 /// Whether the run shows what the paper claims, and a line saying why.

@@ -247,5 +247,86 @@ TEST(HcScenarioProgram, PassivityJsonAndCsvAndExitCodes) {
   EXPECT_NE(run.err.find("--duration"), std::string::npos) << run.err;
 }
 
+// Fig. 9: the hand stops on the table; the JSON has the fields. The
+// baseline: the same scene without its environment lets the hand through.
+TEST(HcScenario, TableStopsTheHandOnTheSurface) {
+  auto scene = loadSceneFile(scenePath("table.yaml"));
+  ASSERT_TRUE(scene) << scene.error().message;
+  auto r = runTable(*scene, -1.0);
+  ASSERT_TRUE(r) << r.error().message;
+  const nlohmann::json j = toJson(*r);
+  for (const char* key : {"table_height_m", "hand", "target_min_height_m", "step_us"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_TRUE(j["hand"].contains("min_clearance_m"));
+  EXPECT_TRUE(j["hand"].contains("max_penetration_m"));
+  for (const char* key : {"p50", "p99", "max"}) EXPECT_TRUE(j["step_us"].contains(key)) << key;
+  EXPECT_LE(r->max_penetration_m, 1e-3);
+  EXPECT_LE(r->min_clearance_m, 1e-3) << "the hand reached the table";
+  EXPECT_LE(r->target_min_height_m, r->table_height_m - 0.09);
+  EXPECT_GT(r->max_contact_rows, 0);
+  const Verdict v = verdictTable(*r);
+  EXPECT_TRUE(v.ok) << v.why;
+  // the series: t, hand, target, table; the hand never below the table line by 1 mm
+  ASSERT_EQ(r->series.columns.size(), 6u);
+  for (const auto& row : r->series.rows) EXPECT_GE(row[1], row[3] - 1e-3) << "t = " << row[0];
+
+  // the baseline: the table kept (runTable measures against it) but in a group
+  // the skin never meets, so no contact rows
+  Scene bare = *scene;
+  bare.controller.contacts.environment[0].group = 4;
+  bare.controller.contacts.environment[0].mask = 4;  // never meets the skin (group 1)
+  auto through = runTable(bare, -1.0);
+  ASSERT_TRUE(through) << through.error().message;
+  EXPECT_GT(through->max_penetration_m, 0.05) << "without contact rows the hand goes through";
+  EXPECT_FALSE(verdictTable(*through).ok);
+}
+
+// Fig. 8: the double contact touches both bars at once, the self-collision the
+// chest; both within 1 mm.
+TEST(HcScenario, CollisionHoldsTheDoubleContactAndTheSelfCollision) {
+  auto r = runCollision(2.0);
+  ASSERT_TRUE(r) << r.error().message;
+  ASSERT_EQ(r->cases.size(), 2u);
+  const nlohmann::json j = toJson(*r);
+  for (const char* name : {"double_contact", "self_collision"}) {
+    ASSERT_TRUE(j["cases"].contains(name)) << name;
+    for (const char* key : {"max_penetration_m", "contact_rows", "pairs_seen", "lcp"}) {
+      EXPECT_TRUE(j["cases"][name].contains(key)) << name << "." << key;
+    }
+  }
+  EXPECT_EQ(r->cases[0].max_objects_touched, 2);
+  for (const CollisionCase& c : r->cases) {
+    EXPECT_LE(c.max_penetration_m, 1e-3) << c.name;
+    EXPECT_EQ(c.lcp_failures, 0u) << c.name;
+    EXPECT_GT(c.max_contact_rows, 0) << c.name;
+  }
+  const Verdict v = verdictCollision(*r);
+  EXPECT_TRUE(v.ok) << v.why;
+  // the verdict can fail: a case that went in is refused
+  CollisionResult deep = *r;
+  deep.cases[1].max_penetration_m = 0.01;
+  EXPECT_FALSE(verdictCollision(deep).ok);
+  deep = *r;
+  deep.cases[0].max_objects_touched = 1;
+  EXPECT_FALSE(verdictCollision(deep).ok);
+}
+
+TEST(HcScenarioProgram, TableAndCollisionJsonAndExitCodes) {
+  auto run = test::runProgram(HC_SCENARIO_EXE, {"table", "--json"});
+  ASSERT_TRUE(run.result.success()) << run.result.describe() << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  EXPECT_TRUE(j["verdict"]["ok"].get<bool>());
+  run = test::runProgram(HC_SCENARIO_EXE, {"collision", "--duration", "1", "--json"});
+  ASSERT_TRUE(run.result.success()) << run.result.describe() << run.err;
+  EXPECT_TRUE(nlohmann::json::parse(run.out)["verdict"]["ok"].get<bool>());
+  run = test::runProgram(HC_SCENARIO_EXE, {"collision", "--scene", scenePath("table.yaml")});
+  EXPECT_EQ(run.result.exit_code, 2) << run.err;
+  // a scene without a table is refused by `table`, naming what it needs
+  run = test::runProgram(HC_SCENARIO_EXE, {"table", "--scene", scenePath("reach.yaml")});
+  EXPECT_EQ(run.result.exit_code, 2);
+  EXPECT_NE(run.err.find("object 'table'"), std::string::npos) << run.err;
+}
+
 }  // namespace
 }  // namespace hc::scenario

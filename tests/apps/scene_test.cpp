@@ -64,6 +64,96 @@ sim::Model humanoid() {
   return m ? std::move(*m) : sim::Model();
 }
 
+// ---- environment: ----
+
+TEST(Scene, EnvironmentMapsOntoTheContactConfig) {
+  const std::string yaml =
+      kMinimal +
+      "environment:\n"
+      "  skin_margin: 0.004\n"
+      "  self_collision: false\n"
+      "  max_rows: 8\n"
+      "  bias_fraction: 0.5\n"
+      "  excluded_pairs: [[r_hand, table]]\n"
+      "  objects:\n"
+      "    - name: table\n"
+      "      shape: {box: {size: [0.4, 0.2, 0.04]}}\n"
+      "      position: [0.4, -0.2, 0.0]\n"
+      "      rpy: [0.0, 0.0, 1.5707963267948966]\n"
+      "      margin: 0.003\n"
+      "      group: 4\n"
+      "      mask: 1\n"
+      "    - {name: ball, shape: {sphere: {radius: 0.05}}, position: [0, 0, 1],"
+      " kinematic: true}\n"
+      "    - {name: bar, shape: {capsule: {radius: 0.02, length: 0.3}},"
+      " position: [0, 0, 1]}\n"
+      "    - {name: can, shape: {cylinder: {radius: 0.03, length: 0.1}},"
+      " position: [0, 0, 1]}\n"
+      "    - name: wedge\n"
+      "      shape: {hull: {points: [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0],"
+      " [0, 0, 0.1]]}}\n"
+      "      position: [0, 0, 1]\n";
+  Expected<Scene> s = loadSceneString(yaml);
+  ASSERT_TRUE(s) << s.error().message;
+  const control::ContactConfig& c = s->controller.contacts;
+  EXPECT_TRUE(c.enabled);
+  EXPECT_DOUBLE_EQ(c.collision.skin_margin_m, 0.004);
+  EXPECT_FALSE(c.collision.self_collision);
+  EXPECT_EQ(c.max_rows, 8);
+  EXPECT_DOUBLE_EQ(c.bias_fraction, 0.5);
+  ASSERT_EQ(c.collision.excluded_pairs.size(), 1u);
+  EXPECT_EQ(c.collision.excluded_pairs[0].second, "table");
+  ASSERT_EQ(c.environment.size(), 5u);
+  const contact::EnvironmentObject& t = c.environment[0];
+  EXPECT_EQ(t.shape.kind, contact::ShapeKind::kBox);
+  EXPECT_TRUE(t.shape.half_extents_m.isApprox(sim::Vec3(0.2, 0.1, 0.02)));  // size halved
+  EXPECT_NEAR(t.pose.R(0, 1), -1.0, 1e-12);                                 // yaw pi/2: x -> y
+  EXPECT_DOUBLE_EQ(t.margin_m, 0.003);
+  EXPECT_EQ(t.group, 4u);
+  EXPECT_EQ(t.mask, 1u);
+  EXPECT_TRUE(c.environment[1].kinematic);
+  EXPECT_EQ(c.environment[1].shape.kind, contact::ShapeKind::kSphere);
+  EXPECT_EQ(c.environment[2].shape.kind, contact::ShapeKind::kCapsule);
+  EXPECT_EQ(c.environment[3].shape.kind, contact::ShapeKind::kCylinder);
+  EXPECT_EQ(c.environment[4].shape.kind, contact::ShapeKind::kHull);
+  // and the controller takes it
+  const sim::Model m = humanoid();
+  auto cm = control::ControllerModel::create(m, s->controller);
+  ASSERT_TRUE(cm) << cm.error().message;
+  EXPECT_TRUE(cm->contactsEnabled());
+  EXPECT_EQ(cm->findEnvironmentObject("wedge"), std::optional<std::size_t>(4));
+}
+
+TEST(SceneErrors, EnvironmentNamesLineAndField) {
+  auto env = [](const std::string& object) {
+    return kMinimal + "environment:\n  objects:\n    - " + object + "\n";  // line 10
+  };
+  expectError(env("{name: t, shape: {box: {size: [0.4, -0.2, 0.04]}}, position: [0, 0, 0]}"), 10,
+              "environment.objects[0].shape.box.size[1]", "must be in (0, 1000]");
+  expectError(env("{name: t, shape: {sphere: {radius: 0.1}, box: {size: [1, 1, 1]}},"
+                  " position: [0, 0, 0]}"),
+              10, "environment.objects[0].shape.sphere", "exactly one of");
+  expectError(env("{name: t, shape: {cone: {radius: 1}}, position: [0, 0, 0]}"), 10,
+              "environment.objects[0].shape.cone", "");
+  expectError(env("{name: t, shape: {sphere: {radius: 0.1}}}"), 10,
+              "environment.objects[0].position", "required but missing");
+  expectError(env("{name: t, shape: {sphere: {radius: 0.1}}, position: [0, 0, 0], margin: -1}"), 10,
+              "environment.objects[0].margin", "must be in [0, 0.1]");
+  expectError(env("{name: 't t', shape: {sphere: {radius: 0.1}}, position: [0, 0, 0]}"), 10,
+              "environment.objects[0].name", "not a name");
+  expectError(env("{name: t, shape: {hull: {points: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}},"
+                  " position: [0, 0, 0]}"),
+              10, "environment.objects[0].shape.hull.points", "");
+  expectError(kMinimal + "environment:\n  max_rows: 0\n", 9, "environment.max_rows", "");
+  expectError(kMinimal + "environment:\n  bias_fraction: 0\n", 9, "environment.bias_fraction", "");
+  expectError(kMinimal + "environment:\n  objectz: []\n", 9, "environment.objectz", "");
+  expectError(kMinimal +
+                  "environment:\n  objects:\n"
+                  "    - {name: t, shape: {sphere: {radius: 0.1}}, position: [0, 0, 0]}\n"
+                  "    - {name: t, shape: {sphere: {radius: 0.1}}, position: [0, 0, 1]}\n",
+              11, "environment.objects[1].name", "used twice");
+}
+
 // ---- loading ----
 
 TEST(Scene, ExampleReachLoadsAndFitsTheHumanoid) {
