@@ -4,11 +4,14 @@
 // 6 points and limits. Nothing is asserted; the figures go to the README.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <vector>
 
 #include "hc/control/controller.hpp"
+#include "hc/rt/clock.hpp"
 #include "hc/sim/models.hpp"
 
 namespace {
@@ -99,6 +102,88 @@ BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits_internal_tank,
 // the cost of the Lemke fallback: one PGS sweep, so most steps fall back
 BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits_pgs1_lemke,
                   sim::IntegratorKind::kLieEuler, true, false, 1);
+
+// The full step with limits and contacts: the 6 points with the right forearm
+// forward (elbow 1.3 rad) and its hand's target 10 cm into a table 1 cm under
+// it, the left hand 1 mm into a wall beside it, self-collision on. Each step is
+// timed on the monotonic clock for its percentiles (the goal: p99.9 <=
+// 50 µs, the 10 kHz budget); the manual time is the step alone.
+void BM_ControllerStepContacts(benchmark::State& st) {
+  const sim::Model& m = humanoid();
+  sim::DynamicsConfig dc;
+  dc.gravity = true;
+  auto dyn = sim::DynamicsModel::create(m, dc).value();
+  sim::ConfigVector q = m.neutral();
+  q[m.idx_q[*m.findJoint("r_elbow")]] = 1.3;
+  sim::Data d(m);
+  sim::forwardKinematics(m, d, q);
+  auto aabbOf = [&](const char* name) {
+    for (const auto& sh : m.shapes) {
+      if (sh.name == name) {
+        return contact::worldAabb(*contact::shapeFromUrdf(sh), d.oMi[sh.body] * sh.placement, 0.0);
+      }
+    }
+    std::fprintf(stderr, "control_bench: no shape %s\n", name);
+    std::exit(1);
+  };
+  const contact::Aabb rh = aabbOf("r_hand"), lh = aabbOf("l_hand");
+  ControllerConfig c;
+  for (const char* f : {"l_hand", "r_hand", "l_foot", "r_foot", "head", "pelvis"}) {
+    c.points.push_back(ControlPointConfig::diagonal(f, f, 400.0, 20.0, 40.0, 2.0));
+  }
+  c.contacts.enabled = true;
+  contact::EnvironmentObject table{
+      "table", contact::Shape::box({0.12, 0.08, 0.02}), {}, 0.002, false};
+  table.pose.p = {0.5 * (rh.lo.x() + rh.hi.x()), 0.5 * (rh.lo.y() + rh.hi.y()),
+                  rh.lo.z() - 0.01 - 0.02};
+  contact::EnvironmentObject wall{"wall", contact::Shape::box({0.1, 0.02, 0.1}), {}, 0.002, false};
+  wall.pose.p = {0.5 * (lh.lo.x() + lh.hi.x()), lh.hi.y() + 0.02 - 0.001,
+                 0.5 * (lh.lo.z() + lh.hi.z())};
+  c.contacts.environment = {table, wall};
+  auto cm = ControllerModel::create(m, c);
+  if (!cm) {
+    st.SkipWithError(cm.error().message.c_str());
+    return;
+  }
+  auto cd = std::make_unique<ControllerData>(m, dyn, *cm);
+  for (std::size_t i = 0; i < cm->pointCount(); ++i) {
+    Target t;
+    t.pose = sim::framePlacement(m, d, cm->frame(i));
+    if (i == 1) t.pose.p.z() -= 0.10;
+    (void)setTarget(*cm, *cd, i, t, 0);
+  }
+  // into contact before timing
+  std::int64_t n = 0;
+  for (; n < 500; ++n) (void)controllerStep(m, dyn, *cm, *cd, q, n);
+  std::vector<std::int64_t> ns;
+  ns.reserve(1 << 20);
+  double rows = 0.0, contact_rows = 0.0;
+  for (auto _ : st) {
+    const std::int64_t t0 = hc::monotonicNs();
+    const Status r = controllerStep(m, dyn, *cm, *cd, q, n++);
+    const std::int64_t dt = hc::monotonicNs() - t0;
+    benchmark::DoNotOptimize(r);
+    st.SetIterationTime(static_cast<double>(dt) * 1e-9);
+    if (ns.size() < ns.capacity()) ns.push_back(dt);
+    rows += cd->rows.rows;
+    contact_rows += cd->contact_rows;
+  }
+  std::sort(ns.begin(), ns.end());
+  auto pct = [&](double p) {
+    return ns.empty()
+               ? 0.0
+               : static_cast<double>(ns[static_cast<std::size_t>(p * (ns.size() - 1))]) * 1e-3;
+  };
+  const auto iters = static_cast<double>(st.iterations());
+  st.counters["p50_us"] = pct(0.5);
+  st.counters["p99_us"] = pct(0.99);
+  st.counters["p999_us"] = pct(0.999);
+  st.counters["rows"] = rows / iters;
+  st.counters["contact_rows"] = contact_rows / iters;
+  st.counters["lemke_fallbacks"] =
+      static_cast<double>(cd->lcp_fallbacks) / static_cast<double>(cd->steps);
+}
+BENCHMARK(BM_ControllerStepContacts)->UseManualTime()->Iterations(20000);
 
 // setTarget with all its checks (finite, rotation, twist, jump), the target
 // moving 1 mm and back, so every call is accepted.
