@@ -265,6 +265,131 @@ LcpResult solvePgs(const LcpModel& model, LcpData& data, const LcpMatrix& W, con
   return {LcpStatus::kIterationCap, sweeps, res};
 }
 
+namespace {
+
+bool validFriction(const LcpFriction& f, int n) noexcept {
+  for (int i = 0; i < n; ++i) {
+    const int k = f.normal[static_cast<std::size_t>(i)];
+    if (k < 0) continue;
+    const double mu = f.mu[static_cast<std::size_t>(i)];
+    if (k >= i || f.normal[static_cast<std::size_t>(k)] >= 0) return false;
+    if (!(mu >= 0.0) || !std::isfinite(mu)) return false;
+  }
+  return true;
+}
+
+double frictionResidual(const LcpFriction& f, const LcpVector& lambda,
+                        const LcpVector& w) noexcept {
+  double r = 0.0;
+  for (Eigen::Index i = 0; i < lambda.size(); ++i) {
+    const int k = f.normal[static_cast<std::size_t>(i)];
+    double ri;
+    if (k < 0) {
+      ri = std::abs(std::min(lambda[i], w[i]));
+    } else {
+      const double bound = f.mu[static_cast<std::size_t>(i)] * std::max(0.0, lambda[k]);
+      ri = std::abs(lambda[i] - std::clamp(lambda[i] - w[i], -bound, bound));
+    }
+    if (!std::isfinite(ri)) return kInf;
+    r = std::max(r, ri);
+  }
+  return r;
+}
+
+}  // namespace
+
+double lcpFrictionResidual(const LcpMatrix& W, const LcpVector& b, const LcpFriction& friction,
+                           const LcpVector& lambda, LcpVector& w) noexcept {
+  const Eigen::Index n = b.size();
+  if (W.rows() != n || W.cols() != n || lambda.size() != n) return kInf;
+  w = b;
+  w.noalias() += W * lambda;
+  return frictionResidual(friction, lambda, w);
+}
+
+LcpResult solvePgsFriction(const LcpModel& model, LcpData& data, const LcpMatrix& W,
+                           const LcpVector& b, const LcpFriction& friction,
+                           LcpVector& lambda) noexcept {
+  if (!validInput(data, W, b) || !validFriction(friction, static_cast<int>(b.size()))) {
+    return invalidInput(data, b, lambda);
+  }
+  const int n = static_cast<int>(b.size());
+  LcpVector& w = data.w;
+  auto normalOf = [&](int i) { return friction.normal[static_cast<std::size_t>(i)]; };
+  // warm start, made feasible: unilateral rows >= 0, then friction rows in their box
+  if (lambda.size() != n) lambda.setZero(n);
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(lambda[i]) || (normalOf(i) < 0 && !(lambda[i] > 0.0))) lambda[i] = 0.0;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (const int k = normalOf(i); k >= 0) {
+      const double bound = friction.mu[static_cast<std::size_t>(i)] * lambda[k];
+      lambda[i] = std::clamp(lambda[i], -bound, bound);
+    }
+  }
+  double dmax = 0.0;
+  for (int i = 0; i < n; ++i) dmax = std::max(dmax, W(i, i));
+  const double tiny = kTinyDiagonal * std::max(1.0, dmax);
+  data.inv_diag.resize(n);
+  for (int i = 0; i < n; ++i) data.inv_diag[i] = W(i, i) > tiny ? 1.0 / W(i, i) : 0.0;
+
+  w = b;
+  w.noalias() += W * lambda;
+  double res = frictionResidual(friction, lambda, w);
+  const double tol = model.tolerance();
+  if (res <= tol) return {LcpStatus::kConverged, 0, res};
+  double best = res;
+  data.best_lambda = lambda;
+  const double omega = model.sor();
+  const int cap = model.maxIterations();
+  int sweeps = 0;
+  while (sweeps < cap) {
+    for (int i = 0; i < n; ++i) {
+      const int k = normalOf(i);
+      double li;
+      if (data.inv_diag[i] <= 0.0) {
+        li = k < 0 ? (b[i] >= 0.0 ? 0.0 : lambda[i]) : 0.0;
+      } else if (k < 0) {
+        li = std::max(0.0, lambda[i] - omega * w[i] * data.inv_diag[i]);
+      } else {
+        const double bound = friction.mu[static_cast<std::size_t>(i)] * lambda[k];
+        li = std::clamp(lambda[i] - omega * w[i] * data.inv_diag[i], -bound, bound);
+      }
+      const double d = li - lambda[i];
+      if (d == 0.0) continue;
+      lambda[i] = li;
+      w.noalias() += d * W.col(i);
+    }
+    // a normal that shrank leaves its friction rows outside their box: back in
+    for (int i = 0; i < n; ++i) {
+      const int k = normalOf(i);
+      if (k < 0) continue;
+      const double bound = friction.mu[static_cast<std::size_t>(i)] * lambda[k];
+      const double li = std::clamp(lambda[i], -bound, bound);
+      if (li != lambda[i]) {
+        w.noalias() += (li - lambda[i]) * W.col(i);
+        lambda[i] = li;
+      }
+    }
+    ++sweeps;
+    res = frictionResidual(friction, lambda, w);
+    if (res == kInf) break;
+    if (res <= tol) {
+      w = b;
+      w.noalias() += W * lambda;
+      res = frictionResidual(friction, lambda, w);
+      if (res <= tol) return {LcpStatus::kConverged, sweeps, res};
+    }
+    if (res < best) {
+      best = res;
+      data.best_lambda = lambda;
+    }
+  }
+  lambda = data.best_lambda;
+  res = lcpFrictionResidual(W, b, friction, lambda, w);
+  return {LcpStatus::kIterationCap, sweeps, res};
+}
+
 LcpResult solveLemke(const LcpModel& model, LcpData& data, const LcpMatrix& W, const LcpVector& b,
                      LcpVector& lambda) noexcept {
   if (!validInput(data, W, b)) return invalidInput(data, b, lambda);

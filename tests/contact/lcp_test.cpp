@@ -671,5 +671,124 @@ TEST(Lemke, DoesNotAllocate) {
   EXPECT_EQ(converged, 1000);
 }
 
+// ---- friction rows (solvePgsFriction) ----
+
+// One contact, decoupled rows W = diag(a, c): λ_n = −b_n / a, and the friction
+// row takes −b_t / c clamped to ±μ λ_n: inside the cone (stick) and at its edge
+// (slip).
+TEST(PgsFriction, AnalyticSingleContact) {
+  const LcpModel model;
+  LcpData data(2);
+  LcpMatrix W(2, 2);
+  W << 2.0, 0.0, 0.0, 4.0;
+  LcpFriction f;
+  f.normal[0] = -1;
+  f.normal[1] = 0;
+  f.mu[1] = 0.5;
+  LcpVector b(2), lambda;
+  b << -1.0, -0.4;  // λ_n = 0.5, wanted λ_t = 0.1 < 0.25: sticks
+  LcpResult r = solvePgsFriction(model, data, W, b, f, lambda);
+  ASSERT_EQ(r.status, LcpStatus::kConverged);
+  EXPECT_NEAR(lambda[0], 0.5, 1e-9);
+  EXPECT_NEAR(lambda[1], 0.1, 1e-9);
+  EXPECT_NEAR(data.w[1], 0.0, 1e-9);  // no tangential velocity
+  b << -1.0, 2.0;  // wanted λ_t = −0.5: slips at −μλ_n = −0.25, w_t > 0 (moving)
+  r = solvePgsFriction(model, data, W, b, f, lambda);
+  ASSERT_EQ(r.status, LcpStatus::kConverged);
+  EXPECT_NEAR(lambda[1], -0.25, 1e-9);
+  EXPECT_NEAR(data.w[1], 1.0, 1e-9);
+  b << 1.0, -0.4;  // separating: no normal force, no friction
+  r = solvePgsFriction(model, data, W, b, f, lambda);
+  EXPECT_NEAR(lambda[0], 0.0, 1e-12);
+  EXPECT_NEAR(lambda[1], 0.0, 1e-12);
+  // bad coupling: a friction row whose "normal" is itself a friction row
+  f.normal[0] = 1;
+  EXPECT_EQ(solvePgsFriction(model, data, W, b, f, lambda).status, LcpStatus::kInvalidInput);
+}
+
+// Random contact problems (normals and two tangents per contact on a random
+// PSD Delassus operator J M⁻¹ Jᵀ): the solution satisfies, checked one by one
+// here and not through the solver's residual: λ_n ≥ 0, w_n ≥ 0, λ_n w_n = 0;
+// |λ_t| ≤ μλ_n; strictly inside the box w_t = 0; at +μλ_n w_t ≤ 0; at −μλ_n w_t ≥ 0.
+TEST(PgsFriction, RandomContactsSatisfyTheBoxConditions) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  LcpConfig cfg;
+  cfg.max_iterations = 2000;
+  cfg.tolerance = 1e-10;
+  const LcpModel model = LcpModel::create(cfg).value();
+  int solved = 0, sticking = 0, slipping = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const int contacts = 1 + static_cast<int>(u(rng) * 5);
+    const int n = 3 * contacts;
+    const int dof = n + 3;
+    Eigen::MatrixXd J(n, dof);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < dof; ++j) J(i, j) = g(rng);
+    LcpMatrix W = (J * J.transpose()).eval();
+    LcpVector b(n);
+    LcpFriction f;
+    for (int c = 0; c < contacts; ++c) {
+      f.normal[static_cast<std::size_t>(c)] = -1;  // normals first, then tangents
+      b[c] = g(rng) - 0.5;
+      for (int t = 0; t < 2; ++t) {
+        const int i = contacts + 2 * c + t;
+        f.normal[static_cast<std::size_t>(i)] = static_cast<std::int16_t>(c);
+        f.mu[static_cast<std::size_t>(i)] = u(rng);
+        b[i] = g(rng);
+      }
+    }
+    LcpData data(n);
+    LcpVector lambda;
+    const LcpResult r = solvePgsFriction(model, data, W, b, f, lambda);
+    if (r.status != LcpStatus::kConverged) continue;
+    ++solved;
+    const LcpVector w = W * lambda + b;
+    const double tol = 1e-7;
+    for (int i = 0; i < n; ++i) {
+      const int k = f.normal[static_cast<std::size_t>(i)];
+      if (k < 0) {
+        EXPECT_GE(lambda[i], -tol);
+        EXPECT_GE(w[i], -tol);
+        EXPECT_LE(std::abs(lambda[i] * w[i]), tol * (1.0 + std::abs(lambda[i])));
+        continue;
+      }
+      const double bound = f.mu[static_cast<std::size_t>(i)] * lambda[k];
+      EXPECT_LE(std::abs(lambda[i]), bound + tol);
+      if (std::abs(lambda[i]) < bound - tol) {
+        EXPECT_NEAR(w[i], 0.0, tol) << "inside the cone: sticks";
+        ++sticking;
+      } else if (bound > tol) {
+        EXPECT_LE(w[i] * (lambda[i] > 0 ? 1.0 : -1.0), tol) << "at the edge: slips against λ";
+        ++slipping;
+      }
+    }
+  }
+  EXPECT_GE(solved, 150);
+  EXPECT_GT(sticking, 50);
+  EXPECT_GT(slipping, 50);
+}
+
+TEST(PgsFriction, DoesNotAllocate) {
+  const std::vector<Problem> ps = allocationProblems();
+  const LcpModel model;
+  LcpData data(60);
+  LcpVector lambda;
+  LcpFriction f;
+  for (std::size_t i = 0; i < kMaxConstraintRows; ++i) {
+    f.normal[i] = static_cast<std::int16_t>(i % 3 == 0 ? -1 : static_cast<int>(i - i % 3));
+    f.mu[i] = 0.5;
+  }
+  for (const Problem& p : ps) (void)solvePgsFriction(model, data, p.W, p.b, f, lambda);
+  ::hc::test::AllocGuard guard;
+  for (int k = 0; k < 1000; ++k) {
+    const Problem& p = ps[static_cast<std::size_t>(k) % ps.size()];
+    (void)solvePgsFriction(model, data, p.W, p.b, f, lambda);
+  }
+  EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_EQ(guard.frees(), 0u);
+}
+
 }  // namespace
 }  // namespace hc::contact

@@ -139,6 +139,32 @@ class LcpData {
 LcpResult solvePgs(const LcpModel& model, LcpData& data, const LcpMatrix& W, const LcpVector& b,
                    LcpVector& lambda) noexcept;
 
+/// Friction rows of an LCP: row i with normal[i] = k >= 0 is a friction row of
+/// the contact whose normal row is k (k < i), bounded by |λ_i| <= mu[i] · λ_k
+/// (a box that scales with the normal force: the pyramid of Coulomb's cone, one
+/// row per tangent direction); normal[i] = -1 for a unilateral row (λ_i >= 0).
+struct LcpFriction {
+  std::array<std::int16_t, kMaxConstraintRows> normal{};  ///< -1: unilateral
+  std::array<double, kMaxConstraintRows> mu{};            ///< >= 0 (dimensionless)
+};
+
+/// Projected Gauss–Seidel on the unilateral rows and the friction rows of
+/// `friction` together: unilateral rows as solvePgs, a friction row i projected
+/// on [−μ_i λ_k, μ_i λ_k] with the current λ_k of its normal row (Coulomb
+/// friction as a boxed LCP whose bounds move with λ; no convergence proof, so
+/// the residual says how good λ is). Residual: for a friction row
+/// |λ_i − clamp(λ_i − w_i, −μλ_k, μλ_k)|, for the others min(λ_i, w_i) as in
+/// solvePgs; its ∞-norm, zero exactly at a solution. Warm start, caps, results
+/// and kInvalidInput as solvePgs (also for a normal index that is not a
+/// unilateral row before i, or a μ < 0 or not finite). RT-safe.
+LcpResult solvePgsFriction(const LcpModel& model, LcpData& data, const LcpMatrix& W,
+                           const LcpVector& b, const LcpFriction& friction,
+                           LcpVector& lambda) noexcept;
+
+/// The residual of solvePgsFriction at λ, writing w = Wλ + b; +inf on bad sizes. RT-safe.
+double lcpFrictionResidual(const LcpMatrix& W, const LcpVector& b, const LcpFriction& friction,
+                           const LcpVector& lambda, LcpVector& w) noexcept;
+
 /// Lemke's method with the covering vector of ones, on the tableau in `data`
 /// (W and b scaled by 1 / max|W_ij| first), lexicographic ratio test (no
 /// cycling), the artificial variable leaving first on ties. Ignores λ's value
