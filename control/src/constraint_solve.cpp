@@ -1,6 +1,7 @@
 #include "controller_internal.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 // The constraint solve: the rows active at q (joint limits, contacts), their LCP (PGS, then
@@ -25,6 +26,14 @@ void warmStart(ControllerData& cd, int m) noexcept {
     if (j < p && cd.lambda_key[static_cast<std::size_t>(j)] == key)
       cd.lambda[k] = cd.lambda_prev[j];
   }
+}
+
+// With friction rows the solve is accepted at contacts.friction.accept_residual
+// (every row: the normal rows of an edge's two points converge as slowly as
+// their friction rows).
+bool acceptsWithFriction(const ControllerModel& cm, const ControllerData& cd) noexcept {
+  return cd.lcp_result.status != contact::LcpStatus::kInvalidInput &&
+         cd.lcp_result.residual <= cm.frictionAcceptResidual();
 }
 
 void rememberRows(ControllerData& cd, int m) noexcept {
@@ -69,7 +78,10 @@ Status solveConstraints(const sim::Model& model, const ControllerModel& cm, Cont
   cd.b.noalias() = Jc * cd.qdot;
   cd.b += cd.rows.gap.head(m) / cm.dt();
   warmStart(cd, m);
-  cd.lcp_pgs_result = contact::solvePgs(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
+  const bool friction = cd.friction_rows > 0;
+  cd.lcp_pgs_result =
+      friction ? contact::solvePgsFriction(cm.lcp(), cd.lcp, cd.W, cd.b, cd.friction, cd.lambda)
+               : contact::solvePgs(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
   cd.lcp_result = cd.lcp_pgs_result;
   rememberRows(cd, m);
   if (cd.lcp_result.status == contact::LcpStatus::kIterationCap) ++cd.lcp_iteration_caps;
@@ -79,14 +91,26 @@ Status solveConstraints(const sim::Model& model, const ControllerModel& cm, Cont
     cd.faults.raise(kFaultLcpFailed, now_ns);
     return {StatusCode::kInvalidArgument, "constraint LCP input is not finite: step not taken"};
   }
-  if (!cm.lcp().accepts(cd.lcp_result)) {
+  if (friction ? !acceptsWithFriction(cm, cd) : !cm.lcp().accepts(cd.lcp_result)) {
     ++cd.lcp_fallbacks;
     cd.lcp_fallback_residual = cd.lcp_result.residual;
     cd.lcp_worst_fallback_residual =
         std::max(cd.lcp_worst_fallback_residual, cd.lcp_result.residual);
     cd.faults.raise(kFaultLcpNotConverged, now_ns);
     cd.lambda_prev = cd.lambda;  // PGS's best: the next warm start if Lemke fails too
+    // Lemke solves the unilateral rows only (the friction rows are last): this
+    // step goes without friction
+    const int mu = m - cd.friction_rows;
+    if (friction) {
+      ++cd.friction_dropped;
+      cd.W.conservativeResize(mu, mu);
+      cd.b.conservativeResize(mu);
+    }
     cd.lcp_result = contact::solveLemke(cm.lcp(), cd.lcp, cd.W, cd.b, cd.lambda);
+    if (friction) {
+      cd.lambda.conservativeResize(m);
+      cd.lambda.tail(m - mu).setZero();
+    }
     if (!cm.lcp().accepts(cd.lcp_result)) {
       cd.lambda = cd.lambda_prev;
       ++cd.lcp_failures;

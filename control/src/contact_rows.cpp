@@ -61,6 +61,53 @@ double objectNormalSpeed(const contact::CollisionWorld& w, const ControllerData&
   return n.dot(t.head<3>() + t.tail<3>().cross(r));
 }
 
+// Two tangent rows per contact row, after every unilateral row (limits and
+// normals are rows [0, first)), each coupled to its normal row.
+void addFrictionRows(const sim::Model& model, const ControllerModel& cm,
+                     ControllerData& cd) noexcept {
+  ConstraintRows& rows = cd.rows;
+  cd.friction_rows = 0;
+  const int first = rows.rows;
+  for (int k = 0; k < first; ++k) cd.friction.normal[static_cast<std::size_t>(k)] = -1;
+  if (!cm.frictionEnabled()) return;
+  const contact::CollisionWorld& w = *cm.collisionWorld();
+  const auto contacts = cd.collision->contacts();
+  for (int k = 0; k < first; ++k) {
+    if (rows.kind[static_cast<std::size_t>(k)] != RowKind::kContact) continue;
+    const contact::Contact& c = contacts[rows.source[static_cast<std::size_t>(k)]];
+    // a tangent basis: the axis least aligned with n, made orthogonal to it
+    const Vec3& n = c.normal;
+    Eigen::Index axis = 0;
+    n.cwiseAbs().minCoeff(&axis);
+    const Vec3 t1 = n.cross(Vec3::Unit(axis)).normalized();
+    const Vec3 t2 = n.cross(t1);
+    const std::uint32_t key = rows.key[static_cast<std::size_t>(k)];
+    for (int j = 0; j < 2; ++j) {
+      if (rows.rows >= static_cast<int>(kMaxConstraintRows)) {
+        ++rows.dropped;
+        return;
+      }
+      const Vec3& t = j == 0 ? t1 : t2;
+      const int r = rows.rows++;
+      auto row = rows.J.row(r);
+      row.setZero();
+      auto at = [&row](int v) -> double& { return row(v); };
+      addPointRow(model, cd.kin, c.body_b, c.point_b, t, 1.0, at);
+      addPointRow(model, cd.kin, c.body_a, c.point_a, t, -1.0, at);
+      const double drift = objectNormalSpeed(w, cd, c.object_b, c.point_b, t) -
+                           objectNormalSpeed(w, cd, c.object_a, c.point_a, t);
+      rows.gap[r] = drift * cm.dt();  // no position to restore along a tangent
+      rows.source[static_cast<std::size_t>(r)] = rows.source[static_cast<std::size_t>(k)];
+      rows.kind[static_cast<std::size_t>(r)] = RowKind::kFriction;
+      rows.key[static_cast<std::size_t>(r)] =
+          key | (1U << 30U) | (static_cast<std::uint32_t>(j) << 16U);
+      cd.friction.normal[static_cast<std::size_t>(r)] = static_cast<std::int16_t>(k);
+      cd.friction.mu[static_cast<std::size_t>(r)] = cm.frictionCoefficient();
+      ++cd.friction_rows;
+    }
+  }
+}
+
 }  // namespace
 
 void addContactRows(const sim::Model& model, const ControllerModel& cm, ControllerData& cd,
@@ -144,6 +191,7 @@ void addContactRows(const sim::Model& model, const ControllerModel& cm, Controll
     rows.key[static_cast<std::size_t>(r)] = key(k);
     ++cd.contact_rows;
   }
+  addFrictionRows(model, cm, cd);
   if (dropped) cd.faults.raise(kFaultContactsDropped, now_ns);
   cd.contact_phase_ns = monotonicNs() - t0;
 }

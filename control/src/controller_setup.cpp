@@ -25,10 +25,11 @@ std::string microseconds(double ns) {
 }
 
 // The worst case of the constraint solve against its share of the cycle (the
-// rule in contact/lcp.hpp): PGS at its cap, then Lemke at its cap, for the most
-// rows the model's limits can give. kAutoPivots becomes the most pivots that fit.
-Expected<void> budgetConstraintSolve(const ControllerConfig& c, int rows, contact::LcpModel& lcp,
-                                     double& worst_ns) {
+// rule in contact/lcp.hpp): PGS at its cap on the most rows a step can have,
+// then Lemke at its cap on those without friction (`lemke_rows`). kAutoPivots becomes the most
+// pivots that fit.
+Expected<void> budgetConstraintSolve(const ControllerConfig& c, int rows, int lemke_rows,
+                                     contact::LcpModel& lcp, double& worst_ns) {
   worst_ns = 0.0;
   if (rows == 0) return {};
   const double budget_ns = c.lcp_budget_fraction * c.dt_s * 1e9;
@@ -47,30 +48,32 @@ Expected<void> budgetConstraintSolve(const ControllerConfig& c, int rows, contac
   }
   contact::LcpConfig one = c.lcp;
   one.max_pivots = 1;
-  const double pivot_ns = contact::lemkeWorstCaseNs(contact::LcpModel::create(one).value(), rows);
+  const double pivot_ns =
+      contact::lemkeWorstCaseNs(contact::LcpModel::create(one).value(), lemke_rows);
   const auto fit = static_cast<long>((budget_ns - pgs_ns) / pivot_ns);
   if (c.lcp.max_pivots == contact::kAutoPivots) {
-    const long cap = std::min<long>(fit, lcp.maxPivots(rows));
-    if (cap < rows + 1) {
+    const long cap = std::min<long>(fit, lcp.maxPivots(lemke_rows));
+    if (cap < lemke_rows + 1) {
       return fail(StatusCode::kInvalidArgument,
                   where + "after " + std::to_string(lcp.maxIterations()) + " PGS sweeps (" +
                       microseconds(pgs_ns) + ") only " + std::to_string(std::max(0L, fit)) +
-                      " Lemke pivots fit, the fallback needs at least " + std::to_string(rows + 1) +
+                      " Lemke pivots fit, the fallback needs at least " +
+                      std::to_string(lemke_rows + 1) +
                       ": lower lcp.max_iterations, raise lcp_budget_fraction, or use a "
                       "longer dt_s");
     }
     contact::LcpConfig resolved = c.lcp;
     resolved.max_pivots = static_cast<int>(cap);
     lcp = contact::LcpModel::create(resolved).value();
-  } else if (lcp.maxPivots(rows) > fit) {
+  } else if (lcp.maxPivots(lemke_rows) > fit) {
     return fail(
         StatusCode::kInvalidArgument,
         where + "lcp.max_pivots = " + std::to_string(c.lcp.max_pivots) + " Lemke pivots after " +
             std::to_string(lcp.maxIterations()) + " PGS sweeps may take " +
-            microseconds(pgs_ns + contact::lemkeWorstCaseNs(lcp, rows)) + ": at most " +
+            microseconds(pgs_ns + contact::lemkeWorstCaseNs(lcp, lemke_rows)) + ": at most " +
             std::to_string(std::max(0L, fit)) + " pivots fit (or lower lcp.max_iterations)");
   }
-  worst_ns = pgs_ns + contact::lemkeWorstCaseNs(lcp, rows);
+  worst_ns = pgs_ns + contact::lemkeWorstCaseNs(lcp, lemke_rows);
   return {};
 }
 
@@ -95,6 +98,19 @@ Expected<void> ControllerModel::setupContacts(const sim::Model& model, const Con
   cm.environment_count_ = c.environment.size();
   cm.max_contact_rows_ = c.max_rows;
   cm.contact_bias_ = c.bias_fraction;
+  if (c.friction.enabled && !(c.friction.mu >= 0.0 && std::isfinite(c.friction.mu))) {
+    return fail(StatusCode::kInvalidArgument,
+                "controller: contacts.friction.mu must be finite and >= 0, got " +
+                    std::to_string(c.friction.mu));
+  }
+  if (c.friction.enabled &&
+      !(c.friction.accept_residual > 0.0 && std::isfinite(c.friction.accept_residual))) {
+    return fail(StatusCode::kInvalidArgument,
+                "controller: contacts.friction.accept_residual must be finite and > 0");
+  }
+  cm.friction_accept_ = c.friction.accept_residual;
+  cm.friction_ = c.friction.enabled;
+  cm.mu_ = c.friction.enabled ? c.friction.mu : 0.0;
   return {};
 }
 
@@ -224,12 +240,15 @@ Expected<ControllerModel> ControllerModel::create(const sim::Model& model,
   if (!lcp) return fail(lcp.error().withContext("controller: lcp"));
   cm.lcp_ = *lcp;
   cm.max_rows_ = c.joint_limits ? maxJointLimitRows(model, c.limit_margin) : 0;
+  int lemke_rows = cm.max_rows_;  // Lemke never sees friction rows
   if (c.contacts.enabled) {
     if (auto w = setupContacts(model, c.contacts, cm); !w) return fail(w.error());
-    cm.max_rows_ =
-        std::min(cm.max_rows_ + cm.max_contact_rows_, static_cast<int>(kMaxConstraintRows));
+    const int per_point = cm.friction_ ? 3 : 1;
+    constexpr int kCap = static_cast<int>(kMaxConstraintRows);
+    lemke_rows = std::min(cm.max_rows_ + cm.max_contact_rows_, kCap);
+    cm.max_rows_ = std::min(cm.max_rows_ + per_point * cm.max_contact_rows_, kCap);
   }
-  if (auto b = budgetConstraintSolve(c, cm.max_rows_, cm.lcp_, cm.lcp_worst_ns_); !b) {
+  if (auto b = budgetConstraintSolve(c, cm.max_rows_, lemke_rows, cm.lcp_, cm.lcp_worst_ns_); !b) {
     return fail(b.error());
   }
   for (std::size_t i = 0; i < c.points.size(); ++i) {

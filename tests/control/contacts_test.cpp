@@ -432,5 +432,70 @@ TEST(ControllerContacts, RowsBeyondMaxRowsAreCountedNotSilent) {
   EXPECT_EQ(contacts[r.cd->rows.source[static_cast<std::size_t>(row)]].distance_m, deepest);
 }
 
+// Coulomb friction (off by default): the hand pressed on the table with ~100 N,
+// then pulled sideways by 30 N (3 cm at 1000 N/m). With μ = 0.5 the force stays
+// inside the cone and the hand sticks; with μ = 0.1 (10 N) and without friction
+// it slides. The hand's box centre is watched along x.
+double slide(bool friction, double mu) {
+  const Model& m = humanoid();
+  const ConfigVector q0 = bentArm(m);
+  ControllerConfig c = withTable(q0, 0.002);
+  c.contacts.friction.enabled = friction;
+  c.contacts.friction.mu = mu;
+  c.contacts.max_rows = 8;
+  Rig r = makeRig(c, q0, 0.1);
+  for (int k = 0; k < 500; ++k) {
+    EXPECT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, r.q, 1'000'000LL * k).isOk());
+  }
+  const contact::Aabb h0 = skinAabb(m, r.q, "r_hand");
+  Target t = r.cd->target[0];
+  t.pose.p.x() += 0.03;
+  EXPECT_TRUE(setTarget(r.cm, *r.cd, 0, t, 500'000'000LL).isOk());
+  for (int k = 500; k < 1500; ++k) {
+    EXPECT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, r.q, 1'000'000LL * k).isOk());
+  }
+  const contact::Aabb h1 = skinAabb(m, r.q, "r_hand");
+  if (friction) {
+    EXPECT_GT(r.cd->friction_rows, 0);
+  } else {
+    EXPECT_EQ(r.cd->friction_rows, 0);
+  }
+  // still on the table, whatever the friction; friction dropped in at most a few steps
+  EXPECT_LE(r.cd->max_penetration_m, 1e-3);
+  EXPECT_LE(r.cd->friction_dropped, 10u);
+  return 0.5 * (h1.lo.x() + h1.hi.x()) - 0.5 * (h0.lo.x() + h0.hi.x());
+}
+
+TEST(ControllerContacts, FrictionSticksInsideTheConeAndSlidesOutside) {
+  const double stick = slide(true, 0.5);
+  const double weak = slide(true, 0.1);
+  const double none = slide(false, 0.0);
+  std::printf(
+      "pulled sideways by 30 N on 100 N: moved %.3g mm (mu 0.5), %.3g mm (mu 0.1), "
+      "%.3g mm (no friction)\n",
+      stick * 1e3, weak * 1e3, none * 1e3);
+  EXPECT_LE(std::abs(stick), 1e-3);
+  EXPECT_GT(weak, 5e-3);
+  EXPECT_GT(none, 1e-2);
+  EXPECT_GT(none, weak);
+}
+
+TEST(ControllerContacts, FrictionRefusesABadCoefficientAndCountsItsRows) {
+  const Model& m = humanoid();
+  ControllerConfig c = withTable(m.neutral(), 0.01);
+  c.contacts.friction.enabled = true;
+  c.contacts.friction.mu = -0.1;
+  auto r = ControllerModel::create(m, c);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("friction.mu"), std::string::npos) << r.error().message;
+  c.contacts.friction.mu = 0.5;
+  c.contacts.max_rows = 8;
+  auto with = ControllerModel::create(m, c);
+  c.contacts.friction.enabled = false;
+  auto without = ControllerModel::create(m, c);
+  ASSERT_TRUE(with && without);
+  EXPECT_EQ(with->maxConstraintRows(), without->maxConstraintRows() + 2 * 8);
+}
+
 }  // namespace
 }  // namespace hc::control

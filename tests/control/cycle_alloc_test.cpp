@@ -249,7 +249,7 @@ TEST(ControllerCycleAlloc, LcpFallbackAndFailure) {
 // Contacts: a table 2 cm under the right hand (which moves down 10 cm into it),
 // a kinematic plate moved every cycle against the left hand, self-collision on,
 // the extended projection over the contact rows; with max_rows = 1 the
-// dropped-contacts branch too.
+// dropped-contacts branch too, and with friction its rows and solve.
 TEST(ControllerCycleAlloc, ContactRowsTableKinematicPlateSelfCollision) {
   const Model& m = humanoid();
   sim::Data d(m);
@@ -264,10 +264,12 @@ TEST(ControllerCycleAlloc, ContactRowsTableKinematicPlateSelfCollision) {
     return contact::Aabb{};
   };
   const contact::Aabb rh = aabbOf("r_hand"), lh = aabbOf("l_hand");
-  for (int max_rows : {16, 1}) {
+  for (int max_rows : {16, 1, 8}) {
+    const bool friction = max_rows == 8;  // the friction rows, their PGS and its fallback
     ControllerConfig c;
     c.contacts.enabled = true;
     c.contacts.max_rows = max_rows;
+    c.contacts.friction.enabled = friction;
     contact::EnvironmentObject table{
         "table", contact::Shape::box({0.1, 0.08, 0.02}), {}, 0.002, false};
     table.pose.p = {0.5 * (rh.lo.x() + rh.hi.x()), 0.5 * (rh.lo.y() + rh.hi.y()),
@@ -295,7 +297,9 @@ TEST(ControllerCycleAlloc, ContactRowsTableKinematicPlateSelfCollision) {
       EXPECT_TRUE(stepWithMovingHand(r, k).isOk());
       if (k >= kWarmUp) most_rows = std::max(most_rows, cd.contact_rows);
     });
-    if (max_rows == 1) {
+    if (friction) {
+      EXPECT_GT(cd.friction_rows, 0) << "no friction rows in the guarded cycles";
+    } else if (max_rows == 1) {
       EXPECT_GT(cd.contact_rows_dropped, dropped) << "the dropping branch was not taken";
     } else {
       EXPECT_GE(most_rows, 2) << "no contact rows in the guarded cycles";

@@ -23,6 +23,7 @@ enum class RowKind : std::uint8_t {
   kUpperLimit = 1,  ///< upper − q ≥ 0 of a revolute/prismatic joint
   kConeLimit = 2,   ///< max_angle − |log R| ≥ 0 of a spherical joint
   kContact = 3,     ///< signed distance ≥ 0 along a contact normal (contact_rows.cpp)
+  kFriction = 4,    ///< a tangent direction of a contact, |λ| ≤ μ λ_normal
 };
 
 /// The key of a row: (joint index, kind), ascending in the order addJointLimitRows
@@ -40,6 +41,14 @@ constexpr std::uint32_t contactRowKey(std::size_t object_a, std::size_t object_b
          (static_cast<std::uint32_t>(object_b & 0xFFU) << 8U) |
          (static_cast<std::uint32_t>(point & 0x3U) << 2U) |
          static_cast<std::uint32_t>(RowKind::kContact);
+}
+
+/// The key of a contact point's friction row `tangent` (0 or 1): above every
+/// normal row's key (friction rows come after all the others). RT-safe.
+constexpr std::uint32_t frictionRowKey(std::size_t object_a, std::size_t object_b,
+                                       std::size_t point, std::size_t tangent) noexcept {
+  return contactRowKey(object_a, object_b, point) | (1U << 30U) |
+         (static_cast<std::uint32_t>(tangent & 0x1U) << 16U);
 }
 
 /// Rows of the constraint Jacobian (m × nv) and their gaps. Bounded: never allocates.

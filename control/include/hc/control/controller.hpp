@@ -121,7 +121,23 @@ struct WrenchPortConfig {
 /// (a velocity-level bias without restitution: the first-order dynamics have no
 /// momentum to bounce with). gap is the signed distance when positive (the row
 /// lets the surfaces close the gap in one step, no further) and bias_fraction ×
-/// distance when they penetrate. No friction: the normal rows only.
+/// distance when they penetrate. Coulomb friction (beyond the paper, off by
+/// default): two tangent rows per contact point, each bounded by μ times the
+/// normal row's λ (a pyramid; contact::solvePgsFriction), which keep the
+/// tangential velocity at zero while the force stays inside the cone.
+struct ContactFrictionConfig {
+  bool enabled = false;
+  double mu = 0.5;  ///< friction coefficient, >= 0 (dimensionless)
+  /// The residual a solve with friction rows is accepted at (in place of
+  /// lcp.accept_residual; contact::solvePgsFriction's natural residual, N and m/s
+  /// mixed as in any), > 0. PGS on the friction box has no convergence proof and
+  /// on an edge's two points (nearly parallel rows) gains slowly: at 1e-5 the
+  /// table's sticking hand fell back to Lemke (losing its friction) in half the
+  /// steps and slid; at 1e-3 it sticks (tests/control/contacts_test.cpp). The
+  /// rows' bias corrects what a looser λ lets through at the next step.
+  double accept_residual = 1e-3;
+};
+
 struct ContactConfig {
   bool enabled = false;
   /// static (table, wall) and kinematic (a tool: setEnvironmentPose) objects
@@ -135,6 +151,10 @@ struct ContactConfig {
   int max_rows = 16;
   /// Share of a penetration a step removes, in (0, 1] (dimensionless)
   double bias_fraction = 1.0;
+  /// With friction a contact point gives 3 rows; the budget counts them. A step
+  /// whose PGS is not accepted falls back to Lemke on the rows without friction
+  /// (the friction of that step dropped, counted in ControllerData::friction_dropped).
+  ContactFrictionConfig friction;
 };
 
 struct ControllerConfig {
@@ -241,6 +261,9 @@ class ControllerModel {
   const contact::CollisionWorld* collisionWorld() const noexcept { return world_.get(); }
   int maxContactRows() const noexcept { return max_contact_rows_; }
   double contactBiasFraction() const noexcept { return contact_bias_; }
+  bool frictionEnabled() const noexcept { return friction_; }
+  double frictionCoefficient() const noexcept { return mu_; }
+  double frictionAcceptResidual() const noexcept { return friction_accept_; }
   /// Index of the environment object called `name` (ContactConfig::environment order).
   std::optional<std::size_t> findEnvironmentObject(std::string_view name) const noexcept;
 
@@ -288,6 +311,9 @@ class ControllerModel {
   std::size_t environment_count_ = 0;
   int max_contact_rows_ = 0;
   double contact_bias_ = 1.0;
+  bool friction_ = false;
+  double mu_ = 0.0;
+  double friction_accept_ = 1e-3;
   std::array<FixedVector<int, kMaxDof>, kMaxControlPoints> chain_{};
   std::size_t wrench_count_ = 0;
   std::array<std::size_t, kMaxControlPoints> wrench_frame_{};
@@ -375,6 +401,10 @@ struct ControllerData {
   /// monotonic clock [ns]; a coupling loop judges it against its own budget
   std::int64_t contact_phase_ns = 0;
   std::array<std::uint8_t, kMaxContacts> contact_order{};  ///< workspace: contacts kept
+  /// the friction rows of the last step (after every unilateral row) and their coupling
+  int friction_rows = 0;
+  contact::LcpFriction friction;
+  std::uint64_t friction_dropped = 0;  ///< steps whose Lemke fallback left friction out
 
   // external wrench ports
   std::array<Vec6, kMaxControlPoints> port_wrench{};  ///< [N; N·m], world-aligned, at the frame
