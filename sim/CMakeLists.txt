@@ -2,7 +2,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(tinyxml2 REQUIRED)
 hc_add_module(sim
   SOURCES src/lie.cpp src/model.cpp src/kinematics.cpp src/dynamics.cpp src/integrator.cpp
-          src/urdf.cpp src/models.cpp
+          src/tree_factor.cpp src/urdf.cpp src/models.cpp
   DEPS hc::rt Eigen3::Eigen)
 target_link_libraries(hc_sim PRIVATE tinyxml2::tinyxml2)
 

@@ -53,7 +53,7 @@ hc_add_test(hc_rt_tests
 if(TARGET hc::sim)
   hc_add_test(hc_sim_tests
     SOURCES sim/lie_test.cpp sim/kinematics_test.cpp sim/dynamics_test.cpp
-            sim/integrator_test.cpp sim/urdf_test.cpp
+            sim/integrator_test.cpp sim/urdf_test.cpp sim/tree_factor_test.cpp
     DEPS hc::sim)
 endif()
 
@@ -61,6 +61,7 @@ if(TARGET hc::control)
   hc_add_test(hc_control_tests SOURCES control/controller_test.cpp control/passivity_test.cpp
               control/infeasibility_test.cpp control/limits_test.cpp
               control/internal_test.cpp control/faults_test.cpp control/cycle_alloc_test.cpp
+              control/tree_solve_test.cpp
               DEPS hc::control)
   target_sources(hc_control_tests PRIVATE control/trajectory_test.cpp)
 endif()

@@ -476,7 +476,8 @@ Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
       Vec6 W2 = Vec6::Zero();
       if (k > 0) {
         const Vec6 uu = cd.Jw[0] * cd.internal.qdot;
-        const sim::TangentVector x = cd.dyn.ldlt.solve(cd.Jw[0].transpose() * uu);
+        sim::TangentVector x = cd.Jw[0].transpose() * uu;
+        cd.dyn.solveFactoredInPlace(x);
         const double den = uu.dot(cd.Jw[0] * x);
         if (den > 1e-12) W2 = -(uu.squaredNorm() / (2.0 * den)) * uu;
       }

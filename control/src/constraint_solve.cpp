@@ -58,7 +58,7 @@ Status solveConstraints(const sim::Model& model, const ControllerModel& cm, Cont
     return Status::ok();
   }
   const auto Jc = cd.rows.J.topRows(m);
-  cd.X.noalias() = cd.dyn.ldlt.solve(Jc.transpose());
+  cd.dyn.solveFactored(Jc.transpose(), cd.X);
   cd.W.noalias() = Jc * cd.X;
   cd.b.noalias() = Jc * cd.qdot;
   cd.b += cd.rows.gap.head(m) / cm.dt();

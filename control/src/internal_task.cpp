@@ -49,7 +49,7 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
   st.projection_residual = gnorm > 1e-300 ? (st.projected - st.gradient).norm() / gnorm : 0.0;
   st.self_projective = st.projection_residual <= in.self_projective_tolerance;
   st.torque = -in.alpha * st.projected;
-  st.qdot = cd.dyn.ldlt.solve(st.torque);
+  cd.dyn.solveFactored(st.torque, st.qdot);
   // the safeguard
   double s = 1.0;
   if (in.safeguard == InternalSafeguard::kTank) {

@@ -80,6 +80,28 @@ DynamicsData::DynamicsData(const Model& model, const DynamicsModel& dyn)
   G.setZero(model.nv);
   rhs.setZero(model.nv);
   ldlt_damping.compute(dyn.dampingMatrix());
+  // B_a is block diagonal by joint (create() builds it so), which keeps the
+  // pattern; checked anyway, as a B_a that broke it would send every solve dense
+  if (auto t = TreeFactor::create(model); t && t->hasPattern(dyn.dampingMatrix())) {
+    tree = *t;
+    method = SpdMethod::kTree;
+  }
+}
+
+void DynamicsData::solveFactoredInPlace(TangentVector& x) const noexcept {
+  if (last_was_tree) {
+    tree.solveInPlace(x);
+  } else {
+    ldlt.solveInPlace(x);
+  }
+}
+
+void DynamicsData::solveFactoredInPlace(TangentColumns& X) const noexcept {
+  if (last_was_tree) {
+    tree.solveInPlace(X);
+  } else {
+    ldlt.solveInPlace(X);
+  }
 }
 
 Status solveVelocity(const Model& model, const DynamicsModel& dyn, Data& data, DynamicsData& dd,
@@ -100,6 +122,14 @@ Status solveSpd(DynamicsData& dd, const TangentMatrix& H, const TangentVector& b
   if (!H.allFinite() || !b.allFinite()) {
     return {StatusCode::kInvalidArgument, "matrix or right-hand side is not finite"};
   }
+  if (dd.method == SpdMethod::kTree && dd.tree.hasPattern(H)) {
+    dd.last_was_tree = true;
+    if (const Status s = dd.tree.factor(H); !s.isOk()) return s;
+    x = b;
+    dd.tree.solveInPlace(x);
+    return Status::ok();
+  }
+  dd.last_was_tree = false;
   dd.ldlt.compute(H);
   if (dd.ldlt.info() != Eigen::Success || !dd.ldlt.isPositive() ||
       dd.ldlt.vectorD().minCoeff() <= 1e-14 * dd.ldlt.vectorD().cwiseAbs().maxCoeff()) {

@@ -69,11 +69,13 @@ Setup make(sim::IntegratorKind kind, bool limits, bool internal, int pgs_cap) {
   return {std::move(dyn), std::move(cm), std::move(cd), q};
 }
 
-// pgs_cap > 0 overrides the PGS sweep cap (1: most steps fall back to Lemke).
+// pgs_cap > 0 overrides the PGS sweep cap (1: most steps fall back to Lemke);
+// dense: eq. 10 on Eigen's dense LDLT (the reference) instead of the tree factor.
 void BM_ControllerStep(benchmark::State& st, sim::IntegratorKind kind, bool limits, bool internal,
-                       int pgs_cap = 0) {
+                       int pgs_cap = 0, bool dense = false) {
   const sim::Model& m = humanoid();
   Setup s = make(kind, limits, internal, pgs_cap);
+  if (dense) s.cd->dyn.method = sim::SpdMethod::kDense;
   std::int64_t n = 0;
   double rows = 0.0;
   for (auto _ : st) {
@@ -87,10 +89,13 @@ void BM_ControllerStep(benchmark::State& st, sim::IntegratorKind kind, bool limi
   st.counters["rows"] = rows / static_cast<double>(st.iterations());
   st.counters["lemke_fallbacks"] =
       static_cast<double>(s.cd->lcp_fallbacks) / static_cast<double>(s.cd->steps);
+  st.counters["tree"] = s.cd->dyn.last_was_tree ? 1.0 : 0.0;
 }
 
 BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits, sim::IntegratorKind::kLieEuler, true,
                   false);
+BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts_limits_dense, sim::IntegratorKind::kLieEuler,
+                  true, false, 0, true);
 BENCHMARK_CAPTURE(BM_ControllerStep, lie_euler_6pts, sim::IntegratorKind::kLieEuler, false, false);
 BENCHMARK_CAPTURE(BM_ControllerStep, rkmk2_6pts_limits, sim::IntegratorKind::kRkmk2, true, false);
 BENCHMARK_CAPTURE(BM_ControllerStep, rkmk4_6pts_limits, sim::IntegratorKind::kRkmk4, true, false);

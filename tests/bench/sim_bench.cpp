@@ -123,6 +123,78 @@ void BM_SpdSolveControllerMatrix(benchmark::State& st) {
 }
 BENCHMARK(BM_SpdSolveControllerMatrix);
 
+// Eq. 10's H on the humanoid (B_a + 6 chain blocks JᵀB_cJ), built once.
+TangentMatrix controllerMatrix(const Model& m, const DynamicsModel& dm) {
+  Data d(m);
+  forwardKinematics(m, d, somePose(m));
+  TangentMatrix H = dm.dampingMatrix();
+  for (const char* n : {"l_hand", "r_hand", "l_foot", "r_foot", "head", "pelvis"}) {
+    Jacobian J(6, m.nv);
+    computeFrameJacobian(m, d, *m.findFrame(n), J);
+    H.noalias() += J.transpose() * (50.0 * Mat6::Identity()) * J;
+  }
+  return H;
+}
+
+// Factor + one solve of eq. 10 alone, the tree vs the dense LDLT: solveSpd with
+// its checks (finite; on the tree path the pattern too), as the controller calls it.
+template <SpdMethod kMethod>
+void BM_SpdFactorSolve(benchmark::State& st) {
+  const Model& m = humanoid();
+  const DynamicsModel dm = DynamicsModel::create(m, {}).value();
+  DynamicsData dd(m, dm);
+  dd.method = kMethod;
+  const TangentMatrix H = controllerMatrix(m, dm);
+  const TangentVector b = TangentVector::Constant(m.nv, 1.0);
+  TangentVector x(m.nv);
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(solveSpd(dd, H, b, x));
+    benchmark::DoNotOptimize(x.data());
+  }
+  st.counters["tree"] = dd.last_was_tree ? 1.0 : 0.0;
+}
+BENCHMARK(BM_SpdFactorSolve<SpdMethod::kTree>)->Name("BM_SpdFactorSolve/tree");
+BENCHMARK(BM_SpdFactorSolve<SpdMethod::kDense>)->Name("BM_SpdFactorSolve/dense");
+
+// The pieces alone: TreeFactor::factor, and its vector solve; and H⁻¹B for a
+// block of 8 right-hand sides (the Delassus X with 8 limit rows), tree vs dense.
+void BM_TreeFactorOnly(benchmark::State& st) {
+  const Model& m = humanoid();
+  const DynamicsModel dm = DynamicsModel::create(m, {}).value();
+  TreeFactor f = TreeFactor::create(m).value();
+  const TangentMatrix H = controllerMatrix(m, dm);
+  for (auto _ : st) benchmark::DoNotOptimize(f.factor(H));
+}
+BENCHMARK(BM_TreeFactorOnly);
+
+void BM_TreePatternCheck(benchmark::State& st) {
+  const Model& m = humanoid();
+  const DynamicsModel dm = DynamicsModel::create(m, {}).value();
+  TreeFactor f = TreeFactor::create(m).value();
+  const TangentMatrix H = controllerMatrix(m, dm);
+  for (auto _ : st) benchmark::DoNotOptimize(f.hasPattern(H));
+}
+BENCHMARK(BM_TreePatternCheck);
+
+template <SpdMethod kMethod>
+void BM_SpdSolveColumns(benchmark::State& st) {
+  const Model& m = humanoid();
+  const DynamicsModel dm = DynamicsModel::create(m, {}).value();
+  DynamicsData dd(m, dm);
+  dd.method = kMethod;
+  const TangentMatrix H = controllerMatrix(m, dm);
+  TangentVector x(m.nv);
+  (void)solveSpd(dd, H, TangentVector::Ones(m.nv), x);
+  const TangentColumns B = TangentColumns::Identity(m.nv, 8);
+  TangentColumns X;
+  for (auto _ : st) {
+    dd.solveFactored(B, X);
+    benchmark::DoNotOptimize(X.data());
+  }
+}
+BENCHMARK(BM_SpdSolveColumns<SpdMethod::kTree>)->Name("BM_SpdSolveColumns8/tree");
+BENCHMARK(BM_SpdSolveColumns<SpdMethod::kDense>)->Name("BM_SpdSolveColumns8/dense");
+
 }  // namespace
 
 BENCHMARK_MAIN();

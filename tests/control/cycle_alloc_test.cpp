@@ -246,5 +246,40 @@ TEST(ControllerCycleAlloc, LcpFallbackAndFailure) {
   }
 }
 
+// The eq. 10 factor on both paths: the tree factorisation (the default on the
+// humanoid) and the dense LDLT (the reference, or the fallback off the tree
+// pattern), each checked to be the one that ran; and the factor's entry points
+// called directly (factor, the vector solve, H⁻¹J_cᵀ on the active rows).
+TEST(ControllerCycleAlloc, TreeAndDenseFactorisations) {
+  ControllerConfig c;
+  c.internal.enabled = true;
+  c.internal.rest_stiffness = 5.0;
+  c.internal.projection = InternalProjection::kPorts;
+  c.internal.project_on = {"r_hand"};
+  for (sim::SpdMethod method : {sim::SpdMethod::kTree, sim::SpdMethod::kDense}) {
+    const bool tree = method == sim::SpdMethod::kTree;
+    Rig r = makeRig(c);
+    ControllerData& cd = *r.cd;
+    ASSERT_EQ(cd.dyn.method, sim::SpdMethod::kTree);
+    cd.dyn.method = method;
+    int wrong_path = 0, factored = 0;
+    sim::TangentVector x(humanoid().nv);
+    sim::TangentColumns X;
+    expectNoHeapInTheCycle(tree ? "tree factor" : "dense factor", [&](int k) {
+      EXPECT_TRUE(stepWithMovingHand(r, k).isOk());
+      wrong_path += cd.dyn.last_was_tree != tree ? 1 : 0;
+      factored += cd.dyn.tree.factor(cd.H).isOk() ? 1 : 0;
+      cd.dyn.tree.solve(cd.rhs, x);
+      cd.dyn.solveFactored(cd.rhs, x);
+      cd.dyn.solveFactored(cd.rows.J.topRows(cd.rows.rows).transpose(), X);
+      cd.dyn.tree.solve(cd.rows.J.topRows(cd.rows.rows).transpose(), X);
+    });
+    EXPECT_EQ(wrong_path, 0);
+    EXPECT_EQ(factored, kWarmUp + kCycles);
+    EXPECT_GT(cd.rows.rows, 0);
+    EXPECT_GT(cd.internal.torque.norm(), 0.0);
+  }
+}
+
 }  // namespace
 }  // namespace hc::control

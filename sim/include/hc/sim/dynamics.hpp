@@ -4,8 +4,13 @@
 /// positive definite, block-diagonal by joint (a scalar for revolute/prismatic,
 /// 3 × 3 for spherical, 6 × 6 for free joints). DynamicsModel::create() is setup
 /// only; the solves are RT-safe (bounded-size LDLT held in DynamicsData).
+///
+/// Eq. 10's H = B_a + Σ JᵀB_cJ has the tree's branch-induced sparsity (see
+/// tree_factor.hpp); solveSpd factors it with TreeFactor when it has, and with
+/// Eigen's dense LDLT otherwise or when asked (SpdMethod::kDense, the reference).
 
 #include <Eigen/Cholesky>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -13,6 +18,7 @@
 #include "hc/rt/status.hpp"
 #include "hc/sim/kinematics.hpp"
 #include "hc/sim/model.hpp"
+#include "hc/sim/tree_factor.hpp"
 
 namespace hc::sim {
 
@@ -46,14 +52,41 @@ class DynamicsModel {
   bool gravity_ = false;
 };
 
+/// How solveSpd factors H.
+enum class SpdMethod : std::uint8_t {
+  kTree,   ///< TreeFactor when H has the model's branch pattern, else the dense LDLT
+  kDense,  ///< Eigen's dense LDLT always: the reference
+};
+
 /// Workspace of the solves. Setup only (sizes everything once).
 struct DynamicsData {
   DynamicsData(const Model& model, const DynamicsModel& dyn);
 
   Eigen::LDLT<TangentMatrix> ldlt_damping;  ///< B_a, factored once at setup
-  Eigen::LDLT<TangentMatrix> ldlt;          ///< H of the last solveSpd
-  TangentVector G;                          ///< last gravity torque [N·m, N]
+  Eigen::LDLT<TangentMatrix> ldlt;          ///< H of the last dense solveSpd
+  TreeFactor tree;                          ///< H of the last tree solveSpd
+  /// kTree if the model's DOF numbering gives a tree factor and B_a has its
+  /// pattern (both checked at setup), else kDense. A caller may set kDense.
+  SpdMethod method = SpdMethod::kDense;
+  bool last_was_tree = false;  ///< which of tree / ldlt holds the last H
+  TangentVector G;             ///< last gravity torque [N·m, N]
   TangentVector rhs;
+
+  /// x ← H⁻¹ x with the H of the last successful solveSpd. RT-safe.
+  void solveFactoredInPlace(TangentVector& x) const noexcept;
+  /// X ← H⁻¹ X column by column (X: nv × m). RT-safe.
+  void solveFactoredInPlace(TangentColumns& X) const noexcept;
+  /// x = H⁻¹ b with the H of the last successful solveSpd. RT-safe.
+  void solveFactored(const TangentVector& b, TangentVector& x) const noexcept {
+    x = b;
+    solveFactoredInPlace(x);
+  }
+  /// X = H⁻¹ B for an nv × m expression B, m <= kMaxConstraintRows (e.g. J_cᵀ). RT-safe.
+  template <class Derived>
+  void solveFactored(const Eigen::MatrixBase<Derived>& B, TangentColumns& X) const noexcept {
+    X = B;
+    solveFactoredInPlace(X);
+  }
 };
 
 /// q̇ = B_a⁻¹ (Γ − G(q)), G only when the model enables gravity (data: kinematics
@@ -62,8 +95,10 @@ Status solveVelocity(const Model& model, const DynamicsModel& dyn, Data& data, D
                      const ConfigVector& q, const TangentVector& tau, TangentVector& qdot) noexcept;
 
 /// Solves H x = b for a symmetric positive definite H (e.g. B_a + Σ JᵀB_cJ),
-/// factoring H into dd.ldlt. Returns kInvalidArgument (x untouched) if H is not
-/// positive definite or not finite. RT-safe.
+/// factoring H into dd.tree if dd.method is kTree and H is exactly zero off the
+/// tree pattern (checked on each call: any H is solved right), else into
+/// dd.ldlt; dd.solveFactored() then reuses that factor. Returns kInvalidArgument
+/// (x untouched) if H is not positive definite or not finite. RT-safe.
 Status solveSpd(DynamicsData& dd, const TangentMatrix& H, const TangentVector& b,
                 TangentVector& x) noexcept;
 
