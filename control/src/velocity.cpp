@@ -67,7 +67,8 @@ Status evaluateVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
       cd.rhs[cb] += cd.r[b];
     }
   }
-  const Status s = sim::solveSpd(cd.dyn, cd.H, cd.rhs, cd.qdot);
+  // B_a (block diagonal by joint) and the chain blocks keep H on the tree pattern
+  const Status s = sim::solveSpd(cd.dyn, cd.H, cd.rhs, cd.qdot, sim::SpdPattern::kOnTree);
   if (!s.isOk()) {
     zeroOutputs(model, cm, cd);
     return s;

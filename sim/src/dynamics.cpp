@@ -117,12 +117,12 @@ Status solveVelocity(const Model& model, const DynamicsModel& dyn, Data& data, D
   return Status::ok();
 }
 
-Status solveSpd(DynamicsData& dd, const TangentMatrix& H, const TangentVector& b,
-                TangentVector& x) noexcept {
+Status solveSpd(DynamicsData& dd, const TangentMatrix& H, const TangentVector& b, TangentVector& x,
+                SpdPattern pattern) noexcept {
   if (!H.allFinite() || !b.allFinite()) {
     return {StatusCode::kInvalidArgument, "matrix or right-hand side is not finite"};
   }
-  if (dd.method == SpdMethod::kTree && dd.tree.hasPattern(H)) {
+  if (dd.method == SpdMethod::kTree && (pattern == SpdPattern::kOnTree || dd.tree.hasPattern(H))) {
     dd.last_was_tree = true;
     if (const Status s = dd.tree.factor(H); !s.isOk()) return s;
     x = b;

@@ -138,6 +138,8 @@ Status TreeFactor::factor(const TangentMatrix& H) noexcept {
   if (n_ > 0 && dmin <= 1e-14 * dmax) {
     return {StatusCode::kInvalidArgument, "matrix is not positive definite"};
   }
+  for (int i = 0; i < n_; ++i)
+    dinv_[static_cast<std::size_t>(i)] = 1.0 / d_[static_cast<std::size_t>(i)];
   factored_ = true;
   return Status::ok();
 }
@@ -147,23 +149,91 @@ void TreeFactor::solveInPlace(double* x) const noexcept {
   for (int i = n_ - 1; i >= 0; --i) {
     const auto ui = static_cast<std::size_t>(i);
     const double xi = x[i];
+    if (xi == 0.0) continue;  // a sparse right-hand side fills in only its ancestors
     const double* li = &values_[static_cast<std::size_t>(offset_[ui])];
     const int* ai = &dof_[static_cast<std::size_t>(offset_[ui])];
     for (int p = 0; p < depth_[ui]; ++p) x[ai[p]] -= li[p] * xi;
   }
-  for (int i = 0; i < n_; ++i) x[i] /= d_[static_cast<std::size_t>(i)];
   for (int i = 0; i < n_; ++i) {
     const auto ui = static_cast<std::size_t>(i);
     const double* li = &values_[static_cast<std::size_t>(offset_[ui])];
     const int* ai = &dof_[static_cast<std::size_t>(offset_[ui])];
-    double s = x[i];
+    double s = x[i] * dinv_[ui];
     for (int p = 0; p < depth_[ui]; ++p) s -= li[p] * x[ai[p]];
     x[i] = s;
   }
 }
 
+namespace {
+
+// X(:, c0 .. c0 + w) ← H⁻¹ X(:, c0 .. c0 + w), w <= kWidth, through a row-major
+// copy of the block: each row operation is then one contiguous fixed-width
+// axpy (vectorised), and the block's columns are independent chains, where one
+// column at a time is a latency-bound gather/scatter. Columns past w are zero
+// and stay zero. A row still zero on the way up (the right-hand sides of limit
+// rows are unit vectors: only their ancestors fill in) is skipped.
+template <int kWidth>
+void solveBlock(int n, const int* depth, const int* offset, const int* dof, const double* values,
+                const double* dinv, TangentColumns& X, Eigen::Index c0, int w) noexcept {
+  alignas(64) std::array<double, kMaxDof * kWidth> buf;  // <= 4 KiB of stack, written below
+  for (int i = 0; i < n; ++i) {
+    double* row = &buf[static_cast<std::size_t>(i * kWidth)];
+    for (int c = 0; c < w; ++c) row[c] = X(i, c0 + c);
+    for (int c = w; c < kWidth; ++c) row[c] = 0.0;
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    const double* xi = &buf[static_cast<std::size_t>(i * kWidth)];
+    bool zero = true;
+    for (int c = 0; c < kWidth; ++c) zero = zero && xi[c] == 0.0;
+    if (zero) continue;
+    const double* li = values + offset[i];
+    const int* ai = dof + offset[i];
+    for (int p = 0; p < depth[i]; ++p) {
+      double* xa = &buf[static_cast<std::size_t>(ai[p] * kWidth)];
+      const double l = li[p];
+      for (int c = 0; c < kWidth; ++c) xa[c] -= l * xi[c];
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    double* xi = &buf[static_cast<std::size_t>(i * kWidth)];
+    const double inv = dinv[i];
+    for (int c = 0; c < kWidth; ++c) xi[c] *= inv;
+    const double* li = values + offset[i];
+    const int* ai = dof + offset[i];
+    for (int p = 0; p < depth[i]; ++p) {
+      const double* xa = &buf[static_cast<std::size_t>(ai[p] * kWidth)];
+      const double l = li[p];
+      for (int c = 0; c < kWidth; ++c) xi[c] -= l * xa[c];
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    const double* row = &buf[static_cast<std::size_t>(i * kWidth)];
+    for (int c = 0; c < w; ++c) X(i, c0 + c) = row[c];
+  }
+}
+
+}  // namespace
+
 void TreeFactor::solveInPlace(TangentColumns& X) const noexcept {
-  for (Eigen::Index c = 0; c < X.cols(); ++c) solveInPlace(X.col(c).data());
+  // blocks of 8 columns, the rest by 4 (padded) or alone
+  const Eigen::Index m = X.cols();
+  Eigen::Index c0 = 0;
+  while (c0 < m) {
+    const auto left = static_cast<int>(m - c0);
+    if (left > 4) {
+      const int w = left < 8 ? left : 8;
+      solveBlock<8>(n_, depth_.data(), offset_.data(), dof_.data(), values_.data(), dinv_.data(), X,
+                    c0, w);
+      c0 += w;
+    } else if (left > 1) {
+      solveBlock<4>(n_, depth_.data(), offset_.data(), dof_.data(), values_.data(), dinv_.data(), X,
+                    c0, left);
+      c0 += left;
+    } else {
+      solveInPlace(X.col(c0).data());
+      ++c0;
+    }
+  }
 }
 
 void TreeFactor::unitLower(TangentMatrix& L) const noexcept {

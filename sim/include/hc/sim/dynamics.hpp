@@ -58,6 +58,13 @@ enum class SpdMethod : std::uint8_t {
   kDense,  ///< Eigen's dense LDLT always: the reference
 };
 
+/// What solveSpd may assume of H's sparsity.
+enum class SpdPattern : std::uint8_t {
+  kCheck,   ///< nothing: H goes to the tree factor only if it is zero off the pattern
+  kOnTree,  ///< H was built on the tree pattern (a DynamicsModel's B_a plus blocks on
+            ///< chains to the root, as eq. 10): not checked (it costs nv² reads)
+};
+
 /// Workspace of the solves. Setup only (sizes everything once).
 struct DynamicsData {
   DynamicsData(const Model& model, const DynamicsModel& dyn);
@@ -96,10 +103,11 @@ Status solveVelocity(const Model& model, const DynamicsModel& dyn, Data& data, D
 
 /// Solves H x = b for a symmetric positive definite H (e.g. B_a + Σ JᵀB_cJ),
 /// factoring H into dd.tree if dd.method is kTree and H is exactly zero off the
-/// tree pattern (checked on each call: any H is solved right), else into
-/// dd.ldlt; dd.solveFactored() then reuses that factor. Returns kInvalidArgument
-/// (x untouched) if H is not positive definite or not finite. RT-safe.
-Status solveSpd(DynamicsData& dd, const TangentMatrix& H, const TangentVector& b,
-                TangentVector& x) noexcept;
+/// tree pattern (checked on each call unless the caller says kOnTree: with
+/// kCheck any H is solved right), else into dd.ldlt; dd.solveFactored() then
+/// reuses that factor. Returns kInvalidArgument (x untouched) if H is not
+/// positive definite or not finite. RT-safe.
+Status solveSpd(DynamicsData& dd, const TangentMatrix& H, const TangentVector& b, TangentVector& x,
+                SpdPattern pattern = SpdPattern::kCheck) noexcept;
 
 }  // namespace hc::sim

@@ -107,6 +107,7 @@ class TreeFactor {
   std::array<int, kMaxPacked> dof_{};
   std::array<double, kMaxPacked> values_{};
   std::array<double, kMaxDof> d_{};
+  std::array<double, kMaxDof> dinv_{};  // 1 / d_: the solves multiply
 };
 
 static_assert(kMaxDof <= 64, "TreeFactor's pattern is one 64-bit mask per DOF");
