@@ -55,10 +55,11 @@ Status evaluateVelocity(const sim::Model& model, const sim::DynamicsModel& dyn,
     cd.Jg[i].resize(6, m);
     for (Eigen::Index a = 0; a < m; ++a)
       cd.Jg[i].col(a) = cd.J[i].col(ch[static_cast<std::size_t>(a)]);
+    // inner dimension 6: coefficient-wise products beat Eigen's blocked GEMM here
     cd.BJ[i].resize(6, m);
-    cd.BJ[i].noalias() = cm.damping(i) * cd.Jg[i];
+    cd.BJ[i].noalias() = cm.damping(i).lazyProduct(cd.Jg[i]);
     cd.M.resize(m, m);
-    cd.M.noalias() = cd.Jg[i].transpose() * cd.BJ[i];
+    cd.M.noalias() = cd.Jg[i].transpose().lazyProduct(cd.BJ[i]);
     cd.r.resize(m);
     cd.r.noalias() = cd.Jg[i].transpose() * u;
     for (Eigen::Index b = 0; b < m; ++b) {
