@@ -771,14 +771,17 @@ TEST_F(ExoSocketCan, DropOutReachesTheSafeStateAndNothingReEnables) {
   EXPECT_NE(why.find("node 2"), std::string::npos) << why;
   EXPECT_NE(why.find("switch_on_disabled"), std::string::npos) << why;
   ASSERT_NE(first_off_ns_[1], 0) << "the monitor saw no TPDO1 of the drop-out";
-  // read in the first cycle at or after its arrival, or the next (the socket race)
+  // r: the first cycle stamped at or after the frame's arrival. The frame is read
+  // in r, or in the next (the socket race), or in r − 1: a cycle is stamped
+  // before it reads, so a frame arriving between r − 1's stamp and its read is
+  // read there (seen once under TCG: arrival 3.000 s, safe in r − 1)
   long r = -1;
   for (std::size_t c = 0; c < cycle_now_.size() && r < 0; ++c) {
     if (cycle_now_[c] >= first_off_ns_[1]) r = static_cast<long>(c);
   }
   std::printf("drop-out: TPDO1 at %.3f s, read in cycle %ld, safe in cycle %ld\n",
               static_cast<double>(first_off_ns_[1] - sim_boot_ns_) * 1e-9, r, safe_cycle_);
-  EXPECT_GE(safe_cycle_, r);
+  EXPECT_GE(safe_cycle_, r - 1);
   EXPECT_LE(safe_cycle_, r + 1);
   for (std::size_t g = static_cast<std::size_t>(safe_cycle_); g < groups_.size(); ++g) {
     for (std::size_t i = 0; i < kDrives; ++i) {
