@@ -168,11 +168,12 @@ struct Counts {
 };
 
 TEST(FclDifferential, EveryShapePairOnRandomPoses) {
-  // 10^5 pose pairs per shape pair; 2·10^4 in the ASan build, which checks memory,
+  // 10^5 pose pairs per shape pair; 10^4 in the ASan build, which checks memory,
   // not the statistics (its thresholds are fractions; the samples are the first
-  // ones of the same sequences), and where 10^5 took 84 s of CI's time
+  // ones of the same sequences), and where 10^5 took 84 s of CI's time and 2·10^4,
+  // with the checks of FCL's own errors, 118 s
 #if defined(__SANITIZE_ADDRESS__)
-  long n = 20000;
+  long n = 10000;
 #else
   long n = 100000;
 #endif
