@@ -186,10 +186,12 @@ struct Group {
 };
 
 /// A timeout's bound in the driver's cycles: the driver reads a frame stamped
-/// t_frame_ns in the first cycle whose receive() time is >= it (or, racing the
-/// socket, the next one): cycle r; the timeout expires in the first cycle c > r
-/// whose receive() time is more than limit_ns after cycle r's. Returns {k for r,
-/// k for r + 1} (-1: not within the recorded cycles).
+/// t_frame_ns in the first cycle whose receive() time is >= it (cycle r), or,
+/// racing the socket, the next one, or the one before: a cycle takes its time
+/// before it reads, so a frame arriving in between is read by r − 1 (seen under
+/// TCG); the timeout expires in the first cycle c after the reading cycle whose
+/// receive() time is more than limit_ns after the reading cycle's. Returns {k for
+/// r − 1, k for r + 1} (-1: not within the recorded cycles).
 std::pair<long, long> timeoutBound(const std::vector<std::int64_t>& cycle_now,
                                    std::int64_t t_frame_ns, std::int64_t limit_ns) {
   auto expiry = [&](std::size_t r) -> long {
@@ -200,7 +202,7 @@ std::pair<long, long> timeoutBound(const std::vector<std::int64_t>& cycle_now,
   };
   for (std::size_t r = 0; r < cycle_now.size(); ++r) {
     if (cycle_now[r] >= t_frame_ns) {
-      return {expiry(r), r + 1 < cycle_now.size() ? expiry(r + 1) : -1};
+      return {expiry(r > 0 ? r - 1 : r), r + 1 < cycle_now.size() ? expiry(r + 1) : -1};
     }
   }
   return {-1, -1};
