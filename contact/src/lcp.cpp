@@ -38,6 +38,15 @@ double naturalResidual(const LcpVector& lambda, const LcpVector& w) noexcept {
   return r;
 }
 
+// PGS's 1 / W_ii, 0 on rows whose diagonal is tiny (see solvePgs in the header).
+void invertDiagonal(const LcpMatrix& W, int n, LcpData& data) noexcept {
+  double dmax = 0.0;
+  for (int i = 0; i < n; ++i) dmax = std::max(dmax, W(i, i));
+  const double tiny = kTinyDiagonal * std::max(1.0, dmax);
+  data.inv_diag.resize(n);
+  for (int i = 0; i < n; ++i) data.inv_diag[i] = W(i, i) > tiny ? 1.0 / W(i, i) : 0.0;
+}
+
 bool validInput(const LcpData& data, const LcpMatrix& W, const LcpVector& b) noexcept {
   const Eigen::Index n = b.size();
   return n <= data.maxRows() && W.rows() == n && W.cols() == n && W.allFinite() && b.allFinite();
@@ -215,11 +224,7 @@ LcpResult solvePgs(const LcpModel& model, LcpData& data, const LcpMatrix& W, con
     }
   }
 
-  double dmax = 0.0;
-  for (int i = 0; i < n; ++i) dmax = std::max(dmax, W(i, i));
-  const double tiny = kTinyDiagonal * std::max(1.0, dmax);
-  data.inv_diag.resize(n);
-  for (int i = 0; i < n; ++i) data.inv_diag[i] = W(i, i) > tiny ? 1.0 / W(i, i) : 0.0;
+  invertDiagonal(W, n, data);
 
   w = b;
   w.noalias() += W * lambda;
@@ -327,11 +332,7 @@ LcpResult solvePgsFriction(const LcpModel& model, LcpData& data, const LcpMatrix
       lambda[i] = std::clamp(lambda[i], -bound, bound);
     }
   }
-  double dmax = 0.0;
-  for (int i = 0; i < n; ++i) dmax = std::max(dmax, W(i, i));
-  const double tiny = kTinyDiagonal * std::max(1.0, dmax);
-  data.inv_diag.resize(n);
-  for (int i = 0; i < n; ++i) data.inv_diag[i] = W(i, i) > tiny ? 1.0 / W(i, i) : 0.0;
+  invertDiagonal(W, n, data);
 
   w = b;
   w.noalias() += W * lambda;

@@ -119,8 +119,8 @@ void addContactRows(const sim::Model& model, const ControllerModel& cm, Controll
   const std::int64_t t0 = monotonicNs();
   contact::CollisionData& col = *cd.collision;
   w->update(col, cd.kin);
-  const std::uint64_t lost_before = col.stats().pair_overflows + col.stats().contact_overflows;
-  (void)w->detect(col);  // kCapacityExceeded: counted in the stats, checked below
+  // kCapacityExceeded: pairs or contacts dropped (counted in the stats); the ones kept are valid
+  const bool lost = !w->detect(col).isOk();
   const auto contacts = col.contacts();
   // the contacts that can give a row: at least one side moves with q
   std::size_t n = 0;
@@ -141,9 +141,8 @@ void addContactRows(const sim::Model& model, const ControllerModel& cm, Controll
     }
     std::swap(cd.contact_order[k], cd.contact_order[best]);
   }
-  bool dropped = n > keep;
+  bool dropped = lost || n > keep;
   cd.contact_rows_dropped += n - keep;
-  if (col.stats().pair_overflows + col.stats().contact_overflows != lost_before) dropped = true;
   // ascending keys (pair, then the point's place in its manifold): the warm start's order
   auto key = [&](std::size_t k) {
     const contact::Contact& c = contacts[cd.contact_order[k]];
