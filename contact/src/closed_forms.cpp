@@ -182,6 +182,147 @@ SegmentBox pointCylinder(const Vec3& c, double radius_m, double half_length_m) n
   return r;
 }
 
+namespace {
+
+// the vertex of the box |x_i| <= h_i that supports it along v (ties: +)
+Vec3 supportVertex(const Vec3& v, const Vec3& h) noexcept {
+  return {v.x() >= 0.0 ? h.x() : -h.x(), v.y() >= 0.0 ? h.y() : -h.y(),
+          v.z() >= 0.0 ? h.z() : -h.z()};
+}
+
+// an edge axis must beat the best face axis by this much [m]: nearly parallel
+// faces keep the face normal, and so a face manifold, across rounding
+constexpr double kBoxFaceBias_m = 1e-6;
+// a witness pair certifies the widest gap when its distance exceeds it by less [m]
+constexpr double kCertify_m = 1e-9;
+
+}  // namespace
+
+// Everything in A's frame: B's axes are the columns of R, its centre t.
+BoxBox boxBox(const Se3& Xa, const Vec3& ha, const Se3& Xb, const Vec3& hb) noexcept {
+  const Mat3 R = Xa.R.transpose() * Xb.R;
+  const Vec3 t = Xa.R.transpose() * (Xb.p - Xa.p);
+  const Mat3 absR = R.cwiseAbs();
+  double best = -std::numeric_limits<double>::infinity();
+  Vec3 n = Vec3::UnitZ();
+  int kind = 0, ia = 0, jb = 0;  // 0: a face of A (ia), 1: of B (jb), 2: edges ia × jb
+  for (int i = 0; i < 3; ++i) {
+    const double rb = hb.dot(absR.row(i).transpose());
+    const double s = std::abs(t[i]) - ha[i] - rb;
+    if (s > best) {
+      best = s;
+      n = Vec3::Unit(i) * (t[i] >= 0.0 ? 1.0 : -1.0);
+      kind = 0;
+      ia = i;
+    }
+  }
+  for (int j = 0; j < 3; ++j) {
+    const double ra = ha.dot(absR.col(j));
+    const double p = t.dot(R.col(j));
+    const double s = std::abs(p) - ra - hb[j];
+    if (s > best) {
+      best = s;
+      n = R.col(j) * (p >= 0.0 ? 1.0 : -1.0);
+      kind = 1;
+      jb = j;
+    }
+  }
+  const double best_face = best;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      const Vec3 c = Vec3::Unit(i).cross(R.col(j));
+      const double cn = c.norm();
+      if (!(cn > 1e-6)) continue;  // parallel edges: the face axes cover them
+      const Vec3 L = c / cn;
+      const double ra = ha.dot(L.cwiseAbs());
+      const double rb = hb.dot((R.transpose() * L).cwiseAbs());
+      const double p = t.dot(L);
+      const double s = std::abs(p) - ra - rb;
+      if (s > best && s > best_face + kBoxFaceBias_m) {
+        best = s;
+        n = p >= 0.0 ? L : Vec3(-L);
+        kind = 2;
+        ia = i;
+        jb = j;
+      }
+    }
+  }
+  // the witnesses of the best axis (A's frame)
+  const Vec3 nb = R.transpose() * n;  // n in B's frame
+  const Vec3 vb = t + R * supportVertex(-nb, hb);  // B's vertex deepest along −n
+  const Vec3 va = supportVertex(n, ha);            // A's vertex furthest along n
+  Vec3 pa, pb;
+  if (kind == 0) {
+    pb = vb;
+    pa = pb - n * best;
+  } else if (kind == 1) {
+    pa = va;
+    pb = pa + n * best;
+  } else {
+    Vec3 a0 = va, a1 = va;
+    a0[ia] = -ha[ia];
+    a1[ia] = ha[ia];
+    const Vec3 bj = R.col(jb) * (2.0 * hb[jb]);
+    const bool at_plus = nb[jb] <= 0.0;  // vb's own coordinate along b_j is +hb_j
+    const Vec3 b0 = at_plus ? Vec3(vb - bj) : vb, b1 = at_plus ? vb : Vec3(vb + bj);
+    closestSegmentSegment(a0, a1, b0, b1, pa, pb);
+  }
+  BoxBox r;
+  r.distance_m = best;
+  r.normal = n;
+  if (best > 0.0) {
+    // separated: certify the widest gap with a real pair of points (the support
+    // edges' closest points; a support vertex and its clamp into the other box),
+    // else search
+    double dist = kind == 2 ? (pb - pa).norm() : std::numeric_limits<double>::infinity();
+    const Vec3 qa = vb.cwiseMax(-ha).cwiseMin(ha);  // B's vertex clamped into A
+    const double d1 = (vb - qa).norm();
+    const Vec3 va_b = R.transpose() * (va - t);  // A's vertex in B's frame
+    const Vec3 qb = R * va_b.cwiseMax(-hb).cwiseMin(hb) + t;
+    const double d2 = (va - qb).norm();
+    if (d1 < dist) dist = d1, pa = qa, pb = vb;
+    if (d2 < dist) dist = d2, pa = va, pb = qb;
+    if (!(dist <= best + kCertify_m)) {
+      // the 12 edges of each box against the other box: the least is the distance
+      r.edge_search = true;
+      dist = std::numeric_limits<double>::infinity();
+      for (int side = 0; side < 2; ++side) {
+        const Vec3& he = side == 0 ? hb : ha;  // the edges' box
+        const Vec3& hx = side == 0 ? ha : hb;  // the box they are tested against
+        for (int axis = 0; axis < 3; ++axis) {
+          const int u = (axis + 1) % 3, w = (axis + 2) % 3;
+          for (int k = 0; k < 4; ++k) {
+            Vec3 e0;
+            e0[axis] = -he[axis];
+            e0[u] = (k & 1) != 0 ? he[u] : -he[u];
+            e0[w] = (k & 2) != 0 ? he[w] : -he[w];
+            Vec3 e1 = e0;
+            e1[axis] = he[axis];
+            // into the other box's frame: B's edges into A's, A's into B's
+            const Vec3 l0 = side == 0 ? Vec3(R * e0 + t) : Vec3(R.transpose() * (e0 - t));
+            const Vec3 l1 = side == 0 ? Vec3(R * e1 + t) : Vec3(R.transpose() * (e1 - t));
+            const SegmentBox sb = segmentBox(l0, l1, hx);
+            if (sb.distance_m < dist) {
+              dist = sb.distance_m;
+              if (side == 0) {
+                pa = sb.point_box, pb = sb.point_segment;
+              } else {
+                pa = R * sb.point_segment + t, pb = R * sb.point_box + t;
+              }
+            }
+          }
+        }
+      }
+    }
+    r.distance_m = dist;
+    if (dist > kTouch_m) r.normal = (pb - pa) / dist;
+  }
+  r.point_a = Xa.act(pa);
+  r.point_b = Xa.act(pb);
+  r.normal = Xa.R * r.normal;
+  return r;
+}
+
 void closestSegmentSegment(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,
                            Vec3& c2) noexcept {
   constexpr double kEps = 1e-14;

@@ -32,6 +32,30 @@ SegmentBox segmentBox(const Vec3& p0, const Vec3& p1, const Vec3& half) noexcept
 /// nearer of the side and the cap. RT-safe.
 SegmentBox pointCylinder(const Vec3& c, double radius_m, double half_length_m) noexcept;
 
+/// Two boxes |x_i| <= ha_i in frame Xa and |x_i| <= hb_i in frame Xb (world, [m]).
+struct BoxBox {
+  /// Signed: > 0 the distance; <= 0 minus the penetration depth.
+  double distance_m = 0.0;
+  Vec3 normal = Vec3::UnitZ();  ///< unit, from A to B (world)
+  Vec3 point_a = Vec3::Zero();  ///< on A's surface (world)
+  Vec3 point_b = Vec3::Zero();  ///< on B's surface: point_a + distance_m · normal
+  /// Separated, and the best separating axis's witnesses did not certify the
+  /// distance: it came from the 24 edge–box queries instead.
+  bool edge_search = false;
+};
+
+/// Exact, by the separating-axis theorem over the 15 axes (3 + 3 face normals, 9
+/// edge × edge directions: every face normal of the Minkowski difference of two
+/// boxes is among them). Intersecting: the least overlap is the penetration depth.
+/// Separated: the widest gap is a lower bound of the distance, equal to it when a
+/// support vertex of one box (clamped into the other) or the two support edges
+/// realise it, which is checked; otherwise (vertex–vertex, vertex–edge or parallel
+/// edges closest) the distance is the least of the 24 segment–box distances of each
+/// box's edges against the other box (a closest pair always has a point on an edge).
+/// An edge axis must beat the best face axis by 1e-6 m, so nearly parallel faces
+/// keep a face normal (and a face manifold). RT-safe.
+BoxBox boxBox(const Se3& Xa, const Vec3& ha, const Se3& Xb, const Vec3& hb) noexcept;
+
 /// Closest points c1 on [p1, q1] and c2 on [p2, q2] (Ericson, Real-Time Collision
 /// Detection, 5.1.9), degenerate segments included. RT-safe.
 void closestSegmentSegment(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,

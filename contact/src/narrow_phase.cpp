@@ -169,6 +169,19 @@ PairQuery roundAgainst(const ShapeInstance& round, const ShapeInstance& box,
   return q;
 }
 
+PairQuery boxAgainstBox(const ShapeInstance& a, const ShapeInstance& b) noexcept {
+  const detail::BoxBox bb =
+      detail::boxBox(a.pose, a.shape->half_extents_m, b.pose, b.shape->half_extents_m);
+  PairQuery q;
+  q.method = QueryMethod::kClosedForm;
+  q.distance_m = bb.distance_m;
+  q.normal = bb.normal;
+  q.point_a = bb.point_a;
+  q.point_b = bb.point_b;
+  q.within_margin = q.distance_m <= a.margin_m + b.margin_m;
+  return q;
+}
+
 }  // namespace
 
 PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
@@ -181,6 +194,10 @@ PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
   }
   if (config.closed_forms && a.shape->kind == ShapeKind::kBox && isRound(b.shape->kind)) {
     return roundAgainst(b, a, false);
+  }
+  if (config.closed_forms && a.shape->kind == ShapeKind::kBox &&
+      b.shape->kind == ShapeKind::kBox) {
+    return boxAgainstBox(a, b);
   }
   if (config.closed_forms && a.shape->kind == ShapeKind::kSphere &&
       b.shape->kind == ShapeKind::kCylinder) {

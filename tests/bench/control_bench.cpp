@@ -160,25 +160,36 @@ void BM_ControllerStepContacts(benchmark::State& st) {
   // into contact before timing
   std::int64_t n = 0;
   for (; n < 500; ++n) (void)controllerStep(m, dyn, *cm, *cd, q, n);
-  std::vector<std::int64_t> ns;
-  ns.reserve(1 << 20);
+  // every step's time, and split: steps whose solve fell back to Lemke, the
+  // others, and the contact phase alone (where the tail comes from)
+  std::vector<std::int64_t> ns, ns_fallback, ns_pgs, ns_contact;
+  for (auto* v : {&ns, &ns_fallback, &ns_pgs, &ns_contact}) v->reserve(1 << 20);
   double rows = 0.0, contact_rows = 0.0;
   for (auto _ : st) {
+    const auto fallbacks = cd->lcp_fallbacks;
     const std::int64_t t0 = hc::monotonicNs();
     const Status r = controllerStep(m, dyn, *cm, *cd, q, n++);
     const std::int64_t dt = hc::monotonicNs() - t0;
     benchmark::DoNotOptimize(r);
     st.SetIterationTime(static_cast<double>(dt) * 1e-9);
-    if (ns.size() < ns.capacity()) ns.push_back(dt);
+    if (ns.size() < ns.capacity()) {
+      ns.push_back(dt);
+      (cd->lcp_fallbacks != fallbacks ? ns_fallback : ns_pgs).push_back(dt);
+      ns_contact.push_back(cd->contact_phase_ns);
+    }
     rows += cd->rows.rows;
     contact_rows += cd->contact_rows;
   }
-  std::sort(ns.begin(), ns.end());
-  auto pct = [&](double p) {
-    return ns.empty()
-               ? 0.0
-               : static_cast<double>(ns[static_cast<std::size_t>(p * (ns.size() - 1))]) * 1e-3;
+  for (auto* v : {&ns, &ns_fallback, &ns_pgs, &ns_contact}) std::sort(v->begin(), v->end());
+  auto pctOf = [](const std::vector<std::int64_t>& v, double p) {
+    return v.empty() ? 0.0
+                     : static_cast<double>(v[static_cast<std::size_t>(p * (v.size() - 1))]) * 1e-3;
   };
+  auto pct = [&](double p) { return pctOf(ns, p); };
+  st.counters["no_fallback_p99_us"] = pctOf(ns_pgs, 0.99);
+  st.counters["no_fallback_p999_us"] = pctOf(ns_pgs, 0.999);
+  st.counters["fallback_p50_us"] = pctOf(ns_fallback, 0.5);
+  st.counters["contact_phase_p99_us"] = pctOf(ns_contact, 0.99);
   const auto iters = static_cast<double>(st.iterations());
   st.counters["p50_us"] = pct(0.5);
   st.counters["p99_us"] = pct(0.99);
@@ -189,6 +200,38 @@ void BM_ControllerStepContacts(benchmark::State& st) {
       static_cast<double>(cd->lcp_fallbacks) / static_cast<double>(cd->steps);
 }
 BENCHMARK(BM_ControllerStepContacts)->UseManualTime()->Iterations(20000);
+
+// The machine's own tail, for reading the step's: a fixed chain of dependent
+// multiply-adds (no memory traffic, no branches that vary), 3600 of them (about
+// the step's p50 on this machine; its p50 is reported so the two can be
+// compared), timed and summarised the same way. Its p99 and p99.9 are what the
+// host's interruptions add to any computation of that length: a step whose tail
+// matches it has no tail of its own.
+void BM_FixedWorkNoiseFloor(benchmark::State& st) {
+  std::vector<std::int64_t> ns;
+  ns.reserve(1 << 20);
+  double x = 1.0;
+  for (auto _ : st) {
+    const std::int64_t t0 = hc::monotonicNs();
+    for (int i = 0; i < 3600; ++i) {
+      x = x * 1.0000001 + 1e-9;
+      benchmark::DoNotOptimize(x);
+    }
+    const std::int64_t dt = hc::monotonicNs() - t0;
+    st.SetIterationTime(static_cast<double>(dt) * 1e-9);
+    if (ns.size() < ns.capacity()) ns.push_back(dt);
+  }
+  std::sort(ns.begin(), ns.end());
+  auto pct = [&](double p) {
+    return ns.empty()
+               ? 0.0
+               : static_cast<double>(ns[static_cast<std::size_t>(p * (ns.size() - 1))]) * 1e-3;
+  };
+  st.counters["p50_us"] = pct(0.5);
+  st.counters["p99_us"] = pct(0.99);
+  st.counters["p999_us"] = pct(0.999);
+}
+BENCHMARK(BM_FixedWorkNoiseFloor)->UseManualTime()->Iterations(20000);
 
 // setTarget with all its checks (finite, rotation, twist, jump), the target
 // moving 1 mm and back, so every call is accepted.

@@ -441,6 +441,107 @@ TEST(BoxClosedForm, ExactAgainstTheMinkowskiHullOnRandomPoses) {
   EXPECT_GT(edges, 10);
 }
 
+// Box against box: hand-built cases with known answers (face, parallel edges,
+// corner to corner, crossed edges), in the world and placed by a random pose
+TEST(BoxBoxClosedForm, HandBuiltCases) {
+  const Shape a = Shape::box({0.1, 0.1, 0.1}), b = Shape::box({0.05, 0.05, 0.05});
+  struct Case {
+    const char* what;
+    Se3 Xb;
+    double distance_m;
+    Vec3 normal;
+  };
+  Se3 crossed = at(0.0, 0.0, 0.1 + 0.05 * std::sqrt(2.0) + 0.004);
+  // B's edge along y, rotated 45 deg about x: its edge (along x) 4 mm above A's top
+  crossed.R = Eigen::AngleAxisd(M_PI / 4, Vec3::UnitX()).toRotationMatrix();
+  Se3 diag_edges = at(0.2, 0.0, 0.0);
+  diag_edges.R = Eigen::AngleAxisd(M_PI / 4, Vec3::UnitZ()).toRotationMatrix();
+  diag_edges.p.x() = 0.1 + 0.05 * std::sqrt(2.0) + 0.003;
+  const double c = 0.003 / std::sqrt(3.0);
+  const Case cases[] = {
+      {"face, 4 mm apart", at(0.02, 0.03, 0.154), 0.004, Vec3::UnitZ()},
+      {"face, 3 mm deep", at(0.02, 0.03, 0.147), -0.003, Vec3::UnitZ()},
+      {"parallel edges, 3 and 4 mm apart", at(0.153, 0.154, 0.0), 0.005,
+       Vec3(0.6, 0.8, 0.0)},
+      {"corner to corner", at(0.15 + c, 0.15 + c, 0.15 + c), 0.003,
+       Vec3(1.0, 1.0, 1.0).normalized()},
+      {"B's edge on A's face, 4 mm apart", crossed, 0.004, Vec3::UnitZ()},
+      {"B's vertical edge against A's face", diag_edges, 0.003, Vec3::UnitX()},
+  };
+  std::mt19937 rng(31);
+  for (const Case& k : cases) {
+    SCOPED_TRACE(k.what);
+    for (int placed = 0; placed < 4; ++placed) {
+      const Se3 X = placed == 0 ? Se3{} : randomPose(rng, 0.2);
+      Se3 Xb = k.Xb;
+      Xb.R = X.R * k.Xb.R;
+      Xb.p = X.act(k.Xb.p);
+      for (const bool swap : {false, true}) {
+        const ShapeInstance ia{&a, X, 0.01}, ib{&b, Xb, 0.01};
+        const PairQuery q = swap ? queryPair(ib, ia, {}) : queryPair(ia, ib, {});
+        EXPECT_EQ(q.method, QueryMethod::kClosedForm);
+        EXPECT_TRUE(q.within_margin);
+        EXPECT_NEAR(q.distance_m, k.distance_m, 1e-12);
+        const Vec3 n = X.R * k.normal * (swap ? -1.0 : 1.0);
+        EXPECT_NEAR((q.normal - n).norm(), 0.0, 1e-9) << q.normal.transpose();
+        EXPECT_NEAR((q.point_b - q.point_a - q.distance_m * q.normal).norm(), 0.0, 1e-12);
+      }
+    }
+  }
+}
+
+// box-box against the Minkowski-hull reference (64 vertex differences) on random
+// poses: distance, normal when apart, the witnesses on the shapes; counted by
+// the kind of answer, so each branch is shown to be exercised: penetration across
+// an edge axis, and apart with a normal along no face nor edge-cross axis (corner
+// or edge closest: the edge-box search)
+TEST(BoxBoxClosedForm, ExactAgainstTheMinkowskiHullOnRandomPoses) {
+  std::mt19937 rng(32);
+  const Shape s1 = Shape::box({0.06, 0.03, 0.09}), s2 = Shape::box({0.12, 0.08, 0.02});
+  int apart = 0, inside = 0, edge_axis = 0, off_axes = 0;
+  double worst = 0.0;
+  for (int k = 0; k < 250; ++k) {
+    const ShapeInstance a{&s1, randomPose(rng, 0.12), 0.0}, b{&s2, randomPose(rng, 0.12), 0.0};
+    const PairQuery q = queryPair(a, b, {});
+    ASSERT_EQ(q.method, QueryMethod::kClosedForm);
+    const HullReference ref = roundBoxReference(a, b);
+    ASSERT_NEAR(q.distance_m, ref.distance, 1e-9) << k;
+    worst = std::max(worst, std::abs(q.distance_m - ref.distance));
+    ASSERT_NEAR(q.normal.norm(), 1.0, 1e-12);
+    if (ref.distance > 1e-6) {
+      ASSERT_NEAR((q.normal - ref.nearest.normalized()).norm(), 0.0, 1e-6) << k;
+    }
+    ASSERT_NEAR(gapAlong(a, b, q.normal), q.distance_m, 1e-9) << k;
+    ASSERT_NEAR((q.point_b - q.point_a - q.distance_m * q.normal).norm(), 0.0, 1e-9) << k;
+    for (const auto& [s, p] : {std::pair{a, q.point_a}, std::pair{b, q.point_b}}) {
+      const Vec3 l = s.pose.R.transpose() * (p - s.pose.p);
+      ASSERT_LE((l.cwiseAbs() - s.shape->half_extents_m).maxCoeff(), 1e-9) << k;
+    }
+    // the normal against the 15 axes
+    const Vec3 na = (a.pose.R.transpose() * q.normal).cwiseAbs();
+    const Vec3 nb = (b.pose.R.transpose() * q.normal).cwiseAbs();
+    const bool face = na.maxCoeff() > 1.0 - 1e-9 || nb.maxCoeff() > 1.0 - 1e-9;
+    bool cross = false;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        const Vec3 c = a.pose.R.col(i).cross(b.pose.R.col(j));
+        cross = cross || (c.norm() > 1e-6 && std::abs(c.normalized().dot(q.normal)) > 1.0 - 1e-9);
+      }
+    }
+    (q.distance_m > 0 ? apart : inside)++;
+    edge_axis += q.distance_m < 0 && !face && cross ? 1 : 0;
+    off_axes += q.distance_m > 0 && !face && !cross ? 1 : 0;
+  }
+  std::printf(
+      "box-box against the Minkowski hull on 250 poses: %d apart (%d along none of the 15 "
+      "axes), %d penetrating (%d along an edge axis); worst |distance error| %.2e m\n",
+      apart, off_axes, inside, edge_axis, worst);
+  EXPECT_GT(apart, 50);
+  EXPECT_GT(inside, 50);
+  EXPECT_GT(edge_axis, 5);
+  EXPECT_GT(off_axes, 5);
+}
+
 // Against libccd's MPR (closed_forms = false, the path these pairs took before):
 // the same contacts away from the margin's boundary, MPR's answer never more than
 // the exact one (it is a gap along a direction), and close on shallow contacts.
@@ -586,8 +687,9 @@ TEST(CylinderClosedForm, HandBuiltCasesAndRandomPosesAgainstTheDiscTimesInterval
   EXPECT_GT(compared, 1000);
 }
 
-// queryPair and buildManifold on the closed forms against a box or a cylinder (the
-// humanoid scene, in TheContactPhaseDoesNotAllocate, has no sphere-box pair)
+// queryPair and buildManifold on the closed forms against a box or a cylinder, and
+// box-box (the humanoid scene, in TheContactPhaseDoesNotAllocate, has no sphere-box
+// pair)
 TEST(BoxClosedForm, DoesNotAllocate) {
   std::mt19937 rng(24);
   const Shape box = Shape::box({0.06, 0.03, 0.09});
@@ -598,6 +700,10 @@ TEST(BoxClosedForm, DoesNotAllocate) {
     const ShapeInstance r{&rounds[k % 3 == 2 ? 0 : k % 2], randomPose(rng, 0.1), 0.005};
     const ShapeInstance b{k % 3 == 2 ? &cyl : &box, randomPose(rng, 0.1), 0.005};
     pairs.emplace_back(k % 4 < 2 ? r : b, k % 4 < 2 ? b : r);
+  }
+  for (int k = 0; k < 1000; ++k) {  // box-box, every branch (see the hull test)
+    pairs.emplace_back(ShapeInstance{&box, randomPose(rng, 0.1), 0.005},
+                       ShapeInstance{&box, randomPose(rng, 0.1), 0.005});
   }
   std::size_t points = 0;
   hc::test::AllocGuard g;
@@ -615,20 +721,22 @@ TEST(Mpr, BoxOnBoxDepthNormalAndMarginDistance) {
   const Shape table = Shape::box({0.5, 0.5, 0.02});
   const Shape box = Shape::box({0.1, 0.1, 0.1});
   // the box's bottom 3 mm into the table top (z = 0.02)
-  PairQuery q = queryPair({&table, at(0, 0, 0), 0.0}, {&box, at(0.05, 0.02, 0.117), 0.0}, {});
+  NarrowPhaseConfig mpr;  // box-box has a closed form: MPR only when it is off
+  mpr.closed_forms = false;
+  PairQuery q = queryPair({&table, at(0, 0, 0), 0.0}, {&box, at(0.05, 0.02, 0.117), 0.0}, mpr);
   ASSERT_TRUE(q.within_margin);
   EXPECT_EQ(q.method, QueryMethod::kMpr);
   EXPECT_NEAR(q.distance_m, -0.003, 1e-6);
   EXPECT_NEAR(q.normal.z(), 1.0, 1e-6);  // from A (table) to B (box)
   EXPECT_GT(q.support_calls, 0u);
   // 4 mm apart, margins 3 + 2 mm: within the margin, distance +4 mm
-  q = queryPair({&table, at(0, 0, 0), 0.003}, {&box, at(0.05, 0.02, 0.124), 0.002}, {});
+  q = queryPair({&table, at(0, 0, 0), 0.003}, {&box, at(0.05, 0.02, 0.124), 0.002}, mpr);
   ASSERT_TRUE(q.within_margin);
   EXPECT_NEAR(q.distance_m, 0.004, 1e-6);
   EXPECT_NEAR(q.point_a.z(), 0.02, 1e-6);
   EXPECT_NEAR(q.point_b.z(), 0.024, 1e-6);
   // 6 mm apart: beyond the margins
-  q = queryPair({&table, at(0, 0, 0), 0.003}, {&box, at(0.05, 0.02, 0.126), 0.002}, {});
+  q = queryPair({&table, at(0, 0, 0), 0.003}, {&box, at(0.05, 0.02, 0.126), 0.002}, mpr);
   EXPECT_FALSE(q.within_margin);
   EXPECT_FALSE(intersect({&table, at(0, 0, 0)}, {&box, at(0.05, 0.02, 0.126)}, {}));
   EXPECT_TRUE(intersect({&table, at(0, 0, 0)}, {&box, at(0.05, 0.02, 0.11)}, {}));

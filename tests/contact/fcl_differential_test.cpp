@@ -155,7 +155,7 @@ bool closedFormPair(ShapeKind a, ShapeKind b) {
   };
   const bool sphere_cylinder = (a == ShapeKind::kSphere && b == ShapeKind::kCylinder) ||
                                (a == ShapeKind::kCylinder && b == ShapeKind::kSphere);
-  return sphere_cylinder || (ok(a) && ok(b) && !(a == ShapeKind::kBox && b == ShapeKind::kBox));
+  return sphere_cylinder || (ok(a) && ok(b));
 }
 
 struct Counts {

@@ -55,7 +55,8 @@ struct ShapeInstance {
 struct NarrowPhaseConfig {
   int max_iterations = 100;       ///< libccd's cap (its default is unbounded), >= 1
   double mpr_tolerance_m = 1e-7;  ///< libccd's MPR boundary tolerance [m], > 0
-  /// sphere/capsule pairs, either against a box, and sphere–cylinder in closed form
+  /// sphere/capsule pairs, either against a box, sphere–cylinder and box–box in
+  /// closed form
   bool closed_forms = true;
   /// Extra MPR queries from interior points across the contact along the current
   /// normal (MPR alone overestimates the depth of crossed long shapes), >= 0.

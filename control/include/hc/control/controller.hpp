@@ -189,8 +189,10 @@ struct ControllerConfig {
   /// accept_residual 1e-5 (m/s or rad/s: 10 nm or 10 µrad a step at 1 kHz): the
   /// points of one face or edge on a table give nearly parallel rows (a 2 × 2
   /// block of W with condition ~1e4 in the table scene), on which PGS gains
-  /// slowly; at 1e-6 half the steps in contact fell back to Lemke.
-  contact::LcpConfig lcp{.max_iterations = 50, .accept_residual = 1e-5};
+  /// slowly; at 1e-6 half the steps in contact fell back to Lemke. PGS stops at
+  /// tolerance 1e-7 (0.1 nm a step at 1 kHz): at LcpConfig's 1e-9 most steps in
+  /// contact ran all 50 sweeps for digits no one feels (17 µs in the benchmark).
+  contact::LcpConfig lcp{.max_iterations = 50, .tolerance = 1e-7, .accept_residual = 1e-5};
   /// Share of the cycle (dt_s) the constraint solve may take in the worst case,
   /// in (0, 1]: create() refuses caps whose worst case (contact::pgsWorstCaseNs +
   /// lemkeWorstCaseNs at the most rows the model's limits can give) exceeds it;
