@@ -69,6 +69,7 @@ if(HC_WITH_SIM)
   add_subdirectory(sim)
   add_subdirectory(contact)
   add_subdirectory(control)
+  add_subdirectory(guides)
   add_subdirectory(coupling)
 endif()
 
