@@ -21,10 +21,11 @@ target_link_libraries(hc_app_yaml PUBLIC hc_app_common ${HC_YAML_CPP_TARGET} PRI
 add_library(hc_app_device STATIC src/device_file.cpp src/device_open.cpp)
 target_link_libraries(hc_app_device PUBLIC hc_app_yaml hc::hal PRIVATE hc_warnings)
 # hc_app_scene: what scenes and coupling scenes share (manikin, controller, control
-# points; hc/app/scene_schema.hpp) and the coupling scene (hc/app/couple_scene.hpp).
-if(TARGET hc::control)
+# points, guides; hc/app/scene_schema.hpp) and the coupling scene (hc/app/couple_scene.hpp).
+if(TARGET hc::control AND TARGET hc::guides)
   add_library(hc_app_scene STATIC src/scene_schema.cpp src/couple_scene.cpp)
-  target_link_libraries(hc_app_scene PUBLIC hc_app_yaml hc::control hc::sim PRIVATE hc_warnings)
+  target_link_libraries(hc_app_scene PUBLIC hc_app_yaml hc::control hc::guides hc::sim
+                                     PRIVATE hc_warnings)
 endif()
 
 # hc_app_loop: reporting the coupling loop alike in its programs (hc/app/loop_report.hpp:

@@ -2,8 +2,8 @@
 # hc_scenario_lib holds everything but main(), which the tests link too.
 add_library(hc_scenario_lib STATIC scene.cpp)
 target_include_directories(hc_scenario_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hc_scenario_lib PUBLIC hc::control hc::sim hc_app_common hc_app_scene
-                                      PRIVATE hc_warnings)
+target_link_libraries(hc_scenario_lib PUBLIC hc::control hc::guides hc::sim hc_app_common
+                                             hc_app_scene PRIVATE hc_warnings)
 
 target_sources(hc_scenario_lib PRIVATE scenarios.cpp cli.cpp)
 target_link_libraries(hc_scenario_lib PUBLIC nlohmann_json::nlohmann_json)

@@ -239,7 +239,7 @@ Scene parseScene(const Reader& p, const YAML::Node& root, const fs::path& base_d
   const MapView m(
       p, At{root, "", lineOf(root, 1)},
       {"name", "description", "duration", "model", "dynamics", "controller", "control_points",
-       "wrench_ports", "internal", "infeasibility", "initial", "environment"});
+       "wrench_ports", "internal", "infeasibility", "initial", "environment", "guides"});
   Scene s;
   s.source = p.source();
   if (auto a = m.get("name")) {
@@ -291,6 +291,11 @@ Scene parseScene(const Reader& p, const YAML::Node& root, const fs::path& base_d
   if (auto a = m.get("infeasibility")) s.infeasibility = infeasibility(p, *a);
   if (auto a = m.get("initial")) s.initial_q = jointValues(p, *a);
   if (auto a = m.get("environment")) app::scene::environment(p, *a, s.controller.contacts);
+  if (auto a = m.get("guides")) {
+    std::vector<std::string> names;
+    for (const control::ControlPointConfig& cp : s.controller.points) names.push_back(cp.name);
+    s.guides = app::scene::guides(p, *a, names);
+  }
   return s;
 }
 

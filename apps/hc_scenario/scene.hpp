@@ -1,7 +1,8 @@
 #pragma once
 /// Scenes: one YAML file describing a manikin, its damping, its control points
 /// with their gains and targets (static poses or trajectories), internal
-/// potentials, the integrator and step, and the solver caps. Loaded at setup
+/// potentials, the integrator and step, the solver caps, the environment and
+/// the passive virtual guides. Loaded at setup
 /// (allocates); every error names the file, the line and the field, e.g.
 ///   "scenes/reach.yaml:12: control_points[1].stiffness.linear: must be > 0, got -3".
 /// The format is documented in apps/hc_scenario/SCENES.md.
@@ -16,6 +17,7 @@
 #include "hc/control/controller.hpp"
 #include "hc/control/infeasibility.hpp"
 #include "hc/control/trajectory.hpp"
+#include "hc/guides/guide_config.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/dynamics.hpp"
 
@@ -64,6 +66,9 @@ struct Scene {
   control::InfeasibilityConfig infeasibility;       ///< infeasibility:
   std::vector<control::NamedJointValue> initial_q;  ///< initial: {joint: value | [values]}
   double duration_s = 5.0;                          ///< duration:
+  /// guides: in file order (app::scene::guides: names unique, points among
+  /// control_points, one guide per point; the rest is guides::GuideModel::create's)
+  std::vector<guides::GuideConfig> guides;
 };
 
 /// Reads a scene. Unknown keys are errors (so typos are caught), as are missing

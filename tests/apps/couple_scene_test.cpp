@@ -1,8 +1,9 @@
 // Tests of the coupling scene (apps/common/include/hc/app/couple_scene.hpp,
 // apps/hc_couple/SCENE.md): the shipped scenes/couple.yaml is hc-couple's
-// hard-wired set-up and fits the humanoid; every key lands in its field; bad
-// files name the file, the line and the field; the springs are checked against
-// the loop's period; the start posture goes through control::applyJointValues.
+// hard-wired set-up and fits the humanoid; every key lands in its field (the
+// guides' too); bad files name the file, the line and the field; the springs are
+// checked against the loop's period; the start posture goes through
+// control::applyJointValues.
 
 #include <gtest/gtest.h>
 
@@ -11,6 +12,7 @@
 
 #include "hc/app/couple_scene.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/guides/guide_config.hpp"
 #include "hc/sim/dynamics.hpp"
 #include "hc/sim/models.hpp"
 #include "hc/sim/urdf.hpp"
@@ -152,6 +154,49 @@ TEST(CoupleScene, EveryKeyLandsInItsField) {
   EXPECT_EQ(d->max_operator_speed_m_s, 2.0);
   EXPECT_EQ(d->max_operator_rate_rad_s, 20.0);
   EXPECT_TRUE(d->initial_q.empty());
+}
+
+TEST(CoupleScene, GuidesAreParsedWithTheSharedSchema) {
+  // the drill on an axis in the right hand, the spotlight in the left hand aimed at
+  // the drill's tip (12 cm along the right hand's x)
+  const std::string yaml =
+      "model: {file: humanoid.urdf}\n"                                              // 1
+      "control_points:\n"                                                           // 2
+      "  - {name: r_hand, frame: r_hand, stiffness: {linear: 600, angular: 10},\n"  // 3
+      "     damping: {linear: 30, angular: 1}}\n"                                   // 4
+      "  - {name: l_hand, frame: l_hand, stiffness: {linear: 100, angular: 5},\n"   // 5
+      "     damping: {linear: 10, angular: 0.5}}\n"                                 // 6
+      "hand: r_hand\n"                                                              // 7
+      "guides:\n"                                                                   // 8
+      "  - {name: drill, type: axis, point: r_hand, origin: [0.45, -0.2, 0.95],\n"  // 9
+      "     direction: [0, 0, -1], engage_at_s: 1, ramp_s: 0.5}\n"                  // 10
+      "  - {name: spotlight, type: point_at, point: l_hand, aim_at: r_hand,\n"      // 11
+      "     aim_offset: [0.12, 0, 0]}\n";                                           // 12
+  Expected<CoupleScene> s = loadCoupleSceneString(yaml, "c.yaml");
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_EQ(s->guides.size(), 2u);
+  EXPECT_EQ(s->guides[0].name, "drill");
+  EXPECT_EQ(s->guides[0].type, guides::GuideType::kAxis);
+  EXPECT_EQ(s->guides[0].origin, sim::Vec3(0.45, -0.2, 0.95));
+  EXPECT_EQ(s->guides[0].engage_at_s, 1.0);
+  EXPECT_EQ(s->guides[1].type, guides::GuideType::kPointAt);
+  EXPECT_EQ(s->guides[1].aim_at, "r_hand");
+  EXPECT_EQ(s->guides[1].aim_offset, sim::Vec3(0.12, 0, 0));
+  Expected<CoupleScene> d = loadCoupleSceneString(kMinimal, "c.yaml");
+  ASSERT_TRUE(d) << d.error().message;
+  EXPECT_TRUE(d->guides.empty());
+
+  // the same errors as hc-scenario's scenes (tests/apps/scene_test.cpp has them all)
+  std::string bad = yaml;
+  bad.replace(bad.find("aim_at: r_hand"), 14, "aim_at: r_hnd");
+  expectError(bad, 11, "guides[1].aim_at: ",
+              "'r_hnd' is not a control point of this scene (control points: r_hand, l_hand)");
+  bad = yaml;
+  bad.replace(bad.find("direction: [0, 0, -1]"), 21, "direction: [0, 0, 0]");
+  expectError(bad, 10, "guides[0].direction: ", "must be a non-zero vector");
+  bad = yaml;
+  bad.replace(bad.find("type: axis"), 10, "type: drill");
+  expectError(bad, 9, "guides[0].type: ", "must be one of axis, plane, point_at, path, cone");
 }
 
 TEST(CoupleSceneErrors, NameTheLineAndTheField) {

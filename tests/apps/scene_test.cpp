@@ -14,6 +14,7 @@
 
 #include "hc/app/file.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/guides/guide_config.hpp"
 #include "hc/sim/dynamics.hpp"
 #include "hc/sim/models.hpp"
 #include "hc/sim/urdf.hpp"
@@ -152,6 +153,243 @@ TEST(SceneErrors, EnvironmentNamesLineAndField) {
                   "    - {name: t, shape: {sphere: {radius: 0.1}}, position: [0, 0, 0]}\n"
                   "    - {name: t, shape: {sphere: {radius: 0.1}}, position: [0, 0, 1]}\n",
               11, "environment.objects[1].name", "used twice");
+}
+
+// ---- guides: ----
+
+// kMinimal with a second control point: guides start on line 12, the first entry
+// (written on one line) on 13, the second on 14.
+const std::string kTwoPoints = kMinimal +
+                               "  - name: l_hand\n"                           // 8
+                               "    frame: l_hand\n"                          // 9
+                               "    stiffness: {linear: 400, angular: 20}\n"  // 10
+                               "    damping: {linear: 40, angular: 2}\n"      // 11
+                               "guides:\n";                                   // 12
+
+/// kTwoPoints with `entries`, one per line from line 13.
+std::string withGuides(const std::vector<std::string>& entries) {
+  std::string yaml = kTwoPoints;
+  for (const std::string& e : entries) yaml += "  - " + e + "\n";
+  return yaml;
+}
+
+// a valid axis guide on r_hand, to be spoiled one key at a time
+const std::string kAxis =
+    "{name: drill, type: axis, point: r_hand, origin: [0.4, -0.2, 0.9], "
+    "direction: [0, 0, -1]";
+
+TEST(Scene, GuidesMapOntoTheirConfigs) {
+  const std::string yaml =
+      "model: {file: humanoid.urdf}\n"
+      "control_points:\n"
+      "  - {name: r_hand, frame: r_hand, stiffness: {linear: 400, angular: 20},\n"
+      "     damping: {linear: 40, angular: 2}}\n"
+      "  - {name: l_hand, frame: l_hand, stiffness: {linear: 400, angular: 20},\n"
+      "     damping: {linear: 40, angular: 2}}\n"
+      "  - {name: pelvis, frame: pelvis, stiffness: {linear: 400, angular: 20},\n"
+      "     damping: {linear: 40, angular: 2}}\n"
+      "  - {name: l_foot, frame: l_foot, stiffness: {linear: 400, angular: 20},\n"
+      "     damping: {linear: 40, angular: 2}}\n"
+      "  - {name: r_foot, frame: r_foot, stiffness: {linear: 400, angular: 20},\n"
+      "     damping: {linear: 40, angular: 2}}\n"
+      "guides:\n"
+      "  - name: drill\n"
+      "    type: axis\n"
+      "    point: r_hand\n"
+      "    origin: [0.45, -0.2, 0.95]\n"
+      "    direction: [0, 0, -2]\n"
+      "    tool_axis: [1, 0, 0]\n"
+      "    stiffness: {linear: 800, angular: 20}\n"
+      "    damping: {linear: 40, angular: 1.5}\n"
+      "    mechanism_damping: {linear: 25, angular: 0.75}\n"
+      "    engage_at_s: 1.0\n"
+      "    release_at_s: 4.5\n"
+      "    ramp_s: 0.25\n"
+      "    tank: {initial_j: 1.0, max_j: 3.0}\n"
+      "  - name: spotlight\n"
+      "    type: point_at\n"
+      "    point: l_hand\n"
+      "    aim_at: r_hand\n"
+      "    aim_offset: [0.12, 0, 0]\n"
+      "  - {name: table-top, type: plane, point: pelvis, origin: [0, 0, 0.8],"
+      " direction: [0, 0, 1]}\n"
+      "  - {name: rail, type: path, point: l_foot, path: [[0, 0, 0], [0.1, 0, 0],"
+      " [0.1, 0.1, 0]], stiffness: {linear: 300}}\n"
+      "  - {name: cone, type: cone, point: r_foot, direction: [1, 0, 0],"
+      " cone_half_angle_deg: 30}\n";
+  Expected<Scene> s = loadSceneString(yaml);
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_EQ(s->guides.size(), 5u);
+  const guides::GuideConfig defaults;
+
+  const guides::GuideConfig& d = s->guides[0];
+  EXPECT_EQ(d.name, "drill");
+  EXPECT_EQ(d.type, guides::GuideType::kAxis);
+  EXPECT_EQ(d.point, "r_hand");
+  EXPECT_EQ(d.origin, sim::Vec3(0.45, -0.2, 0.95));
+  EXPECT_EQ(d.direction, sim::Vec3(0, 0, -2));  // as written: create() normalises
+  EXPECT_EQ(d.tool_axis, sim::Vec3(1, 0, 0));
+  EXPECT_EQ(d.stiffness_n_per_m, 800.0);
+  EXPECT_EQ(d.stiffness_nm_per_rad, 20.0);
+  EXPECT_EQ(d.damping_n_s_per_m, 40.0);
+  EXPECT_EQ(d.damping_nm_s_per_rad, 1.5);
+  EXPECT_EQ(d.mechanism_damping_n_s_per_m, 25.0);
+  EXPECT_EQ(d.mechanism_damping_nm_s_per_rad, 0.75);
+  EXPECT_EQ(d.engage_at_s, 1.0);
+  EXPECT_EQ(d.release_at_s, 4.5);
+  EXPECT_EQ(d.ramp_s, 0.25);
+  EXPECT_EQ(d.tank_initial_j, 1.0);
+  EXPECT_EQ(d.tank_max_j, 3.0);
+
+  const guides::GuideConfig& l = s->guides[1];
+  EXPECT_EQ(l.type, guides::GuideType::kPointAt);
+  EXPECT_EQ(l.point, "l_hand");
+  EXPECT_EQ(l.aim_at, "r_hand");
+  EXPECT_EQ(l.aim_offset, sim::Vec3(0.12, 0, 0));
+  EXPECT_EQ(l.target_point, defaults.target_point);
+  EXPECT_EQ(l.tool_axis, defaults.tool_axis);
+  // everything left out keeps GuideConfig's defaults
+  EXPECT_EQ(l.stiffness_n_per_m, defaults.stiffness_n_per_m);
+  EXPECT_EQ(l.damping_nm_s_per_rad, defaults.damping_nm_s_per_rad);
+  EXPECT_EQ(l.mechanism_damping_n_s_per_m, defaults.mechanism_damping_n_s_per_m);
+  EXPECT_EQ(l.engage_at_s, 0.0);
+  EXPECT_TRUE(std::isinf(l.release_at_s));  // never released
+  EXPECT_EQ(l.ramp_s, defaults.ramp_s);
+  EXPECT_EQ(l.tank_initial_j, defaults.tank_initial_j);
+  EXPECT_EQ(l.tank_max_j, defaults.tank_max_j);
+
+  EXPECT_EQ(s->guides[2].type, guides::GuideType::kPlane);
+  EXPECT_EQ(s->guides[2].origin, sim::Vec3(0, 0, 0.8));
+  EXPECT_EQ(s->guides[2].direction, sim::Vec3(0, 0, 1));
+
+  const guides::GuideConfig& r = s->guides[3];
+  EXPECT_EQ(r.type, guides::GuideType::kPath);
+  ASSERT_EQ(r.path.size(), 3u);
+  EXPECT_EQ(r.path[2], sim::Vec3(0.1, 0.1, 0));
+  EXPECT_EQ(r.stiffness_n_per_m, 300.0);                             // given
+  EXPECT_EQ(r.stiffness_nm_per_rad, defaults.stiffness_nm_per_rad);  // left out
+
+  const guides::GuideConfig& c = s->guides[4];
+  EXPECT_EQ(c.type, guides::GuideType::kCone);
+  EXPECT_EQ(c.direction, sim::Vec3(1, 0, 0));
+  EXPECT_DOUBLE_EQ(c.cone_half_angle_rad, std::numbers::pi / 6.0);  // 30° in the file
+
+  // no guides: none
+  Expected<Scene> none = loadSceneString(kMinimal);
+  ASSERT_TRUE(none) << none.error().message;
+  EXPECT_TRUE(none->guides.empty());
+}
+
+TEST(SceneErrors, GuidesNameLineAndField) {
+  // a missing required key: the entry's line
+  expectError(withGuides({"{name: drill, type: axis, point: r_hand, origin: [0, 0, 1]}"}), 13,
+              "guides[0].direction", "required but missing");
+  expectError(withGuides({"{type: axis, point: r_hand, origin: [0, 0, 1], direction: [0, 0, 1]}"}),
+              13, "guides[0].name", "required but missing");
+  expectError(withGuides({"{name: d, point: r_hand, origin: [0, 0, 1], direction: [0, 0, 1]}"}), 13,
+              "guides[0].type", "required but missing");
+  expectError(withGuides({"{name: d, type: axis, origin: [0, 0, 1], direction: [0, 0, 1]}"}), 13,
+              "guides[0].point", "required but missing");
+  expectError(withGuides({"{name: d, type: path, point: r_hand}"}), 13, "guides[0].path",
+              "required but missing");
+  expectError(withGuides({"{name: d, type: cone, point: r_hand, direction: [0, 0, 1]}"}), 13,
+              "guides[0].cone_half_angle_deg", "required but missing");
+  // an unknown key, and a key of another type
+  expectError(withGuides({kAxis + ", colour: red}"}), 13, "guides[0].colour",
+              "unknown key 'colour' (allowed here: name, type, point,");
+  expectError(withGuides({kAxis + ", path: [[0, 0, 0], [1, 0, 0]]}"}), 13, "guides[0].path",
+              "not a key of an axis guide (its keys: origin, direction, tool_axis)");
+  expectError(withGuides({"{name: d, type: path, point: r_hand, path: [[0, 0, 0], [1, 0, 0]],"
+                          " tool_axis: [1, 0, 0]}"}),
+              13, "guides[0].tool_axis", "not a key of a path guide (its keys: path)");
+  expectError(withGuides({"{name: d, type: point_at, point: r_hand, target_point: [1, 0, 0],"
+                          " cone_half_angle_deg: 10}"}),
+              13, "guides[0].cone_half_angle_deg", "not a key of a point_at guide");
+  // a bad type name
+  expectError(withGuides({"{name: d, type: line, point: r_hand}"}), 13, "guides[0].type",
+              "must be one of axis, plane, point_at, path, cone, got 'line'");
+  // vectors: wrong length, zero, out of range
+  expectError(withGuides({kAxis + ", tool_axis: [0, 1]}"}), 13, "guides[0].tool_axis",
+              "expected 3 numbers [x, y, z], got 2");
+  expectError(withGuides({"{name: d, type: axis, point: r_hand, origin: [0, 0], "
+                          "direction: [0, 0, 1]}"}),
+              13, "guides[0].origin", "expected 3 numbers [x, y, z] in m, got 2");
+  expectError(withGuides({"{name: d, type: plane, point: r_hand, origin: [0, 0, 1], "
+                          "direction: [0, 0, 0]}"}),
+              13, "guides[0].direction", "must be a non-zero vector");
+  expectError(withGuides({kAxis + ", tool_axis: [0, 1e300, 0]}"}), 13, "guides[0].tool_axis[1]",
+              "must be in [-1000, 1000]");
+  // paths: one point, too few to be a polyline; a repeated point
+  expectError(withGuides({"{name: d, type: path, point: r_hand, path: [[0, 0, 0]]}"}), 13,
+              "guides[0].path", "a path needs at least 2 points, got 1");
+  expectError(withGuides({"{name: d, type: path, point: r_hand, path: [[0, 0, 0], [0, 0, 0]]}"}),
+              13, "guides[0].path[1]", "the same point as path[0]");
+  expectError(withGuides({"{name: d, type: path, point: r_hand, path: [[0, 0, 0], [1, 0]]}"}), 13,
+              "guides[0].path[1]", "expected 3 numbers [x, y, z] in m, got 2");
+  // point_at: exactly one of target_point and aim_at; aim_offset only with aim_at
+  expectError(withGuides({"{name: d, type: point_at, point: r_hand, target_point: [1, 0, 0],"
+                          " aim_at: l_hand}"}),
+              13, "guides[0].aim_at", "give either target_point or aim_at, not both");
+  expectError(withGuides({"{name: d, type: point_at, point: r_hand}"}), 13, "guides[0]",
+              "needs exactly one of target_point");
+  expectError(withGuides({"{name: d, type: point_at, point: r_hand, target_point: [1, 0, 0],"
+                          " aim_offset: [0, 0, 0.1]}"}),
+              13, "guides[0].aim_offset", "only with aim_at");
+  // bad numbers
+  expectError(withGuides({kAxis + ", stiffness: {linear: stiff}}"}), 13,
+              "guides[0].stiffness.linear", "expected a number, got 'stiff'");
+  expectError(withGuides({kAxis + ", damping: {angular: -1}}"}), 13, "guides[0].damping.angular",
+              "must be in (0, 1e+09], got -1");
+  expectError(withGuides({kAxis + ", mechanism_damping: {linear: 0}}"}), 13,
+              "guides[0].mechanism_damping.linear", "must be in (0, 1e+09], got 0");
+  expectError(withGuides({kAxis + ", stiffness: {linear: 1, rotation: 2}}"}), 13,
+              "guides[0].stiffness.rotation", "unknown key 'rotation'");
+  expectError(withGuides({kAxis + ", ramp_s: .inf}"}), 13, "guides[0].ramp_s",
+              "must be a finite number");
+  expectError(withGuides({kAxis + ", engage_at_s: \"1\"}"}), 13, "guides[0].engage_at_s",
+              "expected a number, got the quoted string");
+  expectError(withGuides({kAxis + ", engage_at_s: 2, release_at_s: 2}"}), 13,
+              "guides[0].release_at_s", "must be > engage_at_s (2 s), got 2");
+  expectError(withGuides({"{name: d, type: cone, point: r_hand, direction: [0, 0, 1],"
+                          " cone_half_angle_deg: 120}"}),
+              13, "guides[0].cone_half_angle_deg", "must be in (0, 90], got 120");
+  expectError(withGuides({kAxis + ", tank: {initial_j: 3}}"}), 13, "guides[0].tank.initial_j",
+              "initial_j <= max_j is required, got initial_j = 3 J, max_j = 2 J");
+  expectError(withGuides({kAxis + ", tank: {max_j: 0}}"}), 13, "guides[0].tank.max_j",
+              "must be > 0");
+  // names: control points that exist, guide names unique, one guide per point
+  expectError(withGuides({"{name: d, type: axis, point: nose, origin: [0, 0, 1],"
+                          " direction: [0, 0, 1]}"}),
+              13, "guides[0].point",
+              "'nose' is not a control point of this scene (control points: r_hand, l_hand)");
+  expectError(withGuides({"{name: d, type: point_at, point: r_hand, aim_at: drill}"}), 13,
+              "guides[0].aim_at", "'drill' is not a control point of this scene");
+  expectError(withGuides({kAxis + "}",
+                          "{name: drill, type: point_at, point: l_hand,"
+                          " aim_at: r_hand}"}),
+              14, "guides[1].name", "'drill' is already the name of guides[0]");
+  expectError(withGuides({kAxis + "}",
+                          "{name: lamp, type: point_at, point: r_hand,"
+                          " aim_at: l_hand}"}),
+              14, "guides[1].point", "'r_hand' is already guided by guides[0] ('drill')");
+  expectError(withGuides({"{name: 'a b', type: axis, point: r_hand}"}), 13, "guides[0].name",
+              "not a name");
+  // the list itself
+  expectError(kTwoPoints.substr(0, kTwoPoints.size() - 1) + " {name: d}\n", 12, "guides",
+              "expected a list");
+  expectError(kTwoPoints + "  - [drill]\n", 13, "guides[0]", "expected a map");
+  std::string nine = kTwoPoints.substr(0, kTwoPoints.size() - 1) + " [";
+  for (int i = 0; i < 9; ++i) nine += std::string(i ? ", " : "") + "{}";
+  expectError(nine + "]\n", 12, "guides", "at most 8 guides (guides::kMaxGuides), got 9");
+  // block style: the offending value's own line
+  expectError(kTwoPoints + "  - " + kAxis +
+                  "}\n"                                // 13
+                  "  - name: lamp\n"                   // 14
+                  "    type: axis\n"                   // 15
+                  "    point: l_hand\n"                // 16
+                  "    origin: [0, 0, 1]\n"            // 17
+                  "    direction: [0.0, 0.0, 0.0]\n",  // 18
+              18, "guides[1].direction", "must be a non-zero vector");
 }
 
 // ---- loading ----

@@ -1,12 +1,18 @@
 #include "hc/app/scene_schema.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <optional>
+#include <string>
+#include <string_view>
 #include <system_error>
 #include <utility>
+#include <vector>
 
+#include "hc/guides/guides.hpp"
 #include "hc/rt/capacities.hpp"
 #include "hc/sim/integrator.hpp"
 #include "hc/sim/models.hpp"
@@ -22,6 +28,7 @@ using yaml::describe;
 using yaml::entries;
 using yaml::integerIn;
 using yaml::items;
+using yaml::joinNames;
 using yaml::kNonNegative;
 using yaml::kPositive;
 using yaml::MapView;
@@ -428,6 +435,228 @@ void environment(const Reader& p, const At& at, control::ContactConfig& c) {
       c.environment.push_back(std::move(o));
     }
   }
+}
+
+namespace {
+
+// A direction is normalised by GuideModel::create: shorter than this it is noise,
+// not a direction; each component within ±kMaxDirection (its square stays finite).
+constexpr double kMinDirectionLength = 1e-9;
+constexpr double kMaxDirection = 1e3;
+// Consecutive path points closer than this [m] give the segment no tangent.
+constexpr double kMinPathSegmentM = 1e-9;
+// The guide's springs and dampers: positive, within what the solve resolves
+// (kMaxGain, as the control points' gains) [N/m, N·m/rad, N·s/m, N·m·s/rad].
+constexpr Range kGuideGain{0.0, true, kMaxGain, false};
+
+// The keys that depend on the type; every type takes a subset (typeKeys).
+constexpr const char* kGeometryKeys[] = {
+    "origin", "direction",  "tool_axis", "target_point",
+    "aim_at", "aim_offset", "path",      "cone_half_angle_deg"};
+
+/// The geometry keys a type takes (the others are refused, naming these).
+std::vector<const char*> typeKeys(guides::GuideType t) {
+  switch (t) {
+    case guides::GuideType::kAxis:
+    case guides::GuideType::kPlane:
+      return {"origin", "direction", "tool_axis"};
+    case guides::GuideType::kPointAt:
+      return {"tool_axis", "target_point", "aim_at", "aim_offset"};
+    case guides::GuideType::kPath:
+      return {"path"};  // the orientation is the one it engaged with: no tool axis
+    case guides::GuideType::kCone:
+      return {"direction", "tool_axis", "cone_half_angle_deg"};
+  }
+  return {};
+}
+
+/// 3 numbers, each within ±kMaxDirection, of length > kMinDirectionLength.
+sim::Vec3 direction3(const Reader& p, const At& at) {
+  const sim::Vec3 v = vec3(p, at, "[x, y, z]");
+  const std::vector<At> list = items(p, at);
+  for (int k = 0; k < 3; ++k) {
+    const At& e = list[static_cast<std::size_t>(k)];
+    if (!(std::abs(v[k]) <= kMaxDirection)) {
+      p.fail(e, "must be in [-" + num(kMaxDirection) + ", " + num(kMaxDirection) + "], got " +
+                    e.node.Scalar());
+    }
+  }
+  if (!(v.norm() > kMinDirectionLength)) {
+    p.fail(at, "must be a non-zero vector (length > " + num(kMinDirectionLength) + "), got [" +
+                   num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]");
+  }
+  return v;
+}
+
+/// `name` must be one of the scene's control points.
+std::string controlPointName(const Reader& p, const At& at,
+                             const std::vector<std::string>& point_names) {
+  const std::string n = nonEmptyText(p, at);
+  if (std::find(point_names.begin(), point_names.end(), n) == point_names.end()) {
+    p.fail(at, "'" + printable(n) + "' is not a control point of this scene (control points: " +
+                   joinNames(point_names) + ")");
+  }
+  return n;
+}
+
+/// {linear, angular}, each optional (the field keeps its default), each in kGuideGain.
+void linearAngular(const Reader& p, const At& at, double& linear, double& angular) {
+  const MapView g(p, at, {"linear", "angular"});
+  if (auto a = g.get("linear")) linear = numberIn(p, *a, kGuideGain);
+  if (auto a = g.get("angular")) angular = numberIn(p, *a, kGuideGain);
+}
+
+/// One guide; `before`: the guides read so far (names unique, one guide per point).
+guides::GuideConfig guide(const Reader& p, const At& at,
+                          const std::vector<std::string>& point_names,
+                          const std::vector<guides::GuideConfig>& before) {
+  const MapView m(p, at,
+                  {"name", "type", "point", "origin", "direction", "tool_axis", "target_point",
+                   "aim_at", "aim_offset", "path", "cone_half_angle_deg", "stiffness", "damping",
+                   "mechanism_damping", "engage_at_s", "release_at_s", "ramp_s", "tank"});
+  guides::GuideConfig g;
+  const At name_at = m.require("name");
+  g.name = safeName(p, name_at);
+  for (std::size_t j = 0; j < before.size(); ++j) {
+    if (before[j].name == g.name) {
+      p.fail(name_at, "'" + g.name + "' is already the name of guides[" + std::to_string(j) + "]");
+    }
+  }
+  using guides::GuideType;
+  using guides::guideTypeName;
+  g.type = choice<GuideType>(p, m.require("type"),
+                             {{guideTypeName(GuideType::kAxis), GuideType::kAxis},
+                              {guideTypeName(GuideType::kPlane), GuideType::kPlane},
+                              {guideTypeName(GuideType::kPointAt), GuideType::kPointAt},
+                              {guideTypeName(GuideType::kPath), GuideType::kPath},
+                              {guideTypeName(GuideType::kCone), GuideType::kCone}});
+  const At point_at = m.require("point");
+  g.point = controlPointName(p, point_at, point_names);
+  for (std::size_t j = 0; j < before.size(); ++j) {
+    if (before[j].point == g.point) {
+      p.fail(point_at, "'" + g.point + "' is already guided by guides[" + std::to_string(j) +
+                           "] ('" + before[j].name + "'): one guide per control point");
+    }
+  }
+
+  // a key of another type is a mistake (a plane's `path`), never silently ignored
+  const std::vector<const char*> own = typeKeys(g.type);
+  std::string own_list;
+  for (const char* k : own) own_list += (own_list.empty() ? "" : ", ") + std::string(k);
+  for (const char* k : kGeometryKeys) {
+    const bool allowed = std::find_if(own.begin(), own.end(), [&](const char* o) {
+                           return std::string_view(o) == k;
+                         }) != own.end();
+    if (auto a = m.get(k); a && !allowed) {
+      p.fail(*a, std::string("not a key of ") + (g.type == GuideType::kAxis ? "an " : "a ") +
+                     guideTypeName(g.type) + " guide (its keys: " + own_list + ")");
+    }
+  }
+
+  if (auto a = m.get("tool_axis")) g.tool_axis = direction3(p, *a);
+  switch (g.type) {
+    case GuideType::kAxis:
+    case GuideType::kPlane:
+      g.origin = position3(p, m.require("origin"));
+      g.direction = direction3(p, m.require("direction"));
+      break;
+    case GuideType::kPointAt: {
+      const std::optional<At> target = m.get("target_point");
+      const std::optional<At> aim = m.get("aim_at");
+      if (target && aim) p.fail(*aim, "give either target_point or aim_at, not both");
+      if (!target && !aim) {
+        p.fail(m.self(),
+               "a point_at guide needs exactly one of target_point (a fixed point) or "
+               "aim_at (a control point's target)");
+      }
+      if (target) {
+        g.target_point = position3(p, *target);
+        if (auto a = m.get("aim_offset")) {
+          p.fail(*a,
+                 "only with aim_at (it moves the aimed-at target); with target_point, move "
+                 "the point itself");
+        }
+      } else {
+        g.aim_at = controlPointName(p, *aim, point_names);
+        if (auto a = m.get("aim_offset")) g.aim_offset = position3(p, *a);
+      }
+      break;
+    }
+    case GuideType::kPath: {
+      const At path_at = m.require("path");
+      const std::vector<At> list = items(p, path_at);
+      if (list.size() < 2) {
+        p.fail(path_at, "a path needs at least 2 points, got " + std::to_string(list.size()));
+      }
+      if (list.size() > guides::kMaxPathPoints) {
+        p.fail(path_at, "at most " + std::to_string(guides::kMaxPathPoints) +
+                            " points (guides::kMaxPathPoints), got " + std::to_string(list.size()));
+      }
+      for (std::size_t k = 0; k < list.size(); ++k) {
+        const sim::Vec3 q = position3(p, list[k]);
+        if (k > 0 && !((q - g.path.back()).norm() > kMinPathSegmentM)) {
+          p.fail(list[k], "the same point as path[" + std::to_string(k - 1) +
+                              "]: consecutive points must be distinct");
+        }
+        g.path.push_back(q);
+      }
+      break;
+    }
+    case GuideType::kCone: {
+      g.direction = direction3(p, m.require("direction"));
+      // degrees in the file (a person writes 15, not 0.2618), radians in the config
+      const double deg =
+          numberIn(p, m.require("cone_half_angle_deg"), Range{0.0, true, 90.0, false});
+      g.cone_half_angle_rad = deg * std::numbers::pi / 180.0;
+      break;
+    }
+  }
+
+  if (auto a = m.get("stiffness")) {
+    linearAngular(p, *a, g.stiffness_n_per_m, g.stiffness_nm_per_rad);
+  }
+  if (auto a = m.get("damping")) linearAngular(p, *a, g.damping_n_s_per_m, g.damping_nm_s_per_rad);
+  if (auto a = m.get("mechanism_damping")) {
+    linearAngular(p, *a, g.mechanism_damping_n_s_per_m, g.mechanism_damping_nm_s_per_rad);
+  }
+
+  if (auto a = m.get("engage_at_s")) g.engage_at_s = numberIn(p, *a, kNonNegative);
+  if (auto a = m.get("release_at_s")) {
+    // finite when written (a number is): left out, the guide is never released
+    g.release_at_s = numberIn(p, *a, kNonNegative);
+    if (!(g.release_at_s > g.engage_at_s)) {
+      p.fail(*a, "must be > engage_at_s (" + num(g.engage_at_s) + " s), got " + a->node.Scalar());
+    }
+  }
+  if (auto a = m.get("ramp_s")) g.ramp_s = numberIn(p, *a, kNonNegative);
+  if (auto a = m.get("tank")) {
+    const MapView t(p, *a, {"initial_j", "max_j"});
+    const std::optional<At> ini = t.get("initial_j");
+    const std::optional<At> hi = t.get("max_j");
+    if (ini) g.tank_initial_j = numberIn(p, *ini, kNonNegative);
+    if (hi) g.tank_max_j = numberIn(p, *hi, kPositive);
+    // blame a field that was written
+    if (!(g.tank_initial_j <= g.tank_max_j)) {
+      p.fail(hi ? *hi : *ini,
+             "initial_j <= max_j is required, got initial_j = " + num(g.tank_initial_j) +
+                 " J, max_j = " + num(g.tank_max_j) + " J");
+    }
+  }
+  return g;
+}
+
+}  // namespace
+
+std::vector<guides::GuideConfig> guides(const Reader& p, const At& at,
+                                        const std::vector<std::string>& point_names) {
+  const std::vector<At> list = items(p, at);
+  if (list.size() > guides::kMaxGuides) {
+    p.fail(at, "at most " + std::to_string(guides::kMaxGuides) +
+                   " guides (guides::kMaxGuides), got " + std::to_string(list.size()));
+  }
+  std::vector<guides::GuideConfig> out;
+  for (const At& item : list) out.push_back(guide(p, item, point_names, out));
+  return out;
 }
 
 ModelSpec model(const Reader& p, const At& at, const fs::path& base_dir, const char* base_what) {

@@ -4,7 +4,8 @@
 /// shipped model or a URDF, its scale, gravity and damping), its control points
 /// with their gains, which of them the operator's hand drives, the start posture
 /// by joint names, the controller's settings, and the loop's operator speed
-/// bounds and feedback gain. Format: apps/hc_couple/SCENE.md; the schema it
+/// bounds and feedback gain, and the passive virtual guides between the operator's
+/// targets and the control points. Format: apps/hc_couple/SCENE.md; the schema it
 /// shares with hc-scenario's scenes is hc/app/scene_schema.hpp.
 ///
 /// Reading checks every key, type, range and name (errors name the file, the line
@@ -18,6 +19,7 @@
 
 #include "hc/app/scene_schema.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/guides/guide_config.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/dynamics.hpp"
 #include "hc/sim/model.hpp"
@@ -36,6 +38,9 @@ struct CoupleScene {
   control::ControllerConfig controller;
   std::string hand_point;                           ///< hand: a control point's name
   std::vector<control::NamedJointValue> initial_q;  ///< initial: {joint: value | [values]}
+  /// guides: in file order (scene::guides: names unique, points among control_points,
+  /// one guide per point; the rest is guides::GuideModel::create's)
+  std::vector<guides::GuideConfig> guides;
 
   // coupling: (CouplingConfig's fields of the same names)
   double feedback_gain = 1.0;             ///< share of the hand force fed back, [0, 1]

@@ -16,6 +16,7 @@
 
 #include "hc/app/yaml.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/guides/guide_config.hpp"
 #include "hc/sim/dynamics.hpp"
 #include "hc/sim/lie.hpp"
 
@@ -93,6 +94,20 @@ void wrenchPorts(const yaml::Reader& r, const yaml::At& at, control::ControllerC
 /// self_collision, exclude_touching_at_neutral, excluded_pairs, max_rows,
 /// bias_fraction}. Sets c.enabled; sizes in m, angles in rad.
 void environment(const yaml::Reader& r, const yaml::At& at, control::ContactConfig& c);
+
+/// `guides:` passive virtual guides (SCENES.md, "guides"): a list of at most
+/// guides::kMaxGuides maps {name, type, point, origin, direction, tool_axis,
+/// target_point, aim_at, aim_offset, path, cone_half_angle_deg, stiffness: {linear,
+/// angular}, damping: {linear, angular}, mechanism_damping: {linear, angular},
+/// engage_at_s, release_at_s, ramp_s, tank: {initial_j, max_j}}, each type with
+/// the keys it needs and none of another type's; omitted keys keep GuideConfig's
+/// defaults. `point` and `aim_at` must be among `point_names` (the scene's control
+/// points), one guide per point. Names unique; `cone_half_angle_deg` is degrees in
+/// the file, radians in the config; the rest in m, s, N, J as in GuideConfig. What
+/// needs the model or the step (frames, whether a ramp of 0 s can be paid) is left
+/// to guides::GuideModel::create.
+std::vector<guides::GuideConfig> guides(const yaml::Reader& r, const yaml::At& at,
+                                        const std::vector<std::string>& point_names);
 
 /// `model:` {file, scale, free_floating}. `file` is resolved: absolute as it is;
 /// else relative to `base_dir` (the file's directory, or the current one,
