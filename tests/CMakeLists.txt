@@ -125,6 +125,11 @@ if(NOT CMAKE_CROSSCOMPILING AND TARGET hc::sim)
   set_tests_properties(install.consumer_project PROPERTIES TIMEOUT 300)
 endif()
 
+# guides/: the virtual mechanisms
+if(TARGET hc::guides)
+  hc_add_test(hc_guides_tests SOURCES guides/guides_test.cpp DEPS hc::guides)
+endif()
+
 # contact/: the LCP solvers
 if(TARGET hc::contact)
   hc_add_test(hc_contact_tests SOURCES contact/lcp_test.cpp DEPS hc::contact)
