@@ -287,6 +287,7 @@ TEST(GuideJacobian, CentralDifferencesOfTheEndPose) {
   ASSERT_TRUE(hc::guides::initialize(gm, gd, op).isOk());
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const double h = 1e-6;
+  double worst = 0.0;
   for (std::size_t g = 0; g < gm.size(); ++g) {
     for (int trial = 0; trial < 20; ++trial) {
       const auto& st = gd.state[g];
@@ -318,6 +319,7 @@ TEST(GuideJacobian, CentralDifferencesOfTheEndPose) {
         const Vec6 fd =
             poseDiff(hc::guides::endPose(gm, g, st, sp), hc::guides::endPose(gm, g, st, sm)) /
             (2 * h);
+        worst = std::max(worst, (fd - J.col(j)).norm());
         EXPECT_LT((fd - J.col(j)).norm(), 1e-7)
             << gm.config(g).name << " column " << j << "\nfd " << fd.transpose() << "\nJ  "
             << J.col(j).transpose();
@@ -325,6 +327,7 @@ TEST(GuideJacobian, CentralDifferencesOfTheEndPose) {
       for (int j = gm.dof(g); j < 6; ++j) EXPECT_EQ(J.col(j).norm(), 0.0);
     }
   }
+  std::printf("Jacobians: largest |central difference - J column| %.2e (h = %g)\n", worst, h);
 }
 
 // ---- the cycle ----
