@@ -5,7 +5,7 @@ target_include_directories(hc_scenario_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hc_scenario_lib PUBLIC hc::control hc::guides hc::sim hc_app_common
                                              hc_app_scene PRIVATE hc_warnings)
 
-target_sources(hc_scenario_lib PRIVATE scenarios.cpp cli.cpp)
+target_sources(hc_scenario_lib PRIVATE scenarios.cpp cli.cpp drill_motion.cpp)
 target_link_libraries(hc_scenario_lib PUBLIC nlohmann_json::nlohmann_json)
 target_compile_definitions(hc_scenario_lib PRIVATE
   "HC_SCENES_DIR_BUILD=\"${CMAKE_CURRENT_SOURCE_DIR}/scenes\""

@@ -35,7 +35,7 @@ bool isDir(const std::string& p) {
 }  // namespace
 
 std::string usageText() {
-  return "usage: hc-scenario reach|retarget|table|collision|passivity [options]\n"
+  return "usage: hc-scenario reach|retarget|table|collision|drill|passivity [options]\n"
          "  reach      the humanoid reaches feasible targets with hands, feet, head\n"
          "  retarget   a dwarf given the targets recorded on a giant raising his hands:\n"
          "             the hands are flagged infeasible, the feet not; the flags clear\n"
@@ -44,6 +44,8 @@ std::string usageText() {
          "             surface; the hand stops on it\n"
          "  collision  the paper's Fig. 8: a hand pushed between two bars (a double\n"
          "             contact) and into the chest (a self-collision) (no scene)\n"
+         "  drill      the paper's Fig. 7: drilling along an axis with a spotlight on the\n"
+         "             tip, by a person's shaky hands, without and with passive guides\n"
          "  passivity  the energy cases of the paper's section II (no scene)\n"
          "options:\n"
          "  --scene FILE      a scene (apps/hc_scenario/SCENES.md); default: the shipped\n"
@@ -52,7 +54,8 @@ std::string usageText() {
          "  --json            the figures as JSON on stdout\n"
          "  --csv FILE        the time series as CSV\n"
          "  --plot FILE.png   the time series drawn by gnuplot\n"
-         "  --seed N          random seed of the passivity case 1 (default 1)\n"
+         "  --seed N          random seed of the passivity case 1 and of the drill's\n"
+         "                    operator (default 1)\n"
          "exit status: 0 the run shows the claim, 1 it does not (or an output failed),\n"
          "2 bad command line or scene\n";
 }
@@ -65,7 +68,7 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
     if (!a.isOption()) {
       if (!c.name.empty()) return fail(app::usageError("unexpected argument '" + a.text + "'"));
       auto n = app::parseChoice("scenario", a.text,
-                                {"reach", "retarget", "table", "collision", "passivity"});
+                                {"reach", "retarget", "table", "collision", "drill", "passivity"});
       if (!n) return fail(n.error());
       c.name = *n;
     } else if (a.name == "--help" || a.name == "-h") {
@@ -103,7 +106,8 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
   }
   if (c.help) return c;
   if (c.name.empty()) {
-    return fail(app::usageError("which scenario? reach, retarget, table, collision or passivity"));
+    return fail(
+        app::usageError("which scenario? reach, retarget, table, collision, drill or passivity"));
   }
   if (c.name == "passivity" && !c.scene.empty()) {
     return fail(app::usageError("--scene: passivity runs its own four cases and takes no scene"));
@@ -210,6 +214,29 @@ nlohmann::json toJson(const CollisionResult& r) {
           {"max", c.step.max_us},
           {"steps", c.step.steps}}}};
   }
+  return j;
+}
+
+nlohmann::json toJson(const DrillResult& r) {
+  auto err = [](const DrillError& e) { return nlohmann::json{{"rms", e.rms}, {"max", e.max}}; };
+  auto one = [&](const DrillCase& c) {
+    return nlohmann::json{{"angle_err_deg", err(c.angle_err_deg)},
+                          {"off_axis_mm", err(c.off_axis_mm)},
+                          {"spot_err_deg", err(c.spot_err_deg)},
+                          {"min_energy_j", c.min_energy_j},
+                          {"energy_bound_j", c.bound_j},
+                          {"final_energy_j", c.final_energy_j},
+                          {"engagement_j", c.engagement_j},
+                          {"kinematic_j", c.kinematic_j},
+                          {"min_tank_j", c.min_tank_j},
+                          {"refused_targets", c.refused_targets},
+                          {"controller_faults", c.controller_faults},
+                          {"step_us", {{"p50", c.step.p50_us}, {"p99", c.step.p99_us}}}};
+  };
+  nlohmann::json j;
+  j["duration_s"] = r.duration_s;
+  j["measured_from_s"] = r.measure_from_s;
+  j["cases"] = {{"free", one(r.free)}, {"guided", one(r.guided)}};
   return j;
 }
 
@@ -348,6 +375,38 @@ Verdict verdictCollision(const CollisionResult& r) {
   return {true,
           "both cases held within 1 mm: the hand wedged between two bars, and stopped "
           "at the chest"};
+}
+
+Verdict verdictDrill(const DrillResult& r) {
+  for (const DrillCase* c : {&r.free, &r.guided}) {
+    const std::string no = "DRILL NOT SHOWN: " + c->name + ": ";
+    if (c->step.steps == 0) return {false, no + "no step ran"};
+    if (c->refused_targets > 0) {
+      return {false, no + std::to_string(c->refused_targets) +
+                         " targets refused (first: " + c->first_refusal + ")"};
+    }
+    if (!c->controller_faults.empty()) return {false, no + "faults: " + c->controller_faults};
+    if (!std::isfinite(c->angle_err_deg.rms) || !std::isfinite(c->spot_err_deg.rms)) {
+      return {false, no + "the errors are not finite"};
+    }
+    if (c->min_energy_j < c->bound_j) {
+      return {false, no + app::strPrintf("the observer went to %.4g J, below its bound %.4g J",
+                                         c->min_energy_j, c->bound_j)};
+    }
+  }
+  const double g = r.guided.angle_err_deg.rms, f = r.free.angle_err_deg.rms;
+  if (g > 0.5)
+    return {false, app::strPrintf("DRILL NOT SHOWN: guided rms angle %.3g deg (> 0.5)", g)};
+  if (!(f >= 10.0 * g)) {
+    return {false, app::strPrintf("DRILL NOT SHOWN: guided rms angle %.3g deg is not 10x below "
+                                  "free %.3g deg",
+                                  g, f)};
+  }
+  return {true, app::strPrintf("guided: the drill's axis %.3g deg rms off (free %.3g deg, %.0fx), "
+                               "the spotlight %.3g deg (free %.3g); the observer never below its "
+                               "bound",
+                               g, f, f / std::max(g, 1e-12), r.guided.spot_err_deg.rms,
+                               r.free.spot_err_deg.rms)};
 }
 
 Verdict verdictPassivity(const PassivityResult& r) {
@@ -532,6 +591,35 @@ int run(const Command& cmd) {
   if (!scene) {
     std::fprintf(stderr, "hc-scenario: %s\n", scene.error().message.c_str());
     return app::kExitUsage;
+  }
+  if (cmd.name == "drill") {
+    auto r = runDrill(*scene, cmd.duration_s, cmd.seed);
+    if (!r) {
+      std::fprintf(stderr, "hc-scenario: %s\n", r.error().message.c_str());
+      return r.error().code == StatusCode::kInvalidArgument ? app::kExitUsage : app::kExitFailure;
+    }
+    const Verdict v = verdictDrill(*r);
+    if (cmd.json) {
+      nlohmann::json j = toJson(*r);
+      j["verdict"] = {{"ok", v.ok}, {"why", v.why}};
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      std::printf("drill, %.1f s per case, errors from %.1f s on (rms / max)\n", r->duration_s,
+                  r->measure_from_s);
+      std::printf("%-8s %16s %16s %16s %12s %12s %9s\n", "case", "angle [deg]", "off axis [mm]",
+                  "spot [deg]", "min E [J]", "bound [J]", "p99 [us]");
+      for (const DrillCase* c : {&r->free, &r->guided}) {
+        std::printf("%-8s %7.3f / %6.3f %7.3f / %6.3f %7.3f / %6.3f %12.4f %12.4f %9.1f\n",
+                    c->name.c_str(), c->angle_err_deg.rms, c->angle_err_deg.max, c->off_axis_mm.rms,
+                    c->off_axis_mm.max, c->spot_err_deg.rms, c->spot_err_deg.max, c->min_energy_j,
+                    c->bound_j, c->step.p99_us);
+      }
+      std::printf("verdict: %s\n", v.why.c_str());
+    }
+    const int w = writeOutputs(cmd, r->series, {1, 2, 3, 4},
+                               "drill (Fig. 7): the drill's and the spotlight's angle errors",
+                               "angle error [deg]");
+    return w != app::kExitOk ? w : (v.ok ? app::kExitOk : app::kExitFailure);
   }
   if (cmd.name == "table") {
     auto r = runTable(*scene, cmd.duration_s);

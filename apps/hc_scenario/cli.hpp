@@ -36,6 +36,7 @@ std::string scenesDir();
 nlohmann::json toJson(const RunResult& r, bool with_flags);
 nlohmann::json toJson(const PassivityResult& r);
 nlohmann::json toJson(const TableResult& r);
+nlohmann::json toJson(const DrillResult& r);
 nlohmann::json toJson(const CollisionResult& r);
 std::string toCsv(const Series& s);
 
@@ -49,6 +50,7 @@ Verdict verdictRetarget(const RunResult& r);
 /// table: the hand touched the table (within 1 mm), never went more than 1 mm
 /// in, and its target went at least 5 cm below the surface.
 Verdict verdictTable(const TableResult& r);
+Verdict verdictDrill(const DrillResult& r);
 /// collision: every case within 1 mm, the double contact touched both objects at
 /// once, the self-collision saw the hand and the chest, no LCP failure.
 Verdict verdictCollision(const CollisionResult& r);

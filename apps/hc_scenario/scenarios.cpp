@@ -8,7 +8,9 @@
 #include <random>
 #include <string>
 
+#include "drill_motion.hpp"
 #include "hc/contact/collision_world.hpp"
+#include "hc/guides/guides.hpp"
 
 #include "hc/app/text.hpp"
 #include "hc/control/infeasibility.hpp"
@@ -784,6 +786,249 @@ Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
     res.series.rows.push_back(std::move(row));
   }
   return res;
+}
+
+// ---------------------------------------------------------------------------
+// drill: the paper's Fig. 7 (guides/)
+
+namespace {
+
+// the angle between two vectors [deg]
+double angleDeg(const Vec3& a, const Vec3& b) {
+  const double c = a.normalized().dot(b.normalized());
+  return std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+struct ErrorAcc {
+  double sum_sq = 0.0, max = 0.0;
+  std::uint64_t n = 0;
+  void add(double v) {
+    sum_sq += v * v;
+    max = std::max(max, v);
+    ++n;
+  }
+  DrillError result() const { return {n ? std::sqrt(sum_sq / static_cast<double>(n)) : 0.0, max}; }
+};
+
+// the scene's guide of `type` on control point `point`
+const guides::GuideConfig* findGuide(const Scene& scene, guides::GuideType type,
+                                     const std::string& point) {
+  for (const guides::GuideConfig& g : scene.guides) {
+    if (g.type == type && g.point == point) return &g;
+  }
+  return nullptr;
+}
+
+constexpr double kDrillMeasureFrom_s = 1.0;  // after the ramp (0.5 s) and the first transient
+
+// One case: the same operator, with the scene's guides or without.
+Expected<DrillCase> runDrillCase(const Scene& scene, bool guided, double duration_s, unsigned seed,
+                                 Series& series, std::size_t column) {
+  const char* name = guided ? "guided" : "free";
+  auto prepared = prepareScene(scene);
+  if (!prepared) return fail(prepared.error());
+  Rig& r = *prepared->rig;
+  const std::string where = scene.source + ": drill";
+  const auto rh = r.cm.findPoint("r_hand"), lh = r.cm.findPoint("l_hand");
+  if (!rh || !lh) {
+    return fail(StatusCode::kInvalidArgument,
+                where + ": the scene needs control points r_hand and l_hand");
+  }
+  const guides::GuideConfig* drill = findGuide(scene, guides::GuideType::kAxis, "r_hand");
+  const guides::GuideConfig* spot = findGuide(scene, guides::GuideType::kPointAt, "l_hand");
+  if (drill == nullptr || spot == nullptr || spot->aim_at != "r_hand") {
+    return fail(StatusCode::kInvalidArgument,
+                where +
+                    ": the scene needs an axis guide on r_hand and a point_at guide on "
+                    "l_hand aimed at r_hand (aim_at: r_hand)");
+  }
+  const sim::Se3& right0 = prepared->initial[*rh];
+  const sim::Se3& left0 = prepared->initial[*lh];
+  const Vec3 axis = drill->direction.normalized();
+  const Vec3 right_tool = drill->tool_axis.normalized(), left_tool = spot->tool_axis.normalized();
+  // the scene's geometry must fit the model at its initial pose: the operator's
+  // intended drill starts on the axis, aligned
+  const Vec3 off = (right0.p - drill->origin) - axis * axis.dot(right0.p - drill->origin);
+  if (off.norm() > 1e-3 || angleDeg(right0.R * right_tool, axis) > 1.0) {
+    return fail(StatusCode::kInvalidArgument,
+                where + app::strPrintf(": guides.drill: the hand starts %.2f mm off the axis and "
+                                       "its tool axis %.2f deg from it (at most 1 mm and 1 deg: "
+                                       "origin and tool_axis must fit the initial pose)",
+                                       off.norm() * 1e3, angleDeg(right0.R * right_tool, axis)));
+  }
+  DrillMotionConfig mc;
+  mc.seed = seed;
+  mc.tip_offset_m = spot->aim_offset.norm();
+  const DrillMotion motion(mc, right0, left0, axis, right_tool, left_tool);
+
+  const std::size_t n = r.cm.pointCount();
+  std::vector<std::string> names;
+  std::vector<sim::Mat6> stiffness, damping;
+  for (std::size_t i = 0; i < n; ++i) {
+    names.push_back(r.cm.name(i));
+    stiffness.push_back(r.cm.stiffness(i));
+    damping.push_back(r.cm.damping(i));
+  }
+  std::unique_ptr<guides::GuideModel> gm;
+  std::unique_ptr<guides::GuideData> gd;
+  if (guided) {
+    auto m = guides::GuideModel::create(scene.guides, names, r.cm.dt(), stiffness, damping);
+    if (!m) return fail(m.error().withContext(scene.source + ": guides"));
+    gm = std::make_unique<guides::GuideModel>(std::move(*m));
+    gd = std::make_unique<guides::GuideData>(*gm);
+  }
+  std::vector<Target> op(n), cp(n);
+  std::vector<Vec6> wrench(n, Vec6::Zero());
+  auto operatorTargets = [&](double t) {
+    for (std::size_t i = 0; i < n; ++i) {
+      op[i] = Target{};
+      op[i].pose = prepared->initial[i];
+    }
+    op[*rh] = motion.right(t);
+    op[*lh] = motion.left(t);
+  };
+  auto step_count = runSteps(duration_s, r.cm.dt(), "--duration", "the drill step");
+  if (!step_count) return fail(step_count.error());
+  ControllerData& cd = *r.cd;
+  const double dt = r.cm.dt();
+  auto hist = std::make_unique<LatencyHistogram>();
+  ErrorAcc angle, off_axis, spot_err;
+  DrillCase out;
+  out.name = name;
+  double energy = 0.0, min_energy = 0.0, bound = 0.0;
+  out.min_tank_j = std::numeric_limits<double>::infinity();
+  sim::Data d(r.model);
+  const auto sample_every = std::max<std::int64_t>(1, std::llround(kSampleEvery_s / dt));
+  std::size_t sample = 0;
+  operatorTargets(0.0);
+  if (guided) {
+    if (const Status s = guides::initialize(*gm, *gd, op); !s.isOk()) {
+      return fail(StatusCode::kInternal,
+                  where + ": the guides refused the start: " + std::string(s.what()));
+    }
+  }
+  for (std::int64_t k = 0; k < *step_count; ++k) {
+    const double t = static_cast<double>(k) * dt;
+    operatorTargets(t);
+    const std::int64_t t0 = monotonicNs();
+    if (guided) {
+      for (std::size_t i = 0; i < n; ++i)
+        wrench[i] = cd.has_target[i] ? cd.wrench[i] : Vec6::Zero();
+      if (const Status s = guides::step(*gm, *gd, t, op, wrench, cp); !s.isOk()) {
+        return fail(StatusCode::kInternal,
+                    where + app::strPrintf(" (guided) at t = %g s: ", t) + std::string(s.what()));
+      }
+    } else {
+      cp = op;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const Status st = control::setTarget(r.cm, cd, i, cp[i], k);
+      if (!st.isOk() && out.first_refusal.empty()) {
+        out.first_refusal = app::strPrintf("%s at t = %.4g s: %s", r.cm.name(i).c_str(), t,
+                                           std::string(st.what()).c_str());
+      }
+    }
+    const Status s = control::controllerStep(r.model, r.dyn, r.cm, cd, r.q, k);
+    hist->record(monotonicNs() - t0);
+    if (!s.isOk()) {
+      return fail(StatusCode::kInternal,
+                  where + app::strPrintf(" (%s): controller step at t = %g s failed: ", name, t) +
+                      std::string(s.what()));
+    }
+    // the observer: each guided point's operator work goes into its guide, an
+    // unguided point's into the controller (its ledger's point port)
+    const control::EnergyLedger& L = cd.ledger;
+    double e = 0.0, tanks0 = 0.0;
+    std::array<bool, kMaxControlPoints> via_guide{};
+    if (guided) {
+      for (std::size_t g = 0; g < gm->size(); ++g) {
+        const guides::GuideState& gs = gd->state[g];
+        via_guide[gm->pointIndex(g)] = true;
+        e += gs.ledger.operator_port_j;
+        tanks0 += gm->config(g).tank_initial_j;
+        out.min_tank_j = std::min(out.min_tank_j, gs.ledger.tank_j);
+      }
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!via_guide[i]) e += L.points[i].energy_j;
+    }
+    energy = e;
+    min_energy = std::min(min_energy, e);
+    bound = -(L.initial_storage_j + tanks0);
+    // the figures at the new configuration
+    sim::forwardKinematics(r.model, d, r.q);
+    const sim::Se3 xr = sim::framePlacement(r.model, d, r.cm.frame(*rh));
+    const sim::Se3 xl = sim::framePlacement(r.model, d, r.cm.frame(*lh));
+    const double a_deg = angleDeg(xr.R * right_tool, axis);
+    const Vec3 rel = xr.p - drill->origin;
+    const double off_mm = (rel - axis * axis.dot(rel)).norm() * 1e3;
+    const Vec3 tip = xr.act(spot->aim_offset);
+    const double s_deg = angleDeg(xl.R * left_tool, tip - xl.p);
+    if (t + dt >= kDrillMeasureFrom_s) {
+      angle.add(a_deg);
+      off_axis.add(off_mm);
+      spot_err.add(s_deg);
+    }
+    if (k % sample_every == 0) {
+      if (series.rows.size() <= sample) series.rows.push_back({t + dt});
+      std::vector<double>& row = series.rows[sample++];
+      row.resize(std::max<std::size_t>(row.size(), 7));
+      row[1 + column] = a_deg;
+      row[3 + column] = s_deg;
+      row[5 + column] = off_mm;
+    }
+  }
+  out.angle_err_deg = angle.result();
+  out.off_axis_mm = off_axis.result();
+  out.spot_err_deg = spot_err.result();
+  out.min_energy_j = min_energy;
+  out.final_energy_j = energy;
+  out.bound_j = bound;
+  if (guided) {
+    for (std::size_t g = 0; g < gm->size(); ++g) {
+      out.engagement_j += gd->state[g].ledger.engagement_j;
+      out.kinematic_j += gd->state[g].ledger.kinematic_j;
+    }
+  } else {
+    out.min_tank_j = 0.0;
+  }
+  out.step = stepTimes(*hist);
+  out.refused_targets = cd.refused_targets;
+  for (std::size_t b = 0; b < control::kControllerFaultCount; ++b) {
+    if (!cd.faults.isSet(b) || b == control::kFaultLcpNotConverged) continue;
+    if (!out.controller_faults.empty()) out.controller_faults += ", ";
+    out.controller_faults += control::controllerFaultName(b);
+  }
+  return out;
+}
+
+}  // namespace
+
+Expected<DrillResult> runDrill(const Scene& scene, double duration_s, unsigned seed) {
+  const double duration = duration_s > 0.0 ? duration_s : scene.duration_s;
+  if (!(duration > kDrillMeasureFrom_s)) {
+    return fail(StatusCode::kInvalidArgument,
+                app::strPrintf("drill: --duration must be more than %g s (the errors are measured "
+                               "from then on), got %g s",
+                               kDrillMeasureFrom_s, duration));
+  }
+  DrillResult out;
+  out.duration_s = duration;
+  out.measure_from_s = kDrillMeasureFrom_s;
+  out.series.columns = {"t_s",
+                        "free.angle_deg",
+                        "guided.angle_deg",
+                        "free.spot_deg",
+                        "guided.spot_deg",
+                        "free.off_axis_mm",
+                        "guided.off_axis_mm"};
+  auto f = runDrillCase(scene, false, duration, seed, out.series, 0);
+  if (!f) return fail(f.error());
+  auto g = runDrillCase(scene, true, duration, seed, out.series, 1);
+  if (!g) return fail(g.error());
+  out.free = std::move(*f);
+  out.guided = std::move(*g);
+  return out;
 }
 
 }  // namespace hc::scenario

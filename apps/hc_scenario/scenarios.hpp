@@ -123,6 +123,44 @@ struct CollisionResult {
 /// `duration_s` <= 0: 3 s. Setup only.
 Expected<CollisionResult> runCollision(double duration_s);
 
+/// One case of `drill` (Fig. 7): errors over the measured window, the observer.
+struct DrillError {
+  double rms = 0.0, max = 0.0;
+};
+struct DrillCase {
+  std::string name;          ///< free, guided
+  DrillError angle_err_deg;  ///< the drill's tool axis against the wanted axis [deg]
+  DrillError off_axis_mm;    ///< the drill hand's distance from the wanted axis [mm]
+  DrillError spot_err_deg;   ///< the beam against the line to the drill's tip [deg]
+  /// the passivity observer of the coupling seen from the operator: the work
+  /// through the operator's ports (a guided point's: into its guide; an
+  /// unguided one's: into the controller), its minimum, and the bound −S(0)
+  /// (storage, and the guides' tanks, at the start) [J]
+  double min_energy_j = 0.0;
+  double bound_j = 0.0;
+  double final_energy_j = 0.0;
+  double engagement_j = 0.0;  ///< what the guides' ramps created, paid by their tanks [J]
+  double kinematic_j = 0.0;   ///< the guides' end motion not their mechanism's [J]
+  double min_tank_j = 0.0;    ///< the lowest any guide's tank went [J]
+  StepTimes step;             ///< the guides' step and controllerStep together
+  std::uint64_t refused_targets = 0;
+  std::string first_refusal;  ///< the first target the controller refused, and why
+  std::string controller_faults;
+};
+struct DrillResult {
+  double duration_s = 0.0;
+  double measure_from_s = 0.0;  ///< the errors are over [measure_from_s, duration_s]
+  DrillCase free, guided;
+  /// t_s, free/guided angle_deg, free/guided spot_deg, free/guided off_axis_mm
+  Series series;
+};
+
+/// `drill`: the scene (scenes/drill.yaml) needs control points r_hand and
+/// l_hand, an `axis` guide on r_hand and a `point_at` guide on l_hand aimed
+/// at r_hand; the operator's hands are DrillMotion's (seeded). Runs the scene
+/// without its guides and with them. Setup only.
+Expected<DrillResult> runDrill(const Scene& scene, double duration_s, unsigned seed);
+
 struct PassivityCase {
   std::string name;
   double bound_j = 0.0;  ///< −β²: the least the port energy may reach to be passive [J]

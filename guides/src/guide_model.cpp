@@ -55,25 +55,37 @@ int dofOf(GuideType t) {
 struct Access {
   static Expected<GuideModel> create(std::vector<GuideConfig> guides,
                                      std::span<const std::string> point_names, double dt_s,
-                                     std::span<const Mat6> cp_stiffness);
+                                     std::span<const Mat6> cp_stiffness,
+                                     std::span<const Mat6> cp_damping);
 };
 
 Expected<GuideModel> GuideModel::create(std::vector<GuideConfig> guides,
                                         std::span<const std::string> point_names, double dt_s,
-                                        std::span<const Mat6> cp_stiffness) {
-  return Access::create(std::move(guides), point_names, dt_s, cp_stiffness);
+                                        std::span<const Mat6> cp_stiffness,
+                                        std::span<const Mat6> cp_damping) {
+  return Access::create(std::move(guides), point_names, dt_s, cp_stiffness, cp_damping);
 }
 
 Expected<GuideModel> Access::create(std::vector<GuideConfig> guides,
                                     std::span<const std::string> point_names, double dt_s,
-                                    std::span<const Mat6> cp_stiffness) {
+                                    std::span<const Mat6> cp_stiffness,
+                                    std::span<const Mat6> cp_damping) {
   if (!cp_stiffness.empty() && cp_stiffness.size() != point_names.size()) {
     return fail(StatusCode::kInvalidArgument,
                 "guides: cp_stiffness must be empty or hold one K per control point");
   }
+  if (!cp_damping.empty() && cp_damping.size() != point_names.size()) {
+    return fail(StatusCode::kInvalidArgument,
+                "guides: cp_damping must be empty or hold one B_c per control point");
+  }
   for (const Mat6& k : cp_stiffness) {
     if (!k.allFinite()) {
       return fail(StatusCode::kInvalidArgument, "guides: a control point's K is not finite");
+    }
+  }
+  for (const Mat6& b : cp_damping) {
+    if (!b.allFinite()) {
+      return fail(StatusCode::kInvalidArgument, "guides: a control point's B_c is not finite");
     }
   }
   if (!std::isfinite(dt_s) || !(dt_s > 0.0)) {
@@ -114,6 +126,7 @@ Expected<GuideModel> Access::create(std::vector<GuideConfig> guides,
     }
     m.point_[g] = p;
     m.k_cp_[g] = cp_stiffness.empty() ? Mat6::Zero() : cp_stiffness[p];
+    m.d_cp_[g] = cp_damping.empty() ? Mat6::Zero() : cp_damping[p];
     m.aim_[g] = GuideModel::kNoPoint;
     m.dof_[g] = dofOf(c.type);
 

@@ -199,13 +199,19 @@ void stepGuide(const GuideModel& gm, std::size_t g, GuideState& st, double t,
   }
   const double w = st.w;
 
-  // the mechanism's first-order step (see the file's comment)
+  // the mechanism's first-order step (see the file's comment). The control
+  // point's damper B_c acts on the target's twist: the last step's share of it
+  // (B_c · the last target twist) is taken out of f_cp and the damper applied at
+  // this step's twist, (1 − w) v_op + w J ṡ, with its w J ṡ part implicit
+  // (GuideModel::create: delayed, it is an unstable feedback of ṡ)
+  const Mat6& Dcp = gm.pointDamping(g);
+  const Vec6 f_rest = f_cp - Dcp * st.last_target.twist + (1.0 - w) * (Dcp * op.twist);
   const Mat6 J = jacobian(gm, g, st, st.s);
   const Vec6 e = control::poseError(c_end, op.pose);
   const Vec6 kd = D + 0.5 * dt * K;
-  Mat6 A = J.transpose() * kd.asDiagonal() * J;
+  Mat6 A = J.transpose() * (Mat6(kd.asDiagonal()) + (w * w) * Dcp) * J;
   for (int j = 0; j < 6; ++j) A(j, j) += j < k ? B(j) : 1.0;
-  const Vec6 rhs = J.transpose() * (K.cwiseProduct(e) + D.cwiseProduct(op.twist) - w * f_cp);
+  const Vec6 rhs = J.transpose() * (K.cwiseProduct(e) + D.cwiseProduct(op.twist) - w * f_rest);
   Vec6 sdot = A.ldlt().solve(rhs);
   for (int j = k; j < 6; ++j) sdot(j) = 0.0;
 
@@ -228,6 +234,8 @@ void stepGuide(const GuideModel& gm, std::size_t g, GuideState& st, double t,
     s_new = st.s + dt * sdot;
   }
   const Vec6 v_v = J * sdot;
+  // the control point's wrench on the mechanism at this step's twist
+  const Vec6 f_cp_now = f_rest + w * (Dcp * v_v);
 
   // where the mechanism's own motion takes the end (d'), then the kinematics (d)
   Se3 d_mech;
@@ -273,14 +281,14 @@ void stepGuide(const GuideModel& gm, std::size_t g, GuideState& st, double t,
   const Vec6 slip = op.twist - v_v;
   const Vec6 f_d = D.cwiseProduct(slip);
   const Vec6 f_s = K.cwiseProduct(e - 0.5 * dt * v_v);
-  const double mech = dt * (f_s + f_d - w * f_cp).dot(v_v);
+  const double mech = dt * (f_s + f_d - w * f_cp_now).dot(v_v);
   const double damper = dt * slip.dot(f_d);
   const double e_cb = 0.5 * e.dot(K.cwiseProduct(e));
   const double e_mb = springEnergy(K, d_mech, op.pose);
   const double e_db = springEnergy(K, d, op.pose);
   const double numerical = -(e_mb - e_cb) - dt * f_s.dot(v_v);
   L.operator_port_j += (e_cb - L.stored_j) + dt * f_d.dot(op.twist);
-  L.out_port_j += dt * w * f_cp.dot(v_v);
+  L.out_port_j += dt * w * f_cp_now.dot(v_v);
   L.dissipated_j += mech + damper + numerical;
   L.numerical_j += numerical;
   L.kinematic_j += e_db - e_mb;

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.hpp"
+#include "drill_motion.hpp"
 #include "hc/app/file.hpp"
 #include "hc/app/process.hpp"
 #include "program_runner.hpp"
@@ -326,6 +327,113 @@ TEST(HcScenarioProgram, TableAndCollisionJsonAndExitCodes) {
   run = test::runProgram(HC_SCENARIO_EXE, {"table", "--scene", scenePath("reach.yaml")});
   EXPECT_EQ(run.result.exit_code, 2);
   EXPECT_NE(run.err.find("object 'table'"), std::string::npos) << run.err;
+}
+
+// Fig. 7: with the guides the drill's axis is held (rms ≤ 0.5°, ≥ 10× better
+// than free) and the spotlight follows the tip; the observer stays above its
+// bound in both cases. The free case is the baseline: the same operator, the
+// scene's guides left out.
+TEST(HcScenario, DrillGuidesTheAxisAndTheSpotlight) {
+  auto scene = loadSceneFile(scenePath("drill.yaml"));
+  ASSERT_TRUE(scene) << scene.error().message;
+  ASSERT_EQ(scene->guides.size(), 2u);
+  auto r = runDrill(*scene, -1.0, 1);
+  ASSERT_TRUE(r) << r.error().message;
+  const nlohmann::json j = toJson(*r);
+  for (const char* c : {"free", "guided"}) {
+    ASSERT_TRUE(j["cases"].contains(c)) << c;
+    for (const char* key : {"angle_err_deg", "off_axis_mm", "spot_err_deg"}) {
+      EXPECT_TRUE(j["cases"][c][key].contains("rms")) << c << "." << key;
+      EXPECT_TRUE(j["cases"][c][key].contains("max")) << c << "." << key;
+    }
+    EXPECT_TRUE(j["cases"][c].contains("min_energy_j")) << c;
+    EXPECT_TRUE(j["cases"][c]["step_us"].contains("p50")) << c;
+    EXPECT_TRUE(j["cases"][c]["step_us"].contains("p99")) << c;
+  }
+  const DrillCase& f = r->free;
+  const DrillCase& g = r->guided;
+  EXPECT_LE(g.angle_err_deg.rms, 0.5);
+  EXPECT_GE(f.angle_err_deg.rms, 10.0 * g.angle_err_deg.rms);
+  EXPECT_GT(f.angle_err_deg.rms, 2.0) << "the operator's wobble reaches the free drill";
+  EXPECT_LT(g.off_axis_mm.rms, 0.5 * f.off_axis_mm.rms);
+  EXPECT_LT(g.spot_err_deg.rms, 0.2 * f.spot_err_deg.rms);
+  for (const DrillCase* c : {&f, &g}) {
+    EXPECT_GE(c->min_energy_j, c->bound_j) << c->name;
+    EXPECT_EQ(c->refused_targets, 0u) << c->name << ": " << c->first_refusal;
+    EXPECT_TRUE(c->controller_faults.empty()) << c->name << ": " << c->controller_faults;
+  }
+  EXPECT_GE(g.min_tank_j, 0.0);
+  const Verdict v = verdictDrill(*r);
+  EXPECT_TRUE(v.ok) << v.why;
+  // the verdict can fail
+  DrillResult worse = *r;
+  worse.guided.angle_err_deg.rms = 0.6;
+  EXPECT_FALSE(verdictDrill(worse).ok);
+  worse = *r;
+  worse.free.angle_err_deg.rms = 5.0 * r->guided.angle_err_deg.rms;
+  EXPECT_FALSE(verdictDrill(worse).ok);
+  worse = *r;
+  worse.guided.min_energy_j = worse.guided.bound_j - 1e-3;
+  EXPECT_FALSE(verdictDrill(worse).ok);
+  // the series: t, then per case angle, spot and off-axis
+  ASSERT_EQ(r->series.columns.size(), 7u);
+  EXPECT_GT(r->series.rows.size(), 700u);
+}
+
+// The operator of `drill`: seeded (the same seed, the same hands), its noise of
+// the documented size, and its twists the derivatives of its poses (checked by a
+// central difference 100 times wider than the one inside).
+TEST(HcScenario, DrillOperatorIsSeededSizedAndConsistent) {
+  sim::Se3 right0, left0;
+  right0.p = {0.3, -0.19, 0.13};
+  left0.p = {0.3, 0.19, 0.13};
+  const sim::Vec3 axis = sim::Vec3::UnitX();
+  DrillMotionConfig c;
+  const DrillMotion a(c, right0, left0, axis, axis, sim::Vec3::UnitY());
+  const DrillMotion b(c, right0, left0, axis, axis, sim::Vec3::UnitY());
+  c.seed = 2;
+  const DrillMotion other(c, right0, left0, axis, axis, sim::Vec3::UnitY());
+  EXPECT_EQ((a.right(1.234).pose.p - b.right(1.234).pose.p).norm(), 0.0);
+  EXPECT_GT((a.right(1.234).pose.p - other.right(1.234).pose.p).norm(), 1e-5);
+  // 200 s sampled at 1 kHz: the lateral position noise (y, off the axis) has the
+  // rms of drift and tremor together; the intended drill stays on the axis
+  double sum_sq = 0.0, on_axis = 0.0;
+  const int n = 200000;
+  for (int k = 0; k < n; ++k) {
+    const double t = 1e-3 * k;
+    const control::Target tg = a.right(t), in = a.intendedRight(t);
+    const double y = tg.pose.p.y() - in.pose.p.y();
+    sum_sq += y * y;
+    const sim::Vec3 rel = in.pose.p - right0.p;
+    on_axis = std::max(on_axis, (rel - axis * axis.dot(rel)).norm());
+  }
+  const double rms = std::sqrt(sum_sq / n);
+  const double want = std::hypot(c.drift_m, c.tremor_m);
+  EXPECT_NEAR(rms, want, 0.2 * want) << "rms " << rms << " m";
+  EXPECT_LT(on_axis, 1e-12);
+  // twists against a wider central difference
+  for (const double t : {0.3, 2.7, 5.1}) {
+    for (int hand = 0; hand < 2; ++hand) {
+      auto pose = [&](double s) { return hand == 0 ? a.right(s).pose : a.left(s).pose; };
+      const control::Target tg = hand == 0 ? a.right(t) : a.left(t);
+      const double h = 1e-3;
+      const sim::Se3 p0 = pose(t - h), p1 = pose(t + h);
+      EXPECT_NEAR((tg.twist.head<3>() - (p1.p - p0.p) / (2 * h)).norm(), 0.0, 1e-3) << t;
+      EXPECT_NEAR((tg.twist.tail<3>() - sim::logSo3(p1.R * p0.R.transpose()) / (2 * h)).norm(), 0.0,
+                  2e-2)
+          << t;
+    }
+  }
+}
+
+TEST(HcScenarioProgram, DrillJsonAndASceneWithoutGuides) {
+  auto run = test::runProgram(HC_SCENARIO_EXE, {"drill", "--duration", "3", "--json"});
+  ASSERT_TRUE(run.result.success()) << run.result.describe() << run.err;
+  const auto j = nlohmann::json::parse(run.out);
+  EXPECT_TRUE(j["verdict"]["ok"].get<bool>()) << j["verdict"]["why"];
+  run = test::runProgram(HC_SCENARIO_EXE, {"drill", "--scene", scenePath("reach.yaml")});
+  EXPECT_EQ(run.result.exit_code, 2);
+  EXPECT_NE(run.err.find("axis guide on r_hand"), std::string::npos) << run.err;
 }
 
 }  // namespace

@@ -404,6 +404,58 @@ TEST(GuideCycle, TheMechanismConvergesToTheProjectionOfAStaticTarget) {
   EXPECT_LT(L.gd.state[1].axis_error_rad, 1e-12);
 }
 
+// The control point's damper in the loop: a first-order stand-in for the
+// manikin's frame (B_m ẋ = K_cp e + B_c (v_t − v), solved for v, as eq. 2 does
+// for one body) tracks the guide's target and returns the spring wrench the
+// controller would. Given B_c (create's cp_damping), the guide takes the damper
+// at its new velocity and the loop is still; without it (the baseline), the
+// damper's share of the last wrench feeds the mechanism's velocity back a step
+// late with gain ~ B_c / B_v > 1 and the roll about the drill's axis grows
+// until the wrench is thousands of times larger.
+double closedLoopPeakWrench(bool give_damping) {
+  GuideConfig c = engagedNow(axisGuide());
+  const Vec6 kcp = (Vec6() << 1000, 1000, 1000, 100, 100, 100).finished();
+  const Vec6 bcp = (Vec6() << 50, 50, 50, 5, 5, 5).finished();
+  const Vec6 bm = (Vec6() << 200, 200, 200, 2, 2, 2).finished();  // the frame's own damping
+  std::vector<hc::sim::Mat6> K(kPoints.size(), hc::sim::Mat6(kcp.asDiagonal()));
+  std::vector<hc::sim::Mat6> B(kPoints.size(), hc::sim::Mat6(bcp.asDiagonal()));
+  auto gm = GuideModel::create(
+      {c}, kPoints, kDt, K,
+      give_damping ? std::span<const hc::sim::Mat6>(B) : std::span<const hc::sim::Mat6>());
+  EXPECT_TRUE(gm) << gm.error().message;
+  GuideData gd(*gm);
+  std::vector<Target> op(kPoints.size()), cp(kPoints.size());
+  std::vector<Vec6> wrench(kPoints.size(), Vec6::Zero());
+  op[0].pose = pose({0.31, 0.12, 0.95}, {0.05, -0.04, 0.1});
+  EXPECT_TRUE(hc::guides::initialize(*gm, gd, op).isOk());
+  Se3 x = op[0].pose;  // the stand-in frame
+  double peak = 0.0;
+  for (int n = 0; n < 3000; ++n) {
+    const double t = n * kDt;
+    op[0].pose.R = hc::sim::expSo3(Vec3(0.0, 0.0, 0.02 * std::sin(3.0 * t))) * op[0].pose.R;
+    if (!hc::guides::step(*gm, gd, t, op, wrench, cp).isOk()) return 1e300;
+    // the frame's step: v = (K e + B_c v_t) / (B_m + B_c), then the spring's wrench
+    const Vec6 e = hc::control::poseError(x, cp[0].pose);
+    Vec6 v;
+    for (int j = 0; j < 6; ++j) v(j) = (kcp(j) * e(j) + bcp(j) * cp[0].twist(j)) / (bm(j) + bcp(j));
+    wrench[0] = kcp.cwiseProduct(e) + bcp.cwiseProduct(cp[0].twist - v);
+    x.p += kDt * v.head<3>();
+    x.R = hc::sim::expSo3(kDt * v.tail<3>()) * x.R;
+    if (!wrench[0].allFinite()) return 1e300;
+    peak = std::max(peak, wrench[0].norm());
+  }
+  return peak;
+}
+
+TEST(GuideCycle, TheControlPointsDamperIsTakenImplicitly) {
+  const double with = closedLoopPeakWrench(true);
+  const double without = closedLoopPeakWrench(false);
+  std::printf("closed loop over 3 s: peak |F_cp| %.3g with B_c given, %.3g without\n", with,
+              without);
+  EXPECT_LT(with, 50.0);
+  EXPECT_GT(without, 100.0 * with) << "the baseline should show the delayed damper's instability";
+}
+
 TEST(GuideCycle, PointAtFollowsAMovingAimPoint) {
   GuideConfig c = engagedNow(pointAtGuide());
   c.aim_at = "hand";  // the drill's tip, 10 cm along the hand's z

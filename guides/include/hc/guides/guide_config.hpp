@@ -37,7 +37,7 @@ enum class GuideType {
 };
 
 struct GuideConfig {
-  std::string name;   ///< unique among the scene's guides
+  std::string name;  ///< unique among the scene's guides
   GuideType type = GuideType::kAxis;
   std::string point;  ///< the control point it guides (a name of the controller's config)
 

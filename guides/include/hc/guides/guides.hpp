@@ -62,10 +62,18 @@ class GuideModel {
   /// (its order; empty: unknown), with which the engagement's work is booked to
   /// second order, F_cpᵀ Δw Δ + ½ Δw² Δᵀ K_cp Δ (Δ = x_v ⊖ x_op): exact for the
   /// spring against a still frame, where the first order alone misses ½ Δw² Δᵀ K_cp Δ
-  /// (all of it for a step of w from F_cp = 0).
+  /// (all of it for a step of w from F_cp = 0). cp_damping: the controller's B_c
+  /// of each point (its order; empty: unknown). The control point's damper acts
+  /// on the target's twist, which is the mechanism's own (w v_v): taken from the
+  /// last step's wrench it is a one-step-delayed feedback of the mechanism's
+  /// velocity, of gain w² B_c / (B_v + ...) per step, unstable above 1 (the
+  /// drill's roll with B_c = 5 N·m·s/rad against B_v = 0.5 oscillated and grew
+  /// ×1.7 a step). Given B_c, step() takes that damper out of cp_wrench (the part
+  /// B_c · the last target twist) and treats it at the new velocity, implicitly.
   static Expected<GuideModel> create(std::vector<GuideConfig> guides,
                                      std::span<const std::string> point_names, double dt_s,
-                                     std::span<const Mat6> cp_stiffness = {});
+                                     std::span<const Mat6> cp_stiffness = {},
+                                     std::span<const Mat6> cp_damping = {});
 
   std::size_t size() const noexcept { return configs_.size(); }
   const GuideConfig& config(std::size_t g) const noexcept { return configs_[g]; }
@@ -93,6 +101,8 @@ class GuideModel {
   const Vec6& mechanismDamping(std::size_t g) const noexcept { return b_v_[g]; }
   /// the guided point's K_cp as given to create() (zero when not given)
   const Mat6& pointStiffness(std::size_t g) const noexcept { return k_cp_[g]; }
+  /// the guided point's B_c as given to create() (zero when not given)
+  const Mat6& pointDamping(std::size_t g) const noexcept { return d_cp_[g]; }
 
  private:
   std::vector<GuideConfig> configs_;  // directions normalised, path lengths computed
@@ -102,7 +112,7 @@ class GuideModel {
   std::array<std::array<double, kMaxPathPoints>, kMaxGuides> path_s_{};  // arc length at each point
   std::array<Vec3, kMaxGuides> e1_{}, e2_{};
   std::array<Vec6, kMaxGuides> k_op_{}, d_op_{}, b_v_{};
-  std::array<Mat6, kMaxGuides> k_cp_{};
+  std::array<Mat6, kMaxGuides> k_cp_{}, d_cp_{};
   std::size_t point_count_ = 0;
   double dt_s_ = 1e-3;
   friend struct Access;
