@@ -248,7 +248,7 @@ BoxBox boxBox(const Se3& Xa, const Vec3& ha, const Se3& Xb, const Vec3& hb) noex
     }
   }
   // the witnesses of the best axis (A's frame)
-  const Vec3 nb = R.transpose() * n;  // n in B's frame
+  const Vec3 nb = R.transpose() * n;               // n in B's frame
   const Vec3 vb = t + R * supportVertex(-nb, hb);  // B's vertex deepest along −n
   const Vec3 va = supportVertex(n, ha);            // A's vertex furthest along n
   Vec3 pa, pb;

@@ -195,8 +195,7 @@ PairQuery queryPair(const ShapeInstance& a, const ShapeInstance& b,
   if (config.closed_forms && a.shape->kind == ShapeKind::kBox && isRound(b.shape->kind)) {
     return roundAgainst(b, a, false);
   }
-  if (config.closed_forms && a.shape->kind == ShapeKind::kBox &&
-      b.shape->kind == ShapeKind::kBox) {
+  if (config.closed_forms && a.shape->kind == ShapeKind::kBox && b.shape->kind == ShapeKind::kBox) {
     return boxAgainstBox(a, b);
   }
   if (config.closed_forms && a.shape->kind == ShapeKind::kSphere &&

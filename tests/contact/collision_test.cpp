@@ -461,8 +461,7 @@ TEST(BoxBoxClosedForm, HandBuiltCases) {
   const Case cases[] = {
       {"face, 4 mm apart", at(0.02, 0.03, 0.154), 0.004, Vec3::UnitZ()},
       {"face, 3 mm deep", at(0.02, 0.03, 0.147), -0.003, Vec3::UnitZ()},
-      {"parallel edges, 3 and 4 mm apart", at(0.153, 0.154, 0.0), 0.005,
-       Vec3(0.6, 0.8, 0.0)},
+      {"parallel edges, 3 and 4 mm apart", at(0.153, 0.154, 0.0), 0.005, Vec3(0.6, 0.8, 0.0)},
       {"corner to corner", at(0.15 + c, 0.15 + c, 0.15 + c), 0.003,
        Vec3(1.0, 1.0, 1.0).normalized()},
       {"B's edge on A's face, 4 mm apart", crossed, 0.004, Vec3::UnitZ()},
