@@ -52,3 +52,11 @@ add_executable(hc_hal_bench hal_bench.cpp)
 target_link_libraries(hc_hal_bench PRIVATE hc::hal benchmark::benchmark hc_warnings)
 set_target_properties(hc_hal_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 add_test(NAME bench.hal_smoke COMMAND hc_hal_bench --benchmark_min_time=0.01)
+
+# guides/: one guides::step per guide type and with all five
+if(TARGET hc::guides)
+  add_executable(hc_guides_bench guides_bench.cpp)
+  target_link_libraries(hc_guides_bench PRIVATE hc::guides benchmark::benchmark hc_warnings)
+  set_target_properties(hc_guides_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  add_test(NAME bench.guides_smoke COMMAND hc_guides_bench --benchmark_min_time=0.01)
+endif()
