@@ -41,7 +41,28 @@ struct Rig {
   ControllerModel cm;
   std::unique_ptr<ControllerData> cd;
   ConfigVector q;
+  // the scene's guides (none: null), between the targets and the controller
+  std::unique_ptr<guides::GuideModel> gm;
+  std::unique_ptr<guides::GuideData> gd;
 };
+
+// The guides on the rig's controller: its point names, K and B_c (guides.hpp:
+// without B_c the loop is unstable), its dt. Setup only.
+Expected<void> attachGuides(Rig& r, const std::vector<guides::GuideConfig>& configs,
+                            const std::string& source) {
+  std::vector<std::string> names;
+  std::vector<sim::Mat6> stiffness, damping;
+  for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
+    names.push_back(r.cm.name(i));
+    stiffness.push_back(r.cm.stiffness(i));
+    damping.push_back(r.cm.damping(i));
+  }
+  auto m = guides::GuideModel::create(configs, names, r.cm.dt(), stiffness, damping);
+  if (!m) return fail(m.error().withContext(source + ": guides"));
+  r.gm = std::make_unique<guides::GuideModel>(std::move(*m));
+  r.gd = std::make_unique<guides::GuideData>(*r.gm);
+  return {};
+}
 
 Expected<Model> loadModel(const std::string& file, double scale, bool free_floating) {
   sim::UrdfOptions o;
@@ -56,8 +77,8 @@ Expected<std::unique_ptr<Rig>> makeRig(Model model, const sim::DynamicsConfig& d
   if (!dyn) return fail(dyn.error().withContext(source + ": dynamics"));
   auto cm = ControllerModel::create(model, cc);
   if (!cm) return fail(cm.error().withContext(source));
-  auto rig = std::make_unique<Rig>(
-      Rig{std::move(model), std::move(*dyn), std::move(*cm), nullptr, ConfigVector()});
+  auto rig = std::make_unique<Rig>(Rig{std::move(model), std::move(*dyn), std::move(*cm), nullptr,
+                                       ConfigVector(), nullptr, nullptr});
   rig->cd = std::make_unique<ControllerData>(rig->model, rig->dyn, rig->cm);
   rig->q = rig->model.neutral();
   return rig;
@@ -114,16 +135,48 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
   control::ConstraintRows rows;
   const double dt = cm.dt();
   const auto sample_every = std::max<std::int64_t>(1, std::llround(kSampleEvery_s / dt));
+  // with guides: every point's operator target (held at its start pose until the
+  // scene gives one), the guides' step, then the targets they produce
+  std::vector<Target> op(n), cp(n);
+  std::vector<Vec6> wrench(n, Vec6::Zero());
+  std::vector<bool> has(n, false), guided(n, false);
+  if (rig.gm) {
+    sim::Data d0(rig.model);
+    sim::forwardKinematics(rig.model, d0, rig.q);
+    for (std::size_t i = 0; i < n; ++i)
+      op[i].pose = sim::framePlacement(rig.model, d0, cm.frame(i));
+    for (std::size_t g = 0; g < rig.gm->size(); ++g) guided[rig.gm->pointIndex(g)] = true;
+    if (const Status s = guides::initialize(*rig.gm, *rig.gd, op); !s.isOk()) {
+      return fail(StatusCode::kInternal,
+                  scene_name + ": the guides refused the start targets: " + std::string(s.what()));
+    }
+  }
   for (std::int64_t k = 0; k < steps; ++k) {
     const double t = static_cast<double>(k) * dt;
     for (std::size_t i = 0; i < n; ++i) {
-      if (const std::optional<Target> tg = target_at(i, t)) {
-        // refusals are counted in cd (and fail the verdicts); the first is named
-        const Status st = control::setTarget(cm, cd, i, *tg, k);
-        if (!st.isOk() && res.first_refusal.empty()) {
-          res.first_refusal = app::strPrintf("%s at t = %.4g s: %s", cm.name(i).c_str(), t,
-                                             std::string(st.what()).c_str());
-        }
+      if (std::optional<Target> tg = target_at(i, t)) {
+        op[i] = *tg;
+        has[i] = true;
+      }
+    }
+    if (rig.gm) {
+      for (std::size_t i = 0; i < n; ++i)
+        wrench[i] = cd.has_target[i] ? cd.wrench[i] : Vec6::Zero();
+      if (const Status s = guides::step(*rig.gm, *rig.gd, t, op, wrench, cp); !s.isOk()) {
+        return fail(StatusCode::kInternal, scene_name +
+                                               app::strPrintf(": the guides' step at t = "
+                                                              "%g s: ",
+                                                              t) +
+                                               std::string(s.what()));
+      }
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!has[i] && !guided[i]) continue;
+      // refusals are counted in cd (and fail the verdicts); the first is named
+      const Status st = control::setTarget(cm, cd, i, rig.gm ? cp[i] : op[i], k);
+      if (!st.isOk() && res.first_refusal.empty()) {
+        res.first_refusal = app::strPrintf("%s at t = %.4g s: %s", cm.name(i).c_str(), t,
+                                           std::string(st.what()).c_str());
       }
     }
     const std::int64_t t0 = monotonicNs();
@@ -165,6 +218,8 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
     res.points[i].pos_err_m = cd.error[i].head<3>().norm();
     res.points[i].rot_err_rad = cd.error[i].tail<3>().norm();
     res.points[i].feasible = !inf->infeasible[i];
+    const Vec3 p = sim::framePlacement(rig.model, cd.kin, cm.frame(i)).p;
+    res.points[i].position_m = {p.x(), p.y(), p.z()};
   }
   res.step = stepTimes(*hist);
   res.lcp_iteration_caps = cd.lcp_iteration_caps;
@@ -218,6 +273,9 @@ Expected<PreparedScene> prepareScene(const Scene& scene) {
   if (!q0) return fail(q0.error());
   auto rig = makeRig(std::move(*model), scene.dynamics, scene.controller, scene.source);
   if (!rig) return fail(rig.error());
+  if (!scene.guides.empty()) {
+    if (auto g = attachGuides(**rig, scene.guides, scene.source); !g) return fail(g.error());
+  }
   PreparedScene p{std::move(*rig), {}};
   Rig& r = *p.rig;
   r.q = *q0;
@@ -862,20 +920,12 @@ Expected<DrillCase> runDrillCase(const Scene& scene, bool guided, double duratio
   const DrillMotion motion(mc, right0, left0, axis, right_tool, left_tool);
 
   const std::size_t n = r.cm.pointCount();
-  std::vector<std::string> names;
-  std::vector<sim::Mat6> stiffness, damping;
-  for (std::size_t i = 0; i < n; ++i) {
-    names.push_back(r.cm.name(i));
-    stiffness.push_back(r.cm.stiffness(i));
-    damping.push_back(r.cm.damping(i));
-  }
-  std::unique_ptr<guides::GuideModel> gm;
-  std::unique_ptr<guides::GuideData> gd;
-  if (guided) {
-    auto m = guides::GuideModel::create(scene.guides, names, r.cm.dt(), stiffness, damping);
-    if (!m) return fail(m.error().withContext(scene.source + ": guides"));
-    gm = std::make_unique<guides::GuideModel>(std::move(*m));
-    gd = std::make_unique<guides::GuideData>(*gm);
+  // prepareScene attached the scene's guides: the guided case runs them, the
+  // free one leaves them out
+  guides::GuideModel* gm = guided ? r.gm.get() : nullptr;
+  guides::GuideData* gd = guided ? r.gd.get() : nullptr;
+  if (guided && gm == nullptr) {
+    return fail(StatusCode::kInvalidArgument, where + ": the scene has no guides");
   }
   std::vector<Target> op(n), cp(n);
   std::vector<Vec6> wrench(n, Vec6::Zero());

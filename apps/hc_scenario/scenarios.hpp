@@ -18,6 +18,7 @@
 ///             internal potential injects energy at a second port (eq. 13), and
 ///             with the energy tank it does not
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,9 @@ struct PointResult {
   double pos_err_m = 0.0;    ///< |p_d − p| at the end
   double rot_err_rad = 0.0;  ///< |log(R_d Rᵀ)| at the end
   bool feasible = true;      ///< the monitor's flag at the end
+  /// where the point's frame ended [m, world] (with guides its target is the
+  /// guide's, so the errors above are against the guide's end)
+  std::array<double, 3> position_m{};
   std::vector<FlagEvent> flags;
 };
 

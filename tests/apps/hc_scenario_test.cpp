@@ -166,7 +166,7 @@ TEST(HcScenarioVerdict, RefusedTargetsFailIt) {
 
 TEST(HcScenarioVerdict, NoStepOrNoArrivalFailsIt) {
   RunResult r;
-  r.points.push_back(PointResult{"r_hand", 0.0, 0.0, true, {}});
+  r.points.push_back(PointResult{"r_hand", 0.0, 0.0, true, {}, {}});
   r.position_tolerance_m = 0.02;
   r.rotation_tolerance_rad = 0.1;
   r.step.steps = 0;  // a run that did nothing
@@ -424,6 +424,43 @@ TEST(HcScenario, DrillOperatorIsSeededSizedAndConsistent) {
           << t;
     }
   }
+}
+
+// A scene's guides act in every scene run, not only in `drill`: the drill's
+// scene with the right hand's target moved 5 cm forward and 4 cm up. With its
+// axis guide the hand goes forward along the axis and stays on it; without
+// (the baseline) it follows the target up.
+TEST(HcScenario, SceneGuidesActInEveryRun) {
+  std::string text = app::readFile(scenePath("drill.yaml")).value();
+  const std::string hand =
+      "  - name: r_hand             # the drill (its targets: the scenario's operator)\n"
+      "    frame: r_hand\n"
+      "    stiffness: {linear: 1000, angular: 100}\n"
+      "    damping: {linear: 50, angular: 5}\n";
+  const auto at = text.find(hand);
+  ASSERT_NE(at, std::string::npos) << "drill.yaml's r_hand entry changed";
+  text.insert(at + hand.size(),
+              "    target:\n"
+              "      waypoints:\n"
+              "        - {t: 0.5, position: [0.0, 0.0, 0.0]}\n"
+              "        - {t: 2.0, position: [0.05, 0.0, 0.04]}\n");
+  auto guided = loadSceneString(text, "drill+target");
+  ASSERT_TRUE(guided) << guided.error().message;
+  Scene free = *guided;
+  free.guides.clear();
+  auto rg = runScene(*guided, 3.0);
+  auto rf = runScene(free, 3.0);
+  ASSERT_TRUE(rg) << rg.error().message;
+  ASSERT_TRUE(rf) << rf.error().message;
+  // where r_hand ended (it started at x 0.308339, z 0.1294: drill.yaml): guided,
+  // 5 cm forward on the axis (z unchanged); free, 4 cm up as well
+  std::size_t h = 0;
+  for (; h < rg->points.size() && rg->points[h].name != "r_hand"; ++h) {
+  }
+  ASSERT_LT(h, rg->points.size());
+  EXPECT_NEAR(rg->points[h].position_m[0], 0.308339 + 0.05, 5e-3);
+  EXPECT_NEAR(rg->points[h].position_m[2], 0.1294, 2e-3);
+  EXPECT_NEAR(rf->points[h].position_m[2], 0.1294 + 0.04, 5e-3);
 }
 
 TEST(HcScenarioProgram, DrillJsonAndASceneWithoutGuides) {
