@@ -1,6 +1,7 @@
 # coupling/: the haptic coupling loop as library code (the cycle's phases under
 # the deadline monitor, the safety gate before the write, run() and its timing),
-# and the recording and replay of its inputs.
+# the passive virtual guides between the operator's targets and the control
+# points, and the recording and replay of its inputs.
 hc_add_module(coupling
   SOURCES src/loop.cpp src/recording.cpp
-  DEPS hc::rt hc::sim hc::control hc::hal Threads::Threads)
+  DEPS hc::rt hc::sim hc::control hc::guides hc::hal Threads::Threads)

@@ -51,6 +51,8 @@ const char* loopFaultName(LoopFault f) noexcept {
       return "requested";
     case LoopFault::kShutdown:
       return "shutdown";
+    case LoopFault::kGuideRefused:
+      return "guide_refused";
   }
   return "unknown";
 }
@@ -302,10 +304,50 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
       return bad("the start target of point '" + l->cm_->name(i) + "' was refused: " + s.what());
     }
     if (i == l->hand_point_) l->state_.hand_target = t;
+    l->start_targets_.push_back(t);
   }
+  l->state_.operator_target = l->state_.hand_target;
   l->hand_origin_ = l->state_.hand_target.pose;
   l->state_.last_target_ns = t0;
+  l->start_ns_ = t0;
+  if (!c.guides.empty()) {
+    if (auto g = l->setupGuides(); !g) return fail(g.error());
+  }
   return l;
+}
+
+Expected<void> CouplingLoop::setupGuides() {
+  // the guides on the controller's points, in its order, with every point's K
+  // and B_c: without B_c the guide would feed the control point's damper back
+  // one step late, unstable (guides.hpp, GuideModel::create)
+  const std::size_t n = cm_->pointCount();
+  std::vector<std::string> names;
+  std::vector<sim::Mat6> stiffness, damping;
+  for (std::size_t i = 0; i < n; ++i) {
+    names.push_back(cm_->name(i));
+    stiffness.push_back(cm_->stiffness(i));
+    damping.push_back(cm_->damping(i));
+  }
+  auto gm = guides::GuideModel::create(cfg_.guides, names, period_s_, stiffness, damping);
+  if (!gm) return fail(gm.error().withContext("coupling loop: guides"));
+  gm_ = std::make_unique<guides::GuideModel>(std::move(*gm));
+  gd_ = std::make_unique<guides::GuideData>(*gm_);
+  op_targets_ = start_targets_;
+  cp_targets_ = start_targets_;
+  cp_wrench_.assign(n, sim::Vec6::Zero());
+  // every point held where it starts: the mechanisms start at those targets'
+  // projections onto their guides (w = 0: the targets untouched)
+  if (const Status s = guides::initialize(*gm_, *gd_, op_targets_); !s.isOk()) {
+    return fail(StatusCode::kInvalidArgument,
+                std::string("coupling loop: guides: the start targets were refused: ") + s.what());
+  }
+  for (std::size_t g = 0; g < gm_->size(); ++g) {
+    guided_[gm_->pointIndex(g)] = true;
+    if (gm_->pointIndex(g) == hand_point_) hand_guide_ = g;
+    state_.guide_tanks_initial_j += gm_->config(g).tank_initial_j;
+  }
+  state_.hand_guided = hand_guide_ != guides::GuideModel::kNoPoint;
+  return {};
 }
 
 // ---- the cycle ----
@@ -375,7 +417,9 @@ void CouplingLoop::operatorTargets() noexcept {
   sim::computeFrameJacobian(*em_, *ed_, exo_hand_, Je_);
   if (!anchored_) {  // the mapping starts where both are now: no jump
     exo_origin_ = state_.operator_hand;
-    hand_origin_ = state_.hand_target.pose;
+    // from the operator's last target (the hand's, without a guide): the
+    // operator's side goes on without a jump, and so does a guide's mechanism
+    hand_origin_ = state_.operator_target.pose;
     state_.last_target_ns = wake_ns_;
     anchored_ = true;
   }
@@ -399,8 +443,8 @@ void CouplingLoop::operatorTargets() noexcept {
   const std::int64_t hard_limit_ns =
       static_cast<std::int64_t>(cfg_.hard_limit_periods * static_cast<double>(period_ns_));
   const double elapsed_s = static_cast<double>(std::min(spacing_ns, hard_limit_ns)) * 1e-9;
-  const double dp = (t.pose.p - state_.hand_target.pose.p).norm();
-  const double dr = sim::logSo3(t.pose.R * state_.hand_target.pose.R.transpose()).norm();
+  const double dp = (t.pose.p - state_.operator_target.pose.p).norm();
+  const double dr = sim::logSo3(t.pose.R * state_.operator_target.pose.R.transpose()).norm();
   if (!(dp <= cfg_.max_operator_speed_m_s * elapsed_s) ||
       !(dr <= cfg_.max_operator_rate_rad_s * elapsed_s)) {
     ++state_.refused_targets;
@@ -409,13 +453,56 @@ void CouplingLoop::operatorTargets() noexcept {
           spacing_ns > hard_limit_ns ? static_cast<std::uint64_t>(spacing_ns) : 0);
     return;
   }
+  if (gm_) {
+    guidedTargets(t);
+    return;
+  }
   if (const Status s = control::setTarget(*cm_, *cd_, hand_point_, t, wake_ns_); !s.isOk()) {
     ++state_.refused_targets;
     fault(LoopFault::kTargetRefused, cd_->faults.bits());
     return;
   }
   state_.hand_target = t;
+  state_.operator_target = t;
   state_.last_target_ns = wake_ns_;
+}
+
+void CouplingLoop::guidedTargets(const control::Target& hand) noexcept {
+  // the operator's targets: the exoskeleton drives the hand, every other point
+  // is held where it started
+  const std::size_t n = cm_->pointCount();
+  for (std::size_t i = 0; i < n; ++i) {
+    op_targets_[i] = start_targets_[i];
+    cp_wrench_[i] = cd_->wrench[i];  // the last step's spring wrench: the mechanisms' reaction
+  }
+  op_targets_[hand_point_] = hand;
+  // the operator's hand target was accepted (the speed check is about him,
+  // not about the guide): the next check is against it
+  state_.operator_target = hand;
+  state_.last_target_ns = wake_ns_;
+  const double t_s = static_cast<double>(wake_ns_ - start_ns_) * 1e-9;  // scene time
+  const Status g = guides::step(*gm_, *gd_, t_s, op_targets_, cp_wrench_, cp_targets_);
+  if (!g.isOk()) {
+    // a refused input holds that guide (its point keeps its last target): the
+    // coupling is no longer what the operator is shown, so it stops here
+    state_.guide_refusal = g.what();
+    fault(LoopFault::kGuideRefused, static_cast<std::uint64_t>(g.code()));
+    return;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!guided_[i] && i != hand_point_) continue;  // an unguided point keeps its held target
+    if (const Status s = control::setTarget(*cm_, *cd_, i, cp_targets_[i], wake_ns_); !s.isOk()) {
+      ++state_.refused_targets;
+      fault(LoopFault::kTargetRefused, cd_->faults.bits());
+      return;
+    }
+  }
+  state_.hand_target = cp_targets_[hand_point_];
+  if (hand_guide_ != guides::GuideModel::kNoPoint) {
+    const guides::GuideState& gs = gd_->state[hand_guide_];
+    state_.guide_w = gs.w;
+    state_.guide_operator_wrench = gs.operator_wrench;
+  }
 }
 
 void CouplingLoop::worldStep() noexcept {
@@ -432,18 +519,49 @@ void CouplingLoop::worldStep() noexcept {
   state_.max_penetration_m = cd_->max_penetration_m;
   state_.worst_penetration_m = std::max(state_.worst_penetration_m, cd_->max_penetration_m);
   state_.contact_phase_ns = cd_->contact_phase_ns;
+  // the passivity observer, seen from the operator: a guided point's port is its
+  // guide's operator port, in place of the controller's point port (which the
+  // guide's mechanism drives, not the operator)
+  const control::EnergyLedger& L = cd_->ledger;
+  if (!gm_) {
+    state_.observer_j = L.external.energy_j;
+    state_.observer_min_j = L.external.min_energy_j;
+    return;
+  }
+  if (hand_guide_ != guides::GuideModel::kNoPoint) {
+    // the manikin's hand where this step started (its target less the spring's
+    // stretch) from the guide's set: what the guide keeps it on
+    sim::Se3 x = cd_->target[hand_point_].pose;
+    x.p -= cd_->error[hand_point_].head<3>();
+    state_.guide_distance_m = (x.p - guides::project(*gm_, hand_guide_, x).p).norm();
+  }
+  double e = L.external.energy_j;
+  for (std::size_t g = 0; g < gm_->size(); ++g) {
+    e += gd_->state[g].ledger.operator_port_j - L.points[gm_->pointIndex(g)].energy_j;
+  }
+  state_.observer_j = e;
+  state_.observer_min_j = std::min(state_.observer_min_j, e);
 }
 
 void CouplingLoop::hapticPort() noexcept {
   Command& c = state_.command;
   c.joints = joints_;
   // the hand spring pulls the manikin towards the target; its reaction, on the
-  // operator, is −f at the hand: τ = −g J_exoᵀ f
+  // operator, is −f at the hand: τ = −g J_exoᵀ f. With a guide on the hand the
+  // operator holds the guide's spring, not the hand's: f blends towards F_op
+  // (the guide's spring pulling its mechanism towards the operator's target;
+  // its reaction pulls the operator back onto the guide) as the guide engages
+  state_.haptic_force_n = state_.force_n;
+  if (state_.hand_guided) {
+    const double w = state_.guide_w;
+    state_.haptic_force_n = (1.0 - w) * state_.force_n + w * state_.guide_operator_wrench.head<3>();
+  }
   const bool feed = world_ && anchored_ && !inSafeState();
   for (std::size_t i = 0; i < joints_; ++i) {
-    c.torque_nm[i] = feed ? -cfg_.feedback_gain *
-                                Je_.col(static_cast<Eigen::Index>(i)).head<3>().dot(state_.force_n)
-                          : 0.0;
+    c.torque_nm[i] =
+        feed ? -cfg_.feedback_gain *
+                   Je_.col(static_cast<Eigen::Index>(i)).head<3>().dot(state_.haptic_force_n)
+             : 0.0;
   }
 }
 
@@ -535,8 +653,12 @@ void CouplingLoop::publishStatus() noexcept {
   s.now_ns = wake_ns_;
   s.tracking_error_m = state_.tracking_error_m;
   s.force_n = state_.force_n.norm();
-  s.observer_j = cd_ ? cd_->ledger.external.energy_j : 0.0;
-  s.observer_min_j = cd_ ? cd_->ledger.external.min_energy_j : 0.0;
+  s.observer_j = state_.observer_j;
+  s.observer_min_j = state_.observer_min_j;
+  s.hand_guided = state_.hand_guided;
+  s.guide_w = state_.guide_w;
+  s.guide_force_n = state_.guide_operator_wrench.head<3>().norm();
+  s.guide_distance_m = state_.guide_distance_m;
   s.contact_rows = state_.contact_rows;
   s.max_penetration_m = state_.max_penetration_m;
   s.worst_penetration_m = state_.worst_penetration_m;
@@ -679,6 +801,8 @@ std::string CouplingLoop::describeSafeState() const {
              " was NaN/Inf after the hook";
     case LoopFault::kShutdown:
       return s + ": the run ended; the drives were commanded to their safe state";
+    case LoopFault::kGuideRefused:
+      return s + ": the guides refused their inputs: " + state_.guide_refusal;
     case LoopFault::kRequested:
     case LoopFault::kNone:
       break;

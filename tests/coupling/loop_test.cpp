@@ -20,6 +20,7 @@
 #include "hc/hal/cia402.hpp"
 #include "hc/hal/device_config.hpp"
 #include "hc/hal/simulated_exo.hpp"
+#include "hc/sim/kinematics.hpp"
 #include "hc/sim/model.hpp"
 #include "hc/sim/models.hpp"
 
@@ -115,7 +116,8 @@ struct Rig {
   std::vector<CycleFrames> frames;  // per loop cycle
   std::vector<hal::CanFrame> sniffed;
 
-  explicit Rig(double max_operator_speed_m_s = 2.0, std::uint32_t warmup_cycles = 1) {
+  explicit Rig(double max_operator_speed_m_s = 2.0, std::uint32_t warmup_cycles = 1,
+               std::vector<guides::GuideConfig> guides = {}) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -144,6 +146,7 @@ struct Rig {
     plan.clock = &t;
     lc.hook = &testHook;
     lc.hook_user = &plan;
+    lc.guides = std::move(guides);
     auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, *sx, lc);
     if (!l) {
       ADD_FAILURE() << l.error().message;
@@ -338,6 +341,47 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"emcy", Inject::kEmcy, LoopFault::kDeviceSafeState, 0},
                       Case{"bus_off", Inject::kBusOff, LoopFault::kDeviceSafeState, 0}),
     [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.name); });
+
+// The manikin's start configuration of the Rig, and a frame's pose there.
+sim::Se3 rigStartPose(const char* frame) {
+  const sim::Model human = sim::loadHumanoid().value();
+  sim::ConfigVector q = human.neutral();
+  q[human.idx_q[*human.findJoint("r_elbow")]] = 1.0;
+  sim::Data d(human);
+  sim::forwardKinematics(human, d, q);
+  return sim::framePlacement(human, d, *human.findFrame(frame));
+}
+
+// The drill of the paper's Fig. 7 on the Rig's hand: an axis guide on a line
+// along `direction` through the hand's start position, the tool axis (in the
+// hand's frame) along the line at the start, so that engaging turns nothing.
+guides::GuideConfig handAxis(const sim::Vec3& direction) {
+  const sim::Se3 x0 = rigStartPose("r_hand");
+  guides::GuideConfig g;
+  g.name = "drill";
+  g.type = guides::GuideType::kAxis;
+  g.point = "r_hand";
+  g.origin = x0.p;
+  g.direction = direction.normalized();
+  g.tool_axis = x0.R.transpose() * g.direction;
+  g.engage_at_s = 0.0;
+  g.ramp_s = 0.5;
+  return g;
+}
+
+// A plane guide on the pelvis (horizontal, through its start): a second guided
+// point, whose operator target is the loop's held start target.
+guides::GuideConfig pelvisPlane() {
+  const sim::Se3 x0 = rigStartPose("pelvis");
+  guides::GuideConfig g;
+  g.name = "seat";
+  g.type = guides::GuideType::kPlane;
+  g.point = "pelvis";
+  g.origin = x0.p;
+  g.direction = sim::Vec3::UnitZ();
+  g.tool_axis = x0.R.transpose() * g.direction;
+  return g;
+}
 
 // The baseline for the gate: without a fault the same rig keeps coupling (so the
 // safe frames above come from the faults, not from the rig).
@@ -723,6 +767,224 @@ TEST(DeviceLoop, TheHookCommandsAndTheGateStillHolds) {
   EXPECT_TRUE((*l)->inSafeState());
   EXPECT_EQ((*l)->state().fault, LoopFault::kNonFiniteCommand);
   EXPECT_TRUE(rig.sx->inSafeState());
+}
+
+}  // namespace
+}  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// Passive virtual guides in the loop (loop.hpp, file comment). An axis guide on
+// the hand along world x through its start; the shipped sim-exo4's scripted
+// operator moves the exoskeleton's hand in 3-D, off that line. Baseline: the same
+// rig without the guide.
+struct GuideRun {
+  double manikin_off_max_m = 0.0;   // the manikin's hand from the line (FK of its q)
+  double operator_off_max_m = 0.0;  // the operator's target from the line
+  double operator_off_mean_m = 0.0;
+  std::size_t offset_cycles = 0;   // cycles with the operator more than 5 mm off the line
+  double along_max_n = -INFINITY;  // (force on the operator) · (unit offset), its largest
+  double along_mean_n = 0.0;
+  double work_max_j = -INFINITY;  // τ · δq for the hand's unit move along the offset, its largest
+  std::size_t force_not_spring = 0;  // cycles where f differs from the hand spring's
+  double w_min = 1.0;                // the guide's engagement over the measured cycles
+};
+
+GuideRun runAndMeasure(Rig& rig, const sim::Vec3& origin, const sim::Vec3& dir, int cycles,
+                       int from) {
+  GuideRun r;
+  sim::Data hd(rig.human);
+  sim::Data ed(rig.exo_model);
+  const std::size_t hand_frame = *rig.human.findFrame("r_hand");
+  const std::size_t exo_hand = *rig.exo_model.findFrame("exo_hand");
+  sim::Jacobian J = sim::Jacobian::Zero(6, rig.exo_model.nv);
+  auto off = [&](const sim::Vec3& p) {
+    const sim::Vec3 rel = p - origin;
+    return sim::Vec3(rel - dir * dir.dot(rel));
+  };
+  double along_sum = 0.0, op_sum = 0.0;
+  std::size_t n = 0;
+  for (int k = 0; k < cycles; ++k) {
+    (void)rig.cycle();
+    if (k < from) continue;
+    const CouplingState& s = rig.loop->state();
+    sim::forwardKinematics(rig.human, hd, rig.loop->manikinConfiguration());
+    const sim::Vec3 hand = sim::framePlacement(rig.human, hd, hand_frame).p;
+    r.manikin_off_max_m = std::max(r.manikin_off_max_m, off(hand).norm());
+    const sim::Vec3 o = off(s.operator_target.pose.p);
+    r.operator_off_max_m = std::max(r.operator_off_max_m, o.norm());
+    op_sum += o.norm();
+    ++n;
+    if (s.haptic_force_n != s.force_n) ++r.force_not_spring;
+    r.w_min = std::min(r.w_min, s.guide_w);
+    if (o.norm() < 5e-3) continue;
+    const sim::Vec3 u = o.normalized();
+    const double along = -s.haptic_force_n.dot(u);  // the operator gets −g f (g = 1)
+    r.along_max_n = std::max(r.along_max_n, along);
+    along_sum += along;
+    ++r.offset_cycles;
+    // in joint space, on the torques written: for the exoskeleton's joint move
+    // δq = J⁺ u that moves its hand by u, τᵀ δq = F · u (τ = Jᵀ F)
+    sim::ConfigVector qe = rig.exo_model.neutral();
+    std::array<int, 4> col{};
+    for (std::size_t i = 0; i < 4; ++i) {
+      const auto j = *rig.exo_model.findJoint(rig.sx->jointName(i));
+      qe[rig.exo_model.idx_q[j]] = rig.sx->joint(i).position_rad;
+      col[i] = rig.exo_model.idx_v[j];
+    }
+    sim::forwardKinematics(rig.exo_model, ed, qe);
+    sim::computeFrameJacobian(rig.exo_model, ed, exo_hand, J);
+    Eigen::Matrix<double, 3, 4> Jl;
+    for (std::size_t i = 0; i < 4; ++i) Jl.col(static_cast<int>(i)) = J.col(col[i]).head<3>();
+    const Eigen::Vector4d dq = Jl.completeOrthogonalDecomposition().solve(u);
+    double work = 0.0;
+    for (std::size_t i = 0; i < 4; ++i) work += s.command.torque_nm[i] * dq[static_cast<int>(i)];
+    r.work_max_j = std::max(r.work_max_j, work);
+  }
+  r.along_mean_n = r.offset_cycles ? along_sum / static_cast<double>(r.offset_cycles) : 0.0;
+  r.operator_off_mean_m = n ? op_sum / static_cast<double>(n) : 0.0;
+  return r;
+}
+
+TEST(GuidedLoop, TheHandStaysOnTheAxisAndTheOperatorIsPulledBackOntoIt) {
+  const sim::Vec3 dir = sim::Vec3::UnitX();
+  const guides::GuideConfig axis = handAxis(dir);
+  Rig free_rig;
+  Rig guided(2.0, 1, {axis});
+  ASSERT_TRUE(free_rig.loop && guided.loop);
+  EXPECT_FALSE(free_rig.loop->hasGuides());
+  ASSERT_TRUE(guided.loop->hasGuides());
+  EXPECT_TRUE(guided.loop->state().hand_guided);
+  // 5 s; measured from 1 s (the ramp: 0.5 s from t = 0)
+  const GuideRun f = runAndMeasure(free_rig, axis.origin, dir, 5000, 1000);
+  const GuideRun g = runAndMeasure(guided, axis.origin, dir, 5000, 1000);
+  std::printf(
+      "[ guide    ] free:   manikin's hand off the line max %.1f mm; operator off max %.1f mm, "
+      "mean %.1f mm; force on the operator along the offset max %+.2f N, mean %+.2f N\n",
+      f.manikin_off_max_m * 1e3, f.operator_off_max_m * 1e3, f.operator_off_mean_m * 1e3,
+      f.along_max_n, f.along_mean_n);
+  std::printf(
+      "[ guide    ] guided: manikin's hand off the line max %.2f mm; operator off max %.1f mm, "
+      "mean %.1f mm; force on the operator along the offset max %+.2f N, mean %+.2f N; "
+      "tau.dq max %+.3f J; w min %.3f\n",
+      g.manikin_off_max_m * 1e3, g.operator_off_max_m * 1e3, g.operator_off_mean_m * 1e3,
+      g.along_max_n, g.along_mean_n, g.work_max_j, g.w_min);
+  ASSERT_FALSE(free_rig.loop->inSafeState()) << free_rig.loop->describeSafeState();
+  ASSERT_FALSE(guided.loop->inSafeState()) << guided.loop->describeSafeState();
+  // the baseline: the manikin follows the operator off the line, and what the
+  // operator feels is the hand spring's force, as without guides
+  EXPECT_GT(f.operator_off_max_m, 0.03) << "the operator must leave the line";
+  EXPECT_GT(f.manikin_off_max_m, 0.5 * f.operator_off_max_m);
+  EXPECT_EQ(f.force_not_spring, 0u);
+  // (a) guided: the operator still leaves the line, the manikin's hand stays on it
+  EXPECT_EQ(g.w_min, 1.0);
+  EXPECT_GT(g.operator_off_max_m, 0.01) << "the operator must leave the line";
+  EXPECT_LT(g.manikin_off_max_m, 5e-3);  // measured 3.9 mm, the operator up to 354 mm off
+  // (b) the force on the operator points back onto the line whenever he is off it
+  ASSERT_GT(g.offset_cycles, 500u);
+  EXPECT_LT(g.along_max_n, 0.0);
+  EXPECT_LT(g.work_max_j, 0.0) << "the torques written push the exoskeleton back";
+  // the observer, the operator's view, stays above −(S(0) + the tanks)
+  const double bound = -(guided.loop->controller().ledger.initial_storage_j +
+                         guided.loop->state().guide_tanks_initial_j);
+  EXPECT_GE(guided.loop->state().observer_min_j, bound - 1e-3);
+  EXPECT_EQ(guided.loop->state().refused_targets, 0u);
+}
+
+TEST(GuidedLoop, ABadGuideFailsCreateWithItsMessage) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  guides::GuideConfig g = handAxis(sim::Vec3::UnitX());
+  g.name = "bad_drill";
+  g.point = "nope";
+  CouplingConfig c;
+  c.guides = {g};
+  control::ControllerConfig cc;
+  cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
+  auto l =
+      CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("bad_drill"), std::string::npos) << l.error().message;
+  EXPECT_NE(l.error().message.find("guides"), std::string::npos) << l.error().message;
+  c.guides[0].point = "r_hand";  // the baseline: the same guide on a point that exists
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  EXPECT_TRUE(l) << l.error().message;
+}
+
+// (c) a non-finite input of the guides' step is the safe state, named: the
+// pelvis's held target (the operator's target of a point the exoskeleton does
+// not drive) corrupted. Baseline: without guides that target is not used.
+TEST(GuidedLoop, ANonFiniteGuideInputIsTheSafeStateNamed) {
+  for (const bool with_guides : {false, true}) {
+    std::vector<guides::GuideConfig> gs;
+    if (with_guides) gs = {handAxis(sim::Vec3::UnitX()), pelvisPlane()};
+    Rig rig(2.0, 1, gs);
+    ASSERT_TRUE(rig.loop);
+    rig.drainSniffer();
+    rig.run(600);
+    ASSERT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    bool coupled = false;
+    for (std::size_t i = 500; i < 600; ++i) coupled = coupled || rig.frames[i].anyTorque();
+    ASSERT_TRUE(coupled);
+    const std::size_t pelvis = *rig.loop->controllerModel().findPoint("pelvis");
+    rig.loop->heldTargets()[pelvis].pose.p.x() = std::numeric_limits<double>::quiet_NaN();
+    const std::size_t k = rig.frames.size();
+    rig.run(20);
+    if (!with_guides) {
+      EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+      continue;
+    }
+    std::size_t first = ~std::size_t{0};
+    for (std::size_t i = k; i < rig.frames.size(); ++i) {
+      if (rig.frames[i].allSafe()) {
+        first = i;
+        break;
+      }
+    }
+    ASSERT_NE(first, ~std::size_t{0}) << "no safe frames";
+    EXPECT_EQ(first, k) << "the safe command goes out in the cycle of the fault";
+    EXPECT_EQ(rig.loop->state().fault, LoopFault::kGuideRefused);
+    const std::string why = rig.loop->describeSafeState();
+    EXPECT_NE(why.find("guide_refused"), std::string::npos) << why;
+    EXPECT_NE(why.find("not finite"), std::string::npos) << why;
+    std::printf("[ guide    ] %s\n", why.c_str());
+    for (std::size_t i = first; i < rig.frames.size(); ++i) {
+      EXPECT_FALSE(rig.frames[i].anyTorque()) << i;
+    }
+  }
+}
+
+// (d) the cycle with guides allocates nothing, their fault, its resume and a
+// requested safe state included.
+TEST(GuidedLoop, CycleDoesNotAllocateWithGuides) {
+  Rig rig(2.0, 1, {handAxis(sim::Vec3::UnitX()), pelvisPlane()});
+  ASSERT_TRUE(rig.loop);
+  rig.run(200);
+  const std::size_t pelvis = *rig.loop->controllerModel().findPoint("pelvis");
+  const control::Target held = rig.loop->heldTargets()[pelvis];
+  const std::uint64_t steps0 = rig.loop->guideData()->steps;
+  std::uint64_t allocs = 0, frees = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const test::AllocGuard g;
+    if (i == 1000) rig.loop->heldTargets()[pelvis].pose.p.x() = std::nan("");
+    if (i == 1500) {
+      rig.loop->heldTargets()[pelvis] = held;
+      (void)rig.loop->requestResume(rig.t);
+    }
+    if (i == 2000) rig.loop->requestSafeState(rig.t);
+    if (i == 2200) (void)rig.loop->requestResume(rig.t);
+    (void)rig.loop->cycle(rig.t);
+    rig.sx->poll(rig.t);
+    allocs += g.allocations();
+    frees += g.frees();
+    rig.t += kPeriod;
+  }
+  EXPECT_EQ(allocs, 0u);
+  EXPECT_EQ(frees, 0u);
+  EXPECT_GT(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kGuideRefused)), 0u);
+  EXPECT_GT(rig.loop->guideData()->steps - steps0, 2000u) << "the guides stepped in the run";
+  EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
 }
 
 }  // namespace

@@ -6,7 +6,9 @@
 ///            heartbeats, EMCYs and bus state of every bus; the device's own safe state)
 ///   targets  the exoskeleton's forward kinematics → the operator's hand → the
 ///            target of the manikin's hand control point (by displacement from
-///            where both started), checked against a maximum operator speed
+///            where both started), checked against a maximum operator speed;
+///            with guides (CouplingConfig::guides), the guides' step between the
+///            operator's targets and the control points (below)
 ///   world    the manikin's controller step (eq. 10, joint limits, contacts)
 ///   contact  the part of the world step that is its contact phase (collision
 ///            detection of the manikin's skin against the scene's environment and
@@ -14,20 +16,42 @@
 ///            (ControllerData::contact_phase_ns) and the loop reports it as its own
 ///            phase with its own budget, carved out of the world phase's (see below)
 ///   haptic   the haptic port: the hand spring's force reflected to the
-///            operator, τ = −g J_exoᵀ f (linear part)
+///            operator, τ = −g J_exoᵀ f (linear part); with a guide on the hand,
+///            the guide's pull (below)
 ///   hook     the user's noexcept hook, between "state computed" and "command
 ///            written": it sees the state and may change the command
 ///   write    the safety gate, then HapticDevice::write (limits, RPDOs, SYNC per bus)
 ///
+/// Passive virtual guides (guides/guides.hpp): CouplingConfig::guides is set up
+/// in create() on the controller's points (their K and B_c, the loop's period) and
+/// initialized with the start targets. Each cycle the operator's targets are every
+/// point's held start target and the hand's target from the exoskeleton (after the
+/// speed check); guides::step (scene time: seconds since create) turns them into
+/// the control points' targets, and the loop sets every guided point's and the
+/// hand's. The guide's reaction is the operator's: with a guide on the hand,
+///   f = (1 − w) f_cp + w F_op        (linear parts)
+/// where f_cp is the hand spring's force on the manikin, F_op the guide's
+/// operator spring on its mechanism (GuideState::operator_wrench, pulling it
+/// towards the operator's target) and w its engagement: at w = 1 the operator
+/// feels the guide's spring, which pulls his hand back onto the guide (off the
+/// axis, F_op points along the offset and −g F_op against it), at w = 0 the hand
+/// spring as without a guide. The passivity observer stays the operator's view:
+/// a guided point's operator work is its guide's operator port
+/// (GuideLedger::operator_port_j) in place of the controller's point port, and
+/// the initial storage it is judged against includes the guides' tanks. A
+/// refused guides::step is a fault (kGuideRefused), as a refused target is. Without
+/// guides the cycle is the same as before they existed. The guides are not
+/// re-initialized on a resume: the manikin's targets go on from where they were
+/// (no jump) and the operator's from where the hand is re-anchored.
+///
 /// The safety gate: any fault seen in this cycle — a phase the monitor closed
 /// with kSafeState (hard limit crossed, N overruns in a row), a target the loop
-/// or the controller refused, a controller step that was not OK, a non-finite
-/// command, the driver's own safe state — zeroes the command and puts the
-/// exoskeleton in its safe state *before* this cycle's write: the RPDOs of the
-/// cycle that saw the fault carry torque 0 + quick stop. A monitor request
-/// raised at endCycle (the N-th overrun) reaches the bus in the next cycle's
-/// write. The loop's reason is latched (first cause, its time) and pushed to the
-/// event ring; nothing leaves it but requestResume() after the cause is gone.
+/// or the controller refused, a guides step that was not OK, a controller step that was not OK, a
+/// non-finite command, the driver's own safe state — zeroes the command and puts the exoskeleton in
+/// its safe state *before* this cycle's write: the RPDOs of the cycle that saw the fault carry
+/// torque 0 + quick stop. A monitor request raised at endCycle (the N-th overrun) reaches the bus
+/// in the next cycle's write. The loop's reason is latched (first cause, its time) and pushed to
+/// the event ring; nothing leaves it but requestResume() after the cause is gone.
 ///
 /// The contact phase happens inside the controller's step, so the loop cannot
 /// open a span around it; the monitor's phases are disjoint shares of the cycle
@@ -72,6 +96,7 @@
 #include <vector>
 
 #include "hc/control/controller.hpp"
+#include "hc/guides/guides.hpp"
 #include "hc/hal/haptic_device.hpp"
 #include "hc/rt/deadline_monitor.hpp"
 #include "hc/rt/event_ring.hpp"
@@ -111,6 +136,7 @@ enum class LoopFault : std::uint8_t {
   kNonFiniteCommand = 6,  ///< the torque command was NaN/Inf after the hook
   kRequested = 7,         ///< requestSafeState()
   kShutdown = 8,          ///< run() ended (duration, stop request): the drives brought to rest
+  kGuideRefused = 9,      ///< guides::step refused its inputs (its message says which)
 };
 const char* loopFaultName(LoopFault f) noexcept;
 
@@ -198,6 +224,10 @@ struct CouplingConfig {
   void* hook_user = nullptr;
   LoopClock clock;
   EventRing* events = nullptr;  ///< loop, monitor, controller and driver events
+  /// Passive virtual guides between the operator's targets and the control points
+  /// (file comment; guides::GuideModel::create checks them: a bad guide fails
+  /// create() with its message). Empty: none. Setup data.
+  std::vector<guides::GuideConfig> guides;
 };
 
 /// One cycle as the fault log keeps it.
@@ -223,8 +253,14 @@ struct LoopStatus {
   std::int64_t now_ns = 0;
   double tracking_error_m = 0.0;
   double force_n = 0.0;
-  double observer_j = 0.0;           ///< energy in through the control points
+  /// energy in through the operator's ports: the control points', a guided
+  /// point's through its guide (file comment) [J]
+  double observer_j = 0.0;
   double observer_min_j = 0.0;       ///< its minimum (the passivity observer)
+  bool hand_guided = false;          ///< a guide is on the hand point
+  double guide_w = 0.0;              ///< the hand guide's engagement [0, 1]
+  double guide_force_n = 0.0;        ///< |F_op| linear of the hand guide [N]
+  double guide_distance_m = 0.0;     ///< the manikin's hand from its guide's set [m]
   int contact_rows = 0;              ///< the last step's contact rows (0 without an environment)
   double max_penetration_m = 0.0;    ///< the last step's deepest penetration [m]
   double worst_penetration_m = 0.0;  ///< the deepest since create() [m]
@@ -250,8 +286,27 @@ struct CouplingState {
   control::Target hand_target;            ///< the target given to the manikin's hand
   Command command;                        ///< what the write phase sent (after the gate)
   sim::Vec3 force_n = sim::Vec3::Zero();  ///< the hand spring's force on the manikin [N]
-  double tracking_error_m = 0.0;          ///< |hand target − manikin hand| [m]
-  int contact_rows = 0;                   ///< contact rows of the last world step
+  /// f of the haptic port [N]: force_n, or with a guide on the hand the blend
+  /// (1 − w) force_n + w F_op (file comment); the operator's hand gets −g f
+  sim::Vec3 haptic_force_n = sim::Vec3::Zero();
+  /// the operator's target of the hand (from the exoskeleton, before its guide;
+  /// hand_target without one): the speed check's reference
+  control::Target operator_target;
+  // the guide on the hand, if any (else w = 0, F_op = 0, distance 0)
+  bool hand_guided = false;
+  double guide_w = 0.0;                                 ///< its engagement [0, 1]
+  sim::Vec6 guide_operator_wrench = sim::Vec6::Zero();  ///< F_op [N; N·m]
+  /// the manikin's hand (at the world step's start) from its guide's set (axis:
+  /// the line; guides::project) [m]
+  double guide_distance_m = 0.0;
+  const char* guide_refusal = "";  ///< guides::step's message when it refused (kGuideRefused)
+  /// the passivity observer, the operator's view (file comment) [J], and its minimum
+  double observer_j = 0.0;
+  double observer_min_j = 0.0;
+  /// Σ the guides' tank_initial_j: part of the initial storage the observer is judged against [J]
+  double guide_tanks_initial_j = 0.0;
+  double tracking_error_m = 0.0;  ///< |hand target − manikin hand| [m]
+  int contact_rows = 0;           ///< contact rows of the last world step
   /// the deepest penetration of the last world step's contacts, before its
   /// solve (ControllerData::max_penetration_m) [m], and the deepest since create()
   double max_penetration_m = 0.0;
@@ -352,12 +407,22 @@ class CouplingLoop {
   /// "world step failed (controller: solve) at cycle 1234 (t = 1.234 s)" etc. Setup side.
   std::string describeSafeState() const;
 
+  /// The guides (empty without CouplingConfig::guides), and their state.
+  bool hasGuides() const noexcept { return gm_ != nullptr; }
+  const guides::GuideModel* guideModel() const noexcept { return gm_.get(); }
+  const guides::GuideData* guideData() const noexcept { return gd_.get(); }
+  /// The guide on the hand point (an index of guideModel()), or GuideModel::kNoPoint.
+  std::size_t handGuide() const noexcept { return hand_guide_; }
   /// The manikin's controller (a coupling loop only; not a device loop).
   const control::ControllerModel& controllerModel() const noexcept { return *cm_; }
   const control::ControllerData& controller() const noexcept { return *cd_; }
   bool hasManikin() const noexcept { return world_; }
   /// The manikin's configuration (tests may corrupt it to inject a fault).
   sim::ConfigVector& manikinConfiguration() noexcept { return q_; }
+  /// Every control point's held start target, the operator's target of each
+  /// point the exoskeleton does not drive (the guides' input; without guides the
+  /// controller holds them itself). Tests may corrupt one to inject a fault.
+  std::span<control::Target> heldTargets() noexcept { return start_targets_; }
   const DeadlineMonitorModel& monitorModel() const noexcept { return monitor_; }
   const DeadlineMonitorData& monitor() const noexcept { return *mdata_; }
   double periodS() const noexcept { return period_s_; }
@@ -367,10 +432,12 @@ class CouplingLoop {
                const sim::Model* exo_model, hal::HapticDevice& device, const CouplingConfig& config,
                DeadlineMonitorModel monitor);
   Status finishSetup(std::int64_t period_ns);
+  Expected<void> setupGuides();
 
   // the phases
   void readDevice() noexcept;
   void operatorTargets() noexcept;
+  void guidedTargets(const control::Target& hand) noexcept;
   void worldStep() noexcept;
   void hapticPort() noexcept;
   void userHook() noexcept;
@@ -421,6 +488,15 @@ class CouplingLoop {
   std::unique_ptr<PeriodicExecutor<ExecClock>> exec_;
   TripleBuffer<LoopStatus> status_;
   std::unique_ptr<LatencyHistogram> poll_hist_ = std::make_unique<LatencyHistogram>();
+  // the guides (null without): sized at create, used by the targets phase
+  std::unique_ptr<guides::GuideModel> gm_;
+  std::unique_ptr<guides::GuideData> gd_;
+  std::vector<control::Target> start_targets_;  ///< every point's held start target
+  std::vector<control::Target> op_targets_, cp_targets_;
+  std::vector<sim::Vec6> cp_wrench_;
+  std::array<bool, kMaxControlPoints> guided_{};           ///< point i has a guide
+  std::size_t hand_guide_ = guides::GuideModel::kNoPoint;  ///< the hand's guide index, if any
+  std::int64_t start_ns_ = 0;                              ///< create's start: scene time 0
 };
 
 }  // namespace hc::coupling
