@@ -18,6 +18,7 @@
 #include "hc/control/controller.hpp"
 #include "hc/coupling/loop.hpp"
 #include "hc/coupling/recording.hpp"
+#include "hc/guides/guides.hpp"
 #include "hc/hal/can_exo.hpp"
 #include "hc/hal/exo_driver.hpp"
 #include "hc/hal/simulated_exo.hpp"
@@ -243,6 +244,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   lc.max_consecutive_overruns = o.max_consecutive_overruns;
   lc.contact_budget_fraction = o.contact_budget_fraction;
   lc.clock = clock;
+  lc.guides = scene->guides;
   auto loop = coupling::CouplingLoop::create(m, *dyn, scene->controller, *q, *exo_model, *dev, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
   coupling::CouplingLoop& cl = **loop;
@@ -276,6 +278,12 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     std::int64_t t_start = 0;
     std::uint64_t trace_every = 1;
     std::uint64_t safe_cycles = 0;
+    // the guide on the hand: its engagement and what it holds on its set
+    std::unique_ptr<LatencyHistogram> guide_hand = std::make_unique<LatencyHistogram>();
+    std::unique_ptr<LatencyHistogram> guide_operator = std::make_unique<LatencyHistogram>();
+    std::unique_ptr<LatencyHistogram> guide_force = std::make_unique<LatencyHistogram>();
+    double guide_w_max = 0.0;
+    std::uint64_t guide_engaged = 0;
   } mx;
   mx.o = &o;
   mx.dev = dev;
@@ -287,10 +295,26 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     auto& x = *static_cast<Metrics*>(u);
     const coupling::CouplingState& s = l.state();
     if (l.inSafeState()) ++x.safe_cycles;
-    x.tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));      // µm
-    x.force->record(static_cast<std::int64_t>(s.force_n.norm() * 1e3));           // mN
+    x.tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));  // µm
+    // what the operator is given: the hand spring's force, or with a guide on
+    // the hand the blend towards the guide's spring (loop.hpp)
+    x.force->record(static_cast<std::int64_t>(s.haptic_force_n.norm() * 1e3));    // mN
     x.penetration->record(static_cast<std::int64_t>(s.max_penetration_m * 1e9));  // nm
     x.contact_rows_max = std::max(x.contact_rows_max, s.contact_rows);
+    if (s.hand_guided && !l.inSafeState()) {
+      x.guide_w_max = std::max(x.guide_w_max, s.guide_w);
+      if (s.guide_w >= 1.0) {  // engaged: what it holds on its set
+        const guides::GuideModel& gm = *l.guideModel();
+        const std::size_t g = l.handGuide();
+        const sim::Vec3 op = s.operator_target.pose.p;
+        const double op_off = (op - guides::project(gm, g, s.operator_target.pose).p).norm();
+        x.guide_hand->record(static_cast<std::int64_t>(s.guide_distance_m * 1e9));  // nm
+        x.guide_operator->record(static_cast<std::int64_t>(op_off * 1e9));          // nm
+        x.guide_force->record(
+            static_cast<std::int64_t>(s.guide_operator_wrench.head<3>().norm() * 1e3));  // mN
+        ++x.guide_engaged;
+      }
+    }
     if (!x.origin_set && s.operator_hand.p.norm() > 0.0) {
       x.exo0 = s.operator_hand.p;
       x.origin_set = true;
@@ -304,7 +328,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
       for (int k = 0; k < 3; ++k) {
         row.target[k] = s.hand_target.pose.p[k];
         row.hand[k] = hand[k];
-        row.f[k] = s.force_n[k];
+        row.f[k] = s.haptic_force_n[k];
       }
       for (std::size_t k = 0; k < x.joints; ++k) row.qe[k] = x.dev->joint(k).position_rad;
       x.trace.push_back(row);  // within the reserved capacity: no allocation
@@ -369,8 +393,10 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   res.tracking_mm = pct(*mx.tracking, 1e-3);
   res.force_n = pct(*mx.force, 1e-3);
   res.hand_travel_mm = mx.travel * 1e3;
-  res.external_min_j = cd.ledger.external.min_energy_j;
-  res.external_final_j = cd.ledger.external.energy_j;
+  // the observer, the operator's view: a guided point's port is its guide's
+  // (loop.hpp); without guides the controller's external ports
+  res.external_min_j = cl.state().observer_min_j;
+  res.external_final_j = cl.state().observer_j;
   res.initial_storage_j = cd.ledger.initial_storage_j;
   res.dissipated_j = cd.ledger.dissipated_j;
   // the driver's own safe state, unless it is the shutdown's request
@@ -426,6 +452,20 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   res.refused_targets = cl.state().refused_targets;
   res.safe_cycles = mx.safe_cycles;
   res.budget_us = static_cast<double>(cl.monitorModel().cycleBudgetNs()) * 1e-3;
+  res.guides = scene->guides.size();
+  res.guide_tanks_initial_j = cl.state().guide_tanks_initial_j;
+  if (cl.state().hand_guided) {
+    const guides::GuideModel& gm = *cl.guideModel();
+    res.hand_guided = true;
+    res.hand_guide = gm.config(cl.handGuide()).name;
+    res.hand_guide_type = guides::guideTypeName(gm.config(cl.handGuide()).type);
+    res.guide_w_final = cl.state().guide_w;
+    res.guide_w_max = mx.guide_w_max;
+    res.guide_engaged_cycles = mx.guide_engaged;
+    res.guide_hand_off_mm = pct(*mx.guide_hand, 1e-6);
+    res.guide_operator_off_mm = pct(*mx.guide_operator, 1e-6);
+    res.guide_force_n = pct(*mx.guide_force, 1e-3);
+  }
   if (!o.csv_path.empty()) {
     std::string csv = "t_s,target_x,target_y,target_z,hand_x,hand_y,hand_z";
     for (std::size_t k = 0; k < joints; ++k) csv += ",q" + std::to_string(k + 1);
@@ -450,13 +490,17 @@ std::string statusLine(const coupling::LoopStatus& s, double rate_hz) {
   return app::strPrintf(
       "hc-couple: %.1f s, %llu cycles, overruns %llu, worst wake-up %.0f us, worst cycle %.0f us, "
       "tracking %.1f mm, force %.1f N, observer %.3f J (min %.3f J), contacts %d (deepest %.2f "
-      "mm, worst %.2f mm), %s",
+      "mm, worst %.2f mm), %s%s",
       static_cast<double>(s.cycles) / rate_hz, static_cast<unsigned long long>(s.cycles),
       static_cast<unsigned long long>(s.overruns), static_cast<double>(s.worst_wake_ns) * 1e-3,
       static_cast<double>(s.worst_cycle_ns) * 1e-3, s.tracking_error_m * 1e3, s.force_n,
       s.observer_j, s.observer_min_j, s.contact_rows, s.max_penetration_m * 1e3,
       s.worst_penetration_m * 1e3,
-      s.fault == coupling::LoopFault::kNone ? "ok" : coupling::loopFaultName(s.fault));
+      s.fault == coupling::LoopFault::kNone ? "ok" : coupling::loopFaultName(s.fault),
+      s.hand_guided ? app::strPrintf(", guide w %.2f, F_op %.1f N, hand off it %.1f mm", s.guide_w,
+                                     s.guide_force_n, s.guide_distance_m * 1e3)
+                          .c_str()
+                    : "");
 }
 
 bool goalMet(const CoupleResult& r, std::string* why) {
@@ -488,7 +532,8 @@ bool goalMet(const CoupleResult& r, std::string* why) {
   // the observer is a rectangle-rule sum with v_d measured by the drives: allow
   // 0.1 % of the energy that flowed (at least 1 mJ) for the time discretisation
   const double tol = 1e-3 * std::max(1.0, std::abs(r.external_final_j) + r.dissipated_j);
-  if (r.external_min_j < -r.initial_storage_j - tol) {
+  const double storage = r.initial_storage_j + r.guide_tanks_initial_j;  // the guides' tanks too
+  if (r.external_min_j < -storage - tol) {
     return no(
         app::strPrintf("the controller gave back %.4f J through its ports", -r.external_min_j));
   }
@@ -496,8 +541,7 @@ bool goalMet(const CoupleResult& r, std::string* why) {
     *why = app::strPrintf(
         "coupled: p99 cycle %.1f us of a %.0f us budget, hand tracking p99 %.1f mm, passive "
         "(observer min %.4f J, bound %.4f J)",
-        r.cycle_us.p99, r.budget_us, r.tracking_mm.p99, r.external_min_j,
-        -r.initial_storage_j - tol);
+        r.cycle_us.p99, r.budget_us, r.tracking_mm.p99, r.external_min_j, -storage - tol);
   }
   return true;
 }
@@ -541,7 +585,19 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
        {{"observer_min", r.external_min_j},
         {"final", r.external_final_j},
         {"initial_storage", r.initial_storage_j},
+        {"guide_tanks_initial", r.guide_tanks_initial_j},
         {"dissipated", r.dissipated_j}}},
+      {"guides",
+       {{"count", r.guides},
+        {"hand_guided", r.hand_guided},
+        {"hand_guide", r.hand_guide},
+        {"hand_guide_type", r.hand_guide_type},
+        {"w_final", r.guide_w_final},
+        {"w_max", r.guide_w_max},
+        {"engaged_cycles", r.guide_engaged_cycles},
+        {"hand_off_guide_mm", p(r.guide_hand_off_mm)},
+        {"operator_off_guide_mm", p(r.guide_operator_off_mm)},
+        {"guide_force_n", p(r.guide_force_n)}}},
       {"exo_safe_state", r.exo_safe},
       {"exo_safe_reason", r.exo_safe_reason},
       {"loop_safe_state", r.loop_safe},
@@ -606,9 +662,25 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
         static_cast<unsigned long long>(r.contact_rows_dropped), r.contact_budget_us,
         static_cast<unsigned long long>(r.contact_overruns));
   }
-  s += app::strPrintf(
-      "energy through the control points: min %.4f J, final %.4f J (S(0) = %.4f J)\n",
-      r.external_min_j, r.external_final_j, r.initial_storage_j);
+  if (r.hand_guided) {
+    s +=
+        app::strPrintf("guide on the hand: %s (%s), w final %.3f (max %.3f), engaged %llu cycles\n",
+                       r.hand_guide.c_str(), r.hand_guide_type.c_str(), r.guide_w_final,
+                       r.guide_w_max, static_cast<unsigned long long>(r.guide_engaged_cycles));
+    row("  hand off it [mm]", r.guide_hand_off_mm);
+    row("  operator off it [mm]", r.guide_operator_off_mm);
+    row("  |F_op| [N]", r.guide_force_n);
+  }
+  if (r.guides > 0) {  // a guided point's port is its guide's (loop.hpp)
+    s += app::strPrintf(
+        "energy through the operator's ports: min %.4f J, final %.4f J (S(0) = %.4f J, guide "
+        "tanks %.4f J)\n",
+        r.external_min_j, r.external_final_j, r.initial_storage_j, r.guide_tanks_initial_j);
+  } else {
+    s += app::strPrintf(
+        "energy through the control points: min %.4f J, final %.4f J (S(0) = %.4f J)\n",
+        r.external_min_j, r.external_final_j, r.initial_storage_j);
+  }
   s += app::strPrintf(
       "exoskeleton: %s, missed PDOs %llu\n",
       r.loop_safe ? ("SAFE STATE: " + r.loop_safe_reason).c_str() : "enabled throughout",

@@ -109,6 +109,18 @@ struct CoupleResult {
   std::string replay_first_divergence;
   std::vector<std::string> rt_notes;  ///< what the RT set-up could not apply
   double budget_us = 0.0;
+  /// the scene's guides (CouplingConfig::guides): how many, and the one on the
+  /// hand, if any: its name and type, its engagement at the end and at most,
+  /// the manikin's hand and the operator's target from the guide's set
+  /// (guides::project; the line of an axis) over the cycles it was engaged
+  /// (w = 1) [mm], and |F_op|, the guide's spring the operator holds [N]
+  std::size_t guides = 0;
+  bool hand_guided = false;
+  std::string hand_guide, hand_guide_type;
+  double guide_w_final = 0.0, guide_w_max = 0.0;
+  std::uint64_t guide_engaged_cycles = 0;
+  Percentiles guide_hand_off_mm, guide_operator_off_mm, guide_force_n;
+  double guide_tanks_initial_j = 0.0;  ///< Σ tank_initial_j: part of the observer's bound [J]
 };
 
 Expected<CoupleResult> runCouple(const CoupleOptions& o);

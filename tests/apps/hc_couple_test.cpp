@@ -94,6 +94,46 @@ std::string tmp(const char* name) {
 
 // Recording, then replay without any device: the same figures, every frame sent
 // the same bit for bit; a tampered recording is caught as a divergence.
+// The shipped couple-drill.yaml: the hand on an axis guide along world x. The
+// scripted operator leaves the line by centimetres; the manikin's hand stays on
+// it and the report names the guide. Baseline: couple.yaml, the same operator,
+// no guide: nothing is reported as guided.
+TEST(HcCouple, TheDrillSceneRunsAndReportsItsGuide) {
+  CoupleOptions o;
+  o.duration_s = 3.0;
+  o.virtual_time = true;
+  o.quiet = true;
+  o.scene_path = std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/couple-drill.yaml";
+  auto r = runCouple(o);
+  ASSERT_TRUE(r) << r.error().message;
+  std::string why;
+  EXPECT_TRUE(goalMet(*r, &why)) << why;
+  EXPECT_FALSE(r->loop_safe) << r->loop_safe_reason;
+  EXPECT_EQ(r->guides, 1u);
+  ASSERT_TRUE(r->hand_guided);
+  EXPECT_EQ(r->hand_guide, "drill");
+  EXPECT_EQ(r->hand_guide_type, "axis");
+  EXPECT_EQ(r->guide_w_final, 1.0);
+  EXPECT_GT(r->guide_engaged_cycles, 2000u);
+  EXPECT_GT(r->guide_operator_off_mm.p99, 50.0) << "the operator must leave the line";
+  EXPECT_LT(r->guide_hand_off_mm.max, 10.0);  // measured 6.9 mm (operator 360 mm) over 5 s
+  EXPECT_GT(r->guide_force_n.max, 1.0);
+  const nlohmann::json j = toJson(o, *r);
+  ASSERT_TRUE(j.contains("guides"));
+  for (const char* k : {"count", "hand_guided", "hand_guide", "w_final", "hand_off_guide_mm",
+                        "operator_off_guide_mm", "guide_force_n"}) {
+    EXPECT_TRUE(j["guides"].contains(k)) << k;
+  }
+  const std::string text = report(o, *r);
+  EXPECT_NE(text.find("guide on the hand: drill (axis)"), std::string::npos) << text;
+  o.scene_path.clear();  // the baseline: the shipped couple.yaml
+  auto b = runCouple(o);
+  ASSERT_TRUE(b) << b.error().message;
+  EXPECT_FALSE(b->hand_guided);
+  EXPECT_EQ(b->guides, 0u);
+  EXPECT_EQ(report(o, *b).find("guide on the hand"), std::string::npos);
+}
+
 TEST(HcCouple, RecordThenReplayIsBitExact) {
   CoupleOptions o;
   o.duration_s = 1.0;
