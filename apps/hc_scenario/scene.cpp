@@ -138,8 +138,8 @@ TargetSpec target(const Reader& p, const At& at, double dt_s) {
 
 void internal(const Reader& p, const At& at, control::ControllerConfig& c) {
   const MapView m(p, at,
-                  {"rest_stiffness", "rest_posture", "alpha", "projection", "projection_damping",
-                   "safeguard", "self_projective_tolerance", "tank"});
+                  {"rest_stiffness", "rest_posture", "alpha", "projection", "projector",
+                   "projection_damping", "safeguard", "self_projective_tolerance", "tank"});
   control::InternalConfig& in = c.internal;
   in.enabled = true;
   if (auto a = m.get("rest_stiffness")) in.rest_stiffness = numberIn(p, *a, kNonNegative);
@@ -173,6 +173,12 @@ void internal(const Reader& p, const At& at, control::ControllerConfig& c) {
     } else {
       p.fail(*a, "expected none, all or a list of control point names, got " + describe(a->node));
     }
+  }
+  if (auto a = m.get("projector")) {
+    in.projector =
+        choice<control::InternalProjector>(p, *a,
+                                           {{"weighted", control::InternalProjector::kWeighted},
+                                            {"euclidean", control::InternalProjector::kEuclidean}});
   }
   if (auto a = m.get("projection_damping")) in.projection_damping = numberIn(p, *a, kPositive);
   if (auto a = m.get("safeguard")) {

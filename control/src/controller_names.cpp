@@ -16,6 +16,16 @@ const char* internalProjectionName(InternalProjection p) noexcept {
   return "?";
 }
 
+const char* internalProjectorName(InternalProjector p) noexcept {
+  switch (p) {
+    case InternalProjector::kWeighted:
+      return "weighted";
+    case InternalProjector::kEuclidean:
+      return "euclidean";
+  }
+  return "?";
+}
+
 const char* internalSafeguardName(InternalSafeguard s) noexcept {
   switch (s) {
     case InternalSafeguard::kNone:

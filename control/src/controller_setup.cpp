@@ -378,6 +378,7 @@ ControllerData::ControllerData(const sim::Model& model, const sim::DynamicsModel
   internal.tank.min_j = t.min_j;
   internal.tank.max_j = t.max_j;
   A.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints), model.nv);
+  Jp.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints), model.nv);
   AAt.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints),
               6 * static_cast<Eigen::Index>(kMaxControlPoints));
   y.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints));

@@ -28,6 +28,7 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
     for (std::size_t i = 0; i < cm.pointCount(); ++i) {
       if (!cm.projectsOn(i) || !cd.has_target[i]) continue;
       cd.A.middleRows(rows, 6).noalias() = cd.J[i] * cd.Ba_inv;
+      cd.Jp.middleRows(rows, 6) = cd.J[i];
       rows += 6;
     }
   }
@@ -39,20 +40,27 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
     for (int k = 0; k < cd.rows.rows && rows < cd.A.rows(); ++k) {
       if (cd.rows.kind[static_cast<std::size_t>(k)] != RowKind::kContact) continue;
       cd.A.row(rows).noalias() = cd.rows.J.row(k) * cd.Ba_inv;
+      cd.Jp.row(rows) = cd.rows.J.row(k);
       ++rows;
     }
   }
   if (rows > 0) {
+    // weighted: Πᵀg = g − J_Pᵀ (A J_Pᵀ + εI)⁻¹ A g; Euclidean (the paper's eq. 14
+    // as written): g − Aᵀ (A Aᵀ + εI)⁻¹ A g. Both leave A Πᵀ g = 0 (no velocity at
+    // the ports: J_P B_a⁻¹ Γ = 0, and then H⁻¹Γ = B_a⁻¹Γ for eq. 10's H); only the
+    // weighted one keeps B_a⁻¹Πᵀ symmetric PSD for a non-scalar B_a
     const auto A = cd.A.topRows(rows);
+    const bool weighted = in.projector == InternalProjector::kWeighted;
+    const auto B = weighted ? cd.Jp.topRows(rows) : cd.A.topRows(rows);
     cd.AAt.resize(rows, rows);
-    cd.AAt.noalias() = A * A.transpose();
+    cd.AAt.noalias() = A * B.transpose();
     cd.AAt.diagonal().array() += in.projection_damping;
     cd.AAt_ldlt.compute(cd.AAt);
     cd.y.resize(rows);
     cd.y.noalias() = A * st.gradient;
     cd.y = cd.AAt_ldlt.solve(cd.y);
     st.projected = st.gradient;
-    st.projected.noalias() -= A.transpose() * cd.y;
+    st.projected.noalias() -= B.transpose() * cd.y;
   } else {
     st.projected = st.gradient;
   }

@@ -126,6 +126,90 @@ TEST(Internal, ExtendedProjectionLeavesEveryPortStill) {
   }
 }
 
+// The correction of the paper's eq. 14: with per-joint damping (B_a not a
+// multiple of the identity) the orthogonal projector onto Ker(J B_a⁻¹) makes
+// the internal task climb its own potential at some configurations, dU/dt =
+// ∂U q̇_int > 0; the B_a-weighted one never does. On the humanoid, the right
+// hand held (the paper's one port), a rest-posture potential on every arm and
+// leg joint towards random postures, B_a from per-joint overrides spanning
+// 1:1000; over random configurations the worst dU/dt of each. Both leave the
+// port still (the kernel property).
+TEST(Internal, WeightedProjectorNeverClimbsThePotentialTheEuclideanOneDoes) {
+  const Model& m = humanoid();
+  sim::DynamicsConfig dc;
+  const char* joints[] = {"r_elbow",
+                          "r_wrist_flexion",
+                          "r_wrist_deviation",
+                          "l_elbow",
+                          "l_wrist_flexion",
+                          "l_wrist_deviation",
+                          "r_knee",
+                          "l_knee",
+                          "r_ankle_flexion",
+                          "l_ankle_flexion",
+                          "r_shoulder",
+                          "l_shoulder",
+                          "lumbar",
+                          "neck"};
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> lg(-1.5, 1.5), u(-0.6, 0.6);
+  for (const char* j : joints) dc.overrides.push_back({j, std::pow(10.0, lg(rng)), {}});
+  const auto dyn = sim::DynamicsModel::create(m, dc);
+  ASSERT_TRUE(dyn) << dyn.error().message;
+  double worst[2] = {-1e300, -1e300}, port[2] = {0.0, 0.0};
+  int climbs[2] = {0, 0};
+  for (unsigned seed = 1; seed <= 60; ++seed) {
+    // away from rest only along the held arm's chain (elsewhere ∂U = 0 and the
+    // projection is the identity: those joints only ever descend)
+    ConfigVector q = m.neutral();
+    for (const char* j : {"lumbar", "r_shoulder"}) {
+      const auto ji = *m.findJoint(j);
+      const Eigen::Quaterniond r(sim::expSo3(Vec3(u(rng), u(rng), u(rng))));
+      const int iq = m.idx_q[ji];
+      q.segment<4>(iq) << r.x(), r.y(), r.z(), r.w();
+    }
+    for (const char* j : {"r_elbow", "r_wrist_flexion", "r_wrist_deviation"}) {
+      q[m.idx_q[*m.findJoint(j)]] = 0.3 + 0.4 * u(rng);
+    }
+    std::vector<NamedJointValue> rest;  // the rest posture: the neutral one
+    for (int k = 0; k < 2; ++k) {
+      ControllerConfig c;
+      c.points.push_back(ControlPointConfig::diagonal("r_hand", "r_hand", 400.0, 20.0, 40.0, 2.0));
+      c.joint_limits = false;
+      c.internal.enabled = true;
+      c.internal.rest_stiffness = 5.0;
+      c.internal.projection = InternalProjection::kAllPorts;
+      c.internal.projector = k == 0 ? InternalProjector::kWeighted : InternalProjector::kEuclidean;
+      c.internal.projection_damping = 1e-12;
+      c.internal.rest_posture = rest;
+      auto cm = ControllerModel::create(m, c);
+      ASSERT_TRUE(cm) << cm.error().message;
+      auto cd = std::make_unique<ControllerData>(m, *dyn, *cm);
+      sim::forwardKinematics(m, cd->kin, q);
+      Target t;
+      t.pose = sim::framePlacement(m, cd->kin, cm->frame(0));
+      ASSERT_TRUE(setTarget(*cm, *cd, 0, t, 0).isOk());
+      ConfigVector x = q;
+      ASSERT_TRUE(controllerStep(m, *dyn, *cm, *cd, x, 0).isOk());
+      const InternalState& st = cd->internal;
+      // the internal task's own power on its potential, relative to |∂U|²
+      const double du = st.gradient.dot(st.qdot) / std::max(1e-12, st.gradient.squaredNorm());
+      worst[k] = std::max(worst[k], du);
+      climbs[k] += du > 1e-9 ? 1 : 0;
+      port[k] = std::max(port[k], (cd->J[0] * st.qdot).norm());
+    }
+  }
+  std::printf(
+      "dU/dt / |dU|^2 over 60 configurations, worst: weighted %.3g (climbs %d), euclidean %.3g "
+      "(climbs %d); port velocity at most %.2g / %.2g\n",
+      worst[0], climbs[0], worst[1], climbs[1], port[0], port[1]);
+  EXPECT_EQ(climbs[0], 0);
+  EXPECT_LE(worst[0], 1e-9);
+  EXPECT_GT(climbs[1], 0) << "the baseline: eq. 14 as the paper writes it should climb somewhere";
+  EXPECT_LT(port[0], 1e-8);
+  EXPECT_LT(port[1], 1e-8);
+}
+
 // Projection onto one port (eq. 14 with J₁): that port stays still, another moves
 // (the paper's second-port case).
 TEST(Internal, SinglePortProjectionLeavesOnlyThatPortStill) {

@@ -244,6 +244,61 @@ TEST(Passivity, ProjectorIsOrthogonalOntoTheKernel) {
   EXPECT_EQ(guard.frees(), 0u);
 }
 
+// The paper's eq. 14 holds its proof only for a scalar B_a. The issue's
+// counterexample: B_a = diag(1, 4), J = [1 1], ∂U = (1, 0.5). With q̇ =
+// −B_a⁻¹Πᵀ∂Uᵀ the orthogonal projector gives dU/dt = +1/34 (= 0.0294, computed
+// by hand: Πᵀ = I − AᵀA/|A|², A = [1, 1/4]) and the weighted one −1/20 (Πᵀ = I −
+// Jᵀ J B_a⁻¹ / (J B_a⁻¹ Jᵀ), J B_a⁻¹ Jᵀ = 5/4). Both keep J q̇ = 0. Then random
+// diagonal B_a (per joint, 1:100) and J: the weighted never climbs, the
+// orthogonal does.
+TEST(Passivity, WeightedProjectorCorrectsEquationFourteen) {
+  Jacobian J = Jacobian::Zero(6, 2);
+  J.row(0) << 1.0, 1.0;
+  TangentMatrix Bi = TangentMatrix::Zero(2, 2);
+  Bi.diagonal() << 1.0, 0.25;
+  TangentVector g(2);
+  g << 1.0, 0.5;
+  TangentMatrix Pe(2, 2), Pw(2, 2);
+  nullSpaceProjector(J, Bi, 1e-14, Pe);
+  weightedNullSpaceProjector(J, Bi, 1e-14, Pw);
+  const TangentVector qe = -Bi * Pe * g, qw = -Bi * Pw * g;
+  EXPECT_NEAR(g.dot(qe), 1.0 / 34.0, 1e-9);
+  EXPECT_NEAR(g.dot(qw), -1.0 / 20.0, 1e-9);
+  EXPECT_LT(std::abs((J * qe)(0)), 1e-12);
+  EXPECT_LT(std::abs((J * qw)(0)), 1e-12);
+  const TangentMatrix BPw = Bi * Pw, BPe = Bi * Pe;
+  EXPECT_LT((BPw - BPw.transpose()).norm(), 1e-12);  // symmetric
+  EXPECT_GT((BPe - BPe.transpose()).norm(), 0.1);    // not: the paper's step fails
+  // random per-joint damping and Jacobians
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), lg(0.0, 2.0);
+  int climbs_e = 0, climbs_w = 0;
+  for (int k = 0; k < 1000; ++k) {
+    const int n = 7, rows = 3;
+    Jacobian Jr = Jacobian::Zero(6, n);
+    for (int r = 0; r < rows; ++r) {
+      for (int c = 0; c < n; ++c) Jr(r, c) = u(rng);
+    }
+    TangentMatrix B = TangentMatrix::Zero(n, n);
+    for (int c = 0; c < n; ++c) B(c, c) = std::pow(10.0, -lg(rng));
+    TangentVector gr(n);
+    for (int c = 0; c < n; ++c) gr[c] = u(rng);
+    TangentMatrix P1(n, n), P2(n, n);
+    nullSpaceProjector(Jr, B, 1e-12, P1);
+    weightedNullSpaceProjector(Jr, B, 1e-12, P2);
+    climbs_e += -gr.dot(B * P1 * gr) > 1e-9 ? 1 : 0;
+    climbs_w += -gr.dot(B * P2 * gr) > 1e-9 ? 1 : 0;
+    ASSERT_LT((Jr * B * P2).cwiseAbs().maxCoeff(), 1e-6) << k;
+  }
+  std::printf("random B_a (1:100), 1000 draws: dU/dt > 0 with eq. 14 in %d, weighted in %d\n",
+              climbs_e, climbs_w);
+  EXPECT_EQ(climbs_w, 0);
+  EXPECT_GT(climbs_e, 10);
+  ::hc::test::AllocGuard guard;
+  for (int i = 0; i < 1000; ++i) weightedNullSpaceProjector(J, Bi, 1e-12, Pw);
+  EXPECT_EQ(guard.allocations(), 0u);
+}
+
 TEST(Passivity, TankNeverGoesBelowItsFloorNorAboveItsCap) {
   EnergyTank tank;
   tank.energy_j = 1.0;

@@ -77,7 +77,21 @@ enum class InternalSafeguard : std::uint8_t {
   kTank,                ///< the internal action spends only what an energy tank holds
   kSelfProjectiveOnly,  ///< act only while Πᵀ∂Uᵀ = ∂Uᵀ holds (eq. 15) within a tolerance
 };
+/// Which projector onto Ker(J_P B_a⁻¹) eq. 14 uses.
+enum class InternalProjector : std::uint8_t {
+  /// Πᵀ = I − J_Pᵀ (J_P B_a⁻¹ J_Pᵀ)⁻¹ J_P B_a⁻¹ (dynamically consistent): B_a⁻¹Πᵀ is
+  /// symmetric PSD for every SPD B_a, so the internal task never climbs its own
+  /// potential (dU/dt = −α ∂U B_a⁻¹Πᵀ ∂Uᵀ ≤ 0, eq. 13). The default.
+  kWeighted,
+  /// Πᵀ = I − (J_P B_a⁻¹)⁺ (J_P B_a⁻¹), the orthogonal projector, as the paper's
+  /// eq. 14 writes it. Its proof (B_a⁻¹Πᵀ = √B_a⁻¹ Πᵀ √B_a⁻¹) holds only for a
+  /// scalar B_a: with per-joint damping it can make dU/dt > 0. Kept as the
+  /// baseline that shows it.
+  kEuclidean,
+};
+
 const char* internalProjectionName(InternalProjection p) noexcept;
+const char* internalProjectorName(InternalProjector p) noexcept;
 const char* internalSafeguardName(InternalSafeguard s) noexcept;
 
 struct TankConfig {
@@ -99,8 +113,9 @@ struct InternalConfig {
   void* user = nullptr;
   double alpha = 1.0;  ///< scaling α >= 0 (dimensionless)
   InternalProjection projection = InternalProjection::kAllPorts;
+  InternalProjector projector = InternalProjector::kWeighted;
   std::vector<std::string> project_on;  ///< control point names, for kPorts
-  double projection_damping = 1e-8;     ///< ε in (A Aᵀ + ε I)⁻¹, > 0
+  double projection_damping = 1e-8;     ///< ε in (A J_Pᵀ + ε I)⁻¹ (or A Aᵀ), > 0
   InternalSafeguard safeguard = InternalSafeguard::kNone;
   double self_projective_tolerance = 1e-3;  ///< |Πᵀg − g| / |g| accepted as eq. 15
   TankConfig tank;
@@ -418,6 +433,9 @@ struct ControllerData {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, static_cast<int>(6 * kMaxControlPoints),
                 static_cast<int>(kMaxDof)>
       A;  ///< stacked J_P B_a⁻¹
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, static_cast<int>(6 * kMaxControlPoints),
+                static_cast<int>(kMaxDof)>
+      Jp;  ///< stacked J_P (the weighted projector)
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, static_cast<int>(6 * kMaxControlPoints),
                 static_cast<int>(6 * kMaxControlPoints)>
       AAt;

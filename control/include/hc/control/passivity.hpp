@@ -44,6 +44,16 @@ struct PortEnergy {
 void nullSpaceProjector(const sim::Jacobian& J, const sim::TangentMatrix& Ba_inv, double damping,
                         sim::TangentMatrix& Pt) noexcept;
 
+/// Πᵀ = I − Jᵀ (J B_a⁻¹ Jᵀ + ε I)⁻¹ J B_a⁻¹: the B_a-weighted (dynamically
+/// consistent) projector with the same kernel property, J B_a⁻¹ Πᵀ = 0, and
+/// B_a⁻¹Πᵀ = B_a⁻¹ − B_a⁻¹Jᵀ(J B_a⁻¹Jᵀ)⁻¹J B_a⁻¹ symmetric PSD for every SPD B_a,
+/// so dU/dt = −α ∂U B_a⁻¹Πᵀ ∂Uᵀ ≤ 0 (eq. 13). The paper's proof of eq. 14
+/// (B_a⁻¹Πᵀ = √B_a⁻¹ Πᵀ √B_a⁻¹ for the orthogonal Πᵀ above) holds only when B_a
+/// is a multiple of the identity; this one is what the controller uses
+/// (InternalProjector::kWeighted). RT-safe.
+void weightedNullSpaceProjector(const sim::Jacobian& J, const sim::TangentMatrix& Ba_inv,
+                                double damping, sim::TangentMatrix& Pt) noexcept;
+
 /// An energy tank: T = stored energy [J], capped at T_max. A non-passive action
 /// (e.g. a projected internal torque Γ) is granted only the power the tank can
 /// pay: withdraw() returns the scale s in [0, 1] to apply to Γ so that the tank
