@@ -499,7 +499,16 @@ TEST(BoxBoxClosedForm, ExactAgainstTheMinkowskiHullOnRandomPoses) {
   const Shape s1 = Shape::box({0.06, 0.03, 0.09}), s2 = Shape::box({0.12, 0.08, 0.02});
   int apart = 0, inside = 0, edge_axis = 0, off_axes = 0;
   double worst = 0.0;
-  for (int k = 0; k < 250; ++k) {
+  // the reference is brute force (every triple of the 64 points, each checked
+  // against all of them): 250 poses take about 1 s optimised and over 300 s in
+  // the ASan build's -O0, which checks memory, not the statistics: there the
+  // first 12 poses of the same sequence, and no branch counts
+#if defined(__SANITIZE_ADDRESS__)
+  constexpr int kPoses = 12;
+#else
+  constexpr int kPoses = 250;
+#endif
+  for (int k = 0; k < kPoses; ++k) {
     const ShapeInstance a{&s1, randomPose(rng, 0.12), 0.0}, b{&s2, randomPose(rng, 0.12), 0.0};
     const PairQuery q = queryPair(a, b, {});
     ASSERT_EQ(q.method, QueryMethod::kClosedForm);
@@ -532,13 +541,15 @@ TEST(BoxBoxClosedForm, ExactAgainstTheMinkowskiHullOnRandomPoses) {
     off_axes += q.distance_m > 0 && !face && !cross ? 1 : 0;
   }
   std::printf(
-      "box-box against the Minkowski hull on 250 poses: %d apart (%d along none of the 15 "
+      "box-box against the Minkowski hull on %d poses: %d apart (%d along none of the 15 "
       "axes), %d penetrating (%d along an edge axis); worst |distance error| %.2e m\n",
-      apart, off_axes, inside, edge_axis, worst);
-  EXPECT_GT(apart, 50);
-  EXPECT_GT(inside, 50);
-  EXPECT_GT(edge_axis, 5);
-  EXPECT_GT(off_axes, 5);
+      kPoses, apart, off_axes, inside, edge_axis, worst);
+  if (kPoses >= 250) {
+    EXPECT_GT(apart, 50);
+    EXPECT_GT(inside, 50);
+    EXPECT_GT(edge_axis, 5);
+    EXPECT_GT(off_axes, 5);
+  }
 }
 
 // Against libccd's MPR (closed_forms = false, the path these pairs took before):
