@@ -4,34 +4,37 @@
 
 namespace hc::control {
 
-void nullSpaceProjector(const sim::Jacobian& J, const sim::TangentMatrix& Ba_inv, double damping,
-                        sim::TangentMatrix& Pt) noexcept {
-  const Eigen::Index n = J.cols();
-  // A = J B_a⁻¹ (6 × n), A⁺A = Aᵀ (A Aᵀ + ε I)⁻¹ A
-  Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDof)> A;
-  A.noalias() = J * Ba_inv;
+namespace {
+
+using RowBlock = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDof)>;
+
+// Πᵀ = I − Bᵀ (A Bᵀ + ε I)⁻¹ A with A = J B_a⁻¹ (6 × n): both projectors onto
+// Ker(A); B = A is the orthogonal one, B = J the B_a-weighted one
+void projectorOntoKernel(const RowBlock& A, const RowBlock& B, double damping,
+                         sim::TangentMatrix& Pt) noexcept {
   sim::Mat6 G;
-  G.noalias() = A * A.transpose();
+  G.noalias() = A * B.transpose();
   G.diagonal().array() += damping;
   const Eigen::LDLT<sim::Mat6> ldlt(G);
-  Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDof)> X = ldlt.solve(A);
-  Pt.setIdentity(n, n);
-  Pt.noalias() -= A.transpose() * X;
+  const RowBlock X = ldlt.solve(A);
+  Pt.setIdentity(A.cols(), A.cols());
+  Pt.noalias() -= B.transpose() * X;
+}
+
+}  // namespace
+
+void nullSpaceProjector(const sim::Jacobian& J, const sim::TangentMatrix& Ba_inv, double damping,
+                        sim::TangentMatrix& Pt) noexcept {
+  RowBlock A;
+  A.noalias() = J * Ba_inv;
+  projectorOntoKernel(A, A, damping, Pt);
 }
 
 void weightedNullSpaceProjector(const sim::Jacobian& J, const sim::TangentMatrix& Ba_inv,
                                 double damping, sim::TangentMatrix& Pt) noexcept {
-  const Eigen::Index n = J.cols();
-  // A = J B_a⁻¹ (6 × n), Πᵀ = I − Jᵀ (A Jᵀ + ε I)⁻¹ A
-  Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDof)> A;
+  RowBlock A;
   A.noalias() = J * Ba_inv;
-  sim::Mat6 G;
-  G.noalias() = A * J.transpose();
-  G.diagonal().array() += damping;
-  const Eigen::LDLT<sim::Mat6> ldlt(G);
-  Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDof)> X = ldlt.solve(A);
-  Pt.setIdentity(n, n);
-  Pt.noalias() -= J.transpose() * X;
+  projectorOntoKernel(A, J, damping, Pt);
 }
 
 }  // namespace hc::control
