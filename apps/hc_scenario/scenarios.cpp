@@ -50,14 +50,7 @@ struct Rig {
 // without B_c the loop is unstable), its dt. Setup only.
 Expected<void> attachGuides(Rig& r, const std::vector<guides::GuideConfig>& configs,
                             const std::string& source) {
-  std::vector<std::string> names;
-  std::vector<sim::Mat6> stiffness, damping;
-  for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
-    names.push_back(r.cm.name(i));
-    stiffness.push_back(r.cm.stiffness(i));
-    damping.push_back(r.cm.damping(i));
-  }
-  auto m = guides::GuideModel::create(configs, names, r.cm.dt(), stiffness, damping);
+  auto m = guides::GuideModel::createFor(configs, r.cm);
   if (!m) return fail(m.error().withContext(source + ": guides"));
   r.gm = std::make_unique<guides::GuideModel>(std::move(*m));
   r.gd = std::make_unique<guides::GuideData>(*r.gm);
@@ -988,23 +981,15 @@ Expected<DrillCase> runDrillCase(const Scene& scene, bool guided, double duratio
     // the observer: each guided point's operator work goes into its guide, an
     // unguided point's into the controller (its ledger's point port)
     const control::EnergyLedger& L = cd.ledger;
-    double e = 0.0, tanks0 = 0.0;
-    std::array<bool, kMaxControlPoints> via_guide{};
+    const double e = guided ? guides::operatorPortEnergy(*gm, *gd, L) : L.external.energy_j;
     if (guided) {
       for (std::size_t g = 0; g < gm->size(); ++g) {
-        const guides::GuideState& gs = gd->state[g];
-        via_guide[gm->pointIndex(g)] = true;
-        e += gs.ledger.operator_port_j;
-        tanks0 += gm->config(g).tank_initial_j;
-        out.min_tank_j = std::min(out.min_tank_j, gs.ledger.tank_j);
+        out.min_tank_j = std::min(out.min_tank_j, gd->state[g].ledger.tank_j);
       }
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!via_guide[i]) e += L.points[i].energy_j;
     }
     energy = e;
     min_energy = std::min(min_energy, e);
-    bound = -(L.initial_storage_j + tanks0);
+    bound = -(L.initial_storage_j + (guided ? gm->tanksInitialJ() : 0.0));
     // the figures at the new configuration
     sim::forwardKinematics(r.model, d, r.q);
     const sim::Se3 xr = sim::framePlacement(r.model, d, r.cm.frame(*rh));

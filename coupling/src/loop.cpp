@@ -321,14 +321,7 @@ Expected<void> CouplingLoop::setupGuides() {
   // and B_c: without B_c the guide would feed the control point's damper back
   // one step late, unstable (guides.hpp, GuideModel::create)
   const std::size_t n = cm_->pointCount();
-  std::vector<std::string> names;
-  std::vector<sim::Mat6> stiffness, damping;
-  for (std::size_t i = 0; i < n; ++i) {
-    names.push_back(cm_->name(i));
-    stiffness.push_back(cm_->stiffness(i));
-    damping.push_back(cm_->damping(i));
-  }
-  auto gm = guides::GuideModel::create(cfg_.guides, names, period_s_, stiffness, damping);
+  auto gm = guides::GuideModel::createFor(cfg_.guides, *cm_);  // the controller's dt: the period
   if (!gm) return fail(gm.error().withContext("coupling loop: guides"));
   gm_ = std::make_unique<guides::GuideModel>(std::move(*gm));
   gd_ = std::make_unique<guides::GuideData>(*gm_);
@@ -344,8 +337,8 @@ Expected<void> CouplingLoop::setupGuides() {
   for (std::size_t g = 0; g < gm_->size(); ++g) {
     guided_[gm_->pointIndex(g)] = true;
     if (gm_->pointIndex(g) == hand_point_) hand_guide_ = g;
-    state_.guide_tanks_initial_j += gm_->config(g).tank_initial_j;
   }
+  state_.guide_tanks_initial_j = gm_->tanksInitialJ();
   state_.hand_guided = hand_guide_ != guides::GuideModel::kNoPoint;
   return {};
 }
@@ -535,10 +528,7 @@ void CouplingLoop::worldStep() noexcept {
     x.p -= cd_->error[hand_point_].head<3>();
     state_.guide_distance_m = (x.p - guides::project(*gm_, hand_guide_, x).p).norm();
   }
-  double e = L.external.energy_j;
-  for (std::size_t g = 0; g < gm_->size(); ++g) {
-    e += gd_->state[g].ledger.operator_port_j - L.points[gm_->pointIndex(g)].energy_j;
-  }
+  const double e = guides::operatorPortEnergy(*gm_, *gd_, L);
   state_.observer_j = e;
   state_.observer_min_j = std::min(state_.observer_min_j, e);
 }

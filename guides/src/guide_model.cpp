@@ -2,6 +2,7 @@
 #include <numbers>
 #include <utility>
 
+#include "hc/control/controller.hpp"
 #include "hc/guides/guides.hpp"
 
 // Setup: every field checked with a message naming the guide and the field,
@@ -250,6 +251,24 @@ Expected<GuideModel> Access::create(std::vector<GuideConfig> guides,
 
 GuideData::GuideData(const GuideModel& gm) {
   for (std::size_t g = 0; g < gm.size(); ++g) state[g] = GuideState{};
+}
+
+Expected<GuideModel> GuideModel::createFor(std::vector<GuideConfig> guides,
+                                           const control::ControllerModel& cm) {
+  std::vector<std::string> names;
+  std::vector<Mat6> stiffness, damping;
+  for (std::size_t i = 0; i < cm.pointCount(); ++i) {
+    names.push_back(cm.name(i));
+    stiffness.push_back(cm.stiffness(i));
+    damping.push_back(cm.damping(i));
+  }
+  return create(std::move(guides), names, cm.dt(), stiffness, damping);
+}
+
+double GuideModel::tanksInitialJ() const noexcept {
+  double e = 0.0;
+  for (const GuideConfig& c : configs_) e += c.tank_initial_j;
+  return e;
 }
 
 }  // namespace hc::guides

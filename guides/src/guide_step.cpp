@@ -355,4 +355,13 @@ Status step(const GuideModel& gm, GuideData& gd, double t_s,
   return result;
 }
 
+double operatorPortEnergy(const GuideModel& gm, const GuideData& gd,
+                          const control::EnergyLedger& ledger) noexcept {
+  double e = ledger.external.energy_j;
+  for (std::size_t g = 0; g < gm.size(); ++g) {
+    e += gd.state[g].ledger.operator_port_j - ledger.points[gm.pointIndex(g)].energy_j;
+  }
+  return e;
+}
+
 }  // namespace hc::guides

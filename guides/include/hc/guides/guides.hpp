@@ -40,9 +40,14 @@
 #include <vector>
 
 #include "hc/control/control_point.hpp"
+#include "hc/control/passivity.hpp"
 #include "hc/guides/guide_config.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/rt/status.hpp"
+
+namespace hc::control {
+class ControllerModel;
+}
 
 namespace hc::guides {
 
@@ -74,6 +79,13 @@ class GuideModel {
                                      std::span<const std::string> point_names, double dt_s,
                                      std::span<const Mat6> cp_stiffness = {},
                                      std::span<const Mat6> cp_damping = {});
+  /// create() on a controller: its control points' names, K and B_c in its
+  /// order, and its dt (what a loop that runs the guides before the controller
+  /// must pass).
+  static Expected<GuideModel> createFor(std::vector<GuideConfig> guides,
+                                        const control::ControllerModel& cm);
+  /// the guides' tanks' initial energy, summed [J] (the observer's bound counts it)
+  double tanksInitialJ() const noexcept;
 
   std::size_t size() const noexcept { return configs_.size(); }
   const GuideConfig& config(std::size_t g) const noexcept { return configs_[g]; }
@@ -216,5 +228,12 @@ Se3 project(const GuideModel& gm, std::size_t g, const Se3& x, const Vec3* aim =
 /// Jacobian is the one at the chart's origin (s = gs.s, as step uses it). RT-safe.
 Se3 endPose(const GuideModel& gm, std::size_t g, const GuideState& gs, const Vec6& s) noexcept;
 Mat6 jacobian(const GuideModel& gm, std::size_t g, const GuideState& gs, const Vec6& s) noexcept;
+
+/// The passivity observer seen from the operator [J]: the controller's external
+/// ports (ledger.external), with each guided point's port replaced by its
+/// guide's operator port (the operator drives the guide; the guide's mechanism
+/// drives the point). RT-safe.
+double operatorPortEnergy(const GuideModel& gm, const GuideData& gd,
+                          const control::EnergyLedger& ledger) noexcept;
 
 }  // namespace hc::guides
