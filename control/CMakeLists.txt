@@ -5,3 +5,4 @@ hc_add_module(control
           src/contact_rows.cpp
   DEPS hc::rt hc::sim hc::contact)
 target_sources(hc_control PRIVATE src/trajectory.cpp src/joint_values.cpp)  # issue 10: trajectories, named joint values
+target_sources(hc_control PRIVATE src/device_port.cpp)  # issue 13: the device port's observer and passivity controller

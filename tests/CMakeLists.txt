@@ -66,6 +66,11 @@ if(TARGET hc::control)
   target_sources(hc_control_tests PRIVATE control/trajectory_test.cpp)
 endif()
 
+if(TARGET hc::control AND TARGET hc::hal)
+  # issue 13: the device port's observer and passivity controller, on the simulated joint's physics
+  hc_add_test(hc_device_port_tests SOURCES control/device_port_test.cpp DEPS hc::control hc::hal)
+endif()
+
 if(TARGET hc::coupling)
   hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp coupling/recording_test.cpp
               DEPS hc::coupling)

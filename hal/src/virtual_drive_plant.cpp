@@ -39,9 +39,14 @@ void VirtualDrive::step(double dt, double t_s) noexcept {
   const double q_op = operatorTargetRad(t_s);
   const double v_op = o.amplitude_rad * w * std::cos(w * t_s + o.phase_rad);
   tau_op_ = o.stiffness_nm_per_rad * (q_op - pos_) + o.damping_nm_s_per_rad * (v_op - vel_);
-  const double drive = tau_motor_ + tau_op_ - ph.viscous_nm_s_per_rad * vel_;
+  stepJointPhysics(ph, tau_motor_ + tau_op_, dt, pos_, vel_);
+}
+
+void stepJointPhysics(const JointPhysics& ph, double tau_nm, double dt, double& pos_rad,
+                      double& vel_rad_s) noexcept {
+  const double drive = tau_nm - ph.viscous_nm_s_per_rad * vel_rad_s;
   const double tc = ph.coulomb_nm;
-  double v = vel_;
+  double v = vel_rad_s;
   if (std::fabs(v) < ph.stiction_band_rad_s) {
     // at rest: static friction holds up to τ_c, beyond it the joint breaks away
     if (std::fabs(drive) <= tc) {
@@ -53,8 +58,8 @@ void VirtualDrive::step(double dt, double t_s) noexcept {
     const double vn = v + dt * (drive - tc * sign(v)) / ph.inertia_kg_m2;
     v = (vn * v < 0.0) ? 0.0 : vn;  // friction stops the joint, it never reverses it
   }
-  vel_ = v;
-  pos_ += dt * vel_;  // semi-implicit Euler
+  vel_rad_s = v;
+  pos_rad += dt * vel_rad_s;  // semi-implicit Euler
 }
 
 }  // namespace hc::hal

@@ -75,6 +75,14 @@ struct JointPhysics {
   double initial_position_rad = 0.0;  ///< θ at power-on [rad]
 };
 
+/// One step of the joint's mechanics under a torque `tau_nm` [N·m] (motor and
+/// operator, without friction) held over dt [s]: I θ̈ = τ − b θ̇ − τ_c sign(θ̇),
+/// static friction holding it at rest up to τ_c, friction never reversing it;
+/// semi-implicit Euler. The simulated drive's physics, for whoever simulates a
+/// joint without a drive (hc-scenario zwidth, tests). RT-safe.
+void stepJointPhysics(const JointPhysics& ph, double tau_nm, double dt, double& pos_rad,
+                      double& vel_rad_s) noexcept;
+
 /// The person's arm on the joint: a spring-damper to a scripted motion
 /// θ_op(t) = offset + amplitude · sin(2π f t + phase), t from power-on.
 /// stiffness = damping = 0: no operator.
