@@ -7,6 +7,8 @@ target_link_libraries(hc_scenario_lib PUBLIC hc::control hc::guides hc::sim hc_a
 
 target_sources(hc_scenario_lib PRIVATE scenarios.cpp cli.cpp drill_motion.cpp)
 target_link_libraries(hc_scenario_lib PUBLIC nlohmann_json::nlohmann_json)
+target_sources(hc_scenario_lib PRIVATE zwidth.cpp)  # issue 13: the device joint's Z-width
+target_link_libraries(hc_scenario_lib PUBLIC hc::hal)
 target_compile_definitions(hc_scenario_lib PRIVATE
   "HC_SCENES_DIR_BUILD=\"${CMAKE_CURRENT_SOURCE_DIR}/scenes\""
   "HC_SCENES_DIR_INSTALL=\"${CMAKE_INSTALL_FULL_DATADIR}/haptic_coupling/scenes\"")

@@ -12,6 +12,7 @@
 #include "hc/app/gnuplot.hpp"
 #include "hc/app/process.hpp"
 #include "hc/app/text.hpp"
+#include "zwidth.hpp"
 
 namespace hc::scenario {
 
@@ -47,6 +48,9 @@ std::string usageText() {
          "  drill      the paper's Fig. 7: drilling along an axis with a spotlight on the\n"
          "             tip, by a person's shaky hands, without and with passive guides\n"
          "  passivity  the energy cases of the paper's section II (no scene)\n"
+         "  zwidth     the exoskeleton joint's Z-width: the stiffest stable virtual wall\n"
+         "             against its damping, 1 and 4 kHz, one cycle of bus delay, without\n"
+         "             and with the device port's passivity controller (no scene)\n"
          "options:\n"
          "  --scene FILE      a scene (apps/hc_scenario/SCENES.md); default: the shipped\n"
          "                    scenes/<name>.yaml\n"
@@ -67,8 +71,9 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
     const app::Arg a = rd.next();
     if (!a.isOption()) {
       if (!c.name.empty()) return fail(app::usageError("unexpected argument '" + a.text + "'"));
-      auto n = app::parseChoice("scenario", a.text,
-                                {"reach", "retarget", "table", "collision", "drill", "passivity"});
+      auto n = app::parseChoice(
+          "scenario", a.text,
+          {"reach", "retarget", "table", "collision", "drill", "passivity", "zwidth"});
       if (!n) return fail(n.error());
       c.name = *n;
     } else if (a.name == "--help" || a.name == "-h") {
@@ -111,6 +116,9 @@ Expected<Command> parseCommandLine(const std::vector<std::string>& args) {
   }
   if (c.name == "passivity" && !c.scene.empty()) {
     return fail(app::usageError("--scene: passivity runs its own four cases and takes no scene"));
+  }
+  if (c.name == "zwidth" && !c.scene.empty()) {
+    return fail(app::usageError("--scene: zwidth scans its own virtual wall and takes no scene"));
   }
   if (c.name == "collision" && !c.scene.empty()) {
     return fail(app::usageError("--scene: collision runs its own two cases and takes no scene"));
@@ -522,6 +530,7 @@ int run(const Command& cmd) {
                  "hc-scenario: --plot: gnuplot is not installed (apt-get install gnuplot-nox)\n");
     return app::kExitFailure;
   }
+  if (cmd.name == "zwidth") return runZwidthCommand(cmd);
   if (cmd.name == "passivity") {
     auto r = runPassivity(cmd.duration_s, cmd.seed);
     if (!r) {

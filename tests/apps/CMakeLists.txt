@@ -101,3 +101,8 @@ endif()
 
 # What the programs share from apps/common: CAN arguments, numbers, main()'s helpers.
 hc_add_test(hc_app_common_tests SOURCES app_common_test.cpp DEPS hc_app_common)
+
+if(TARGET hc_scenario_lib)
+  # issue 13: hc-scenario zwidth against the z-domain analysis
+  hc_add_test(hc_zwidth_tests SOURCES zwidth_test.cpp DEPS hc_scenario_lib)
+endif()
