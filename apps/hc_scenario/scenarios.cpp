@@ -624,30 +624,197 @@ Expected<RunResult> runRetarget(const Scene& scene, double duration_s, double gi
 
 namespace {
 
-struct MovingRest {
-  const Model* model = nullptr;
-  ConfigVector rest;
-  double t = 0.0;
-  double k = 10.0;  // [N·m/rad]
-  std::size_t shoulder = 0, elbow = 0;
-  sim::TangentVector d;
+double passiveTolerance(double flow_j) { return 1e-3 * std::max(1.0, flow_j); }
+
+// task 2 of eq. 3-8 as the internal task's user gradient: ∂U = −J₂ᵀW₂ at the
+// control point's frame (J₂ = J₁: the wrench port's Jacobian at q, which the
+// controller has formed before it calls the gradient)
+struct TaskTwo {
+  const ControllerData* cd = nullptr;
+  Vec6 w2 = Vec6::Zero();  // [N; N·m]
 };
 
-// ∂U/∂q of U = ½ k |q ⊖ q_rest(t)|² over the non-root joints, q_rest(t) moving
-// the left arm (a gait-like internal target).
-void movingRestGradient(const Model& m, const ConfigVector& q, sim::TangentVector& g, void* user) {
-  auto* w = static_cast<MovingRest*>(user);
-  ConfigVector& rest = w->rest;
-  const Eigen::Quaterniond r(
-      sim::expSo3(Vec3(0.6 * std::sin(2.0 * w->t), -0.8 + 0.6 * std::cos(1.3 * w->t), 0)));
-  rest.segment<4>(m.idx_q[w->shoulder]) << r.x(), r.y(), r.z(), r.w();
-  rest[m.idx_q[w->elbow]] = 0.9 + 0.5 * std::sin(1.7 * w->t);
-  sim::difference(m, rest, q, w->d);
-  w->d.head(6).setZero();
-  g += w->k * w->d;
+void taskTwoGradient(const Model&, const ConfigVector&, sim::TangentVector& g, void* user) {
+  const auto* t = static_cast<const TaskTwo*>(user);
+  g.noalias() -= t->cd->Jw[0].transpose() * t->w2;
 }
 
-double passiveTolerance(double flow_j) { return 1e-3 * std::max(1.0, flow_j); }
+// The rest posture of the internal cases (a fixed one: U has no time dependence):
+// the trunk bent and turned, the left arm raised and its elbow bent. The trunk is
+// on the right hand's chain, so the projection off the right hand changes the
+// gradient (it is not self-projective, eq. 15).
+std::vector<control::NamedJointValue> internalRestPosture() {
+  auto quat = [](const Vec3& rotvec) {
+    const Eigen::Quaterniond r(sim::expSo3(rotvec));
+    return std::vector<double>{r.x(), r.y(), r.z(), r.w()};
+  };
+  return {{"lumbar", quat(Vec3(0.3, 0.2, 0.6))},
+          {"l_shoulder", quat(Vec3(0.5, -0.7, 0.2))},
+          {"l_elbow", {1.0}}};
+}
+
+constexpr double kInternalRestStiffness = 30.0;  // k of U = ½k|q ⊖ q_rest|² [N·m/rad]
+constexpr double kInternalAlpha = 1.0;           // α (dimensionless)
+
+}  // namespace
+
+namespace {
+
+enum class InternalKind : std::uint8_t { kUnprojected, kProjected, kTank };
+
+// The internal cases (eq. 11-15): the right hand held by a soft spring (port 1,
+// the projection's port); the static rest-posture potential U, unprojected
+// (Γ = −α∂Uᵀ, a gradient), projected into Ker(J₁B_a⁻¹), or projected and paid
+// from the tank; at the left hand (port 2) the environment, an adversary that
+// knows the controller's state (its last q̇, H, the spring's K e, ∂U) and picks
+// the wrench that makes the internal task do the most work net of what it
+// stores: the W₂ that minimises the predicted rate of the observer less the
+// storage, P₂ − dS/dt − α dU/dt = W₂ᵀMW₂ + W₂ᵀ(u + J₂H⁻¹c) + const, M = J₂H⁻¹J₂ᵀ,
+// u = J₂q̇ without W₂, c = J₁ᵀKe − α∂Uᵀ: W₂ = −½M⁻¹(u + J₂H⁻¹c), capped.
+// With the gradient that rate is the dissipation (>= 0) and the internal work
+// stays below αU(0); the projected torque is Γ = −α∂Uᵀ + αJ₁ᵀλ (λ the wrench the
+// projection removes at port 1), whose work αλᵀJ₁q̇ has no potential.
+constexpr double kInternalMaxForce_n = 200.0;  // the adversary's cap on |f| [N]
+
+Expected<PassivityCase> runInternalCase(const Model& m, InternalKind kind, std::int64_t steps,
+                                        double dt, std::vector<double>& energy) {
+  const char* name = kind == InternalKind::kUnprojected ? "unprojected_internal"
+                     : kind == InternalKind::kProjected ? "projected_internal"
+                                                        : "projected_internal_tank";
+  ControllerConfig c;
+  c.dt_s = dt;
+  c.joint_limits = false;
+  c.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 20, 1, 2, 0.1));
+  c.wrench_ports = {{"environment", "l_hand"}};
+  c.internal.enabled = true;
+  c.internal.rest_stiffness = kInternalRestStiffness;
+  c.internal.rest_posture = internalRestPosture();
+  c.internal.alpha = kInternalAlpha;
+  c.internal.projection = kind == InternalKind::kUnprojected ? control::InternalProjection::kNone
+                                                             : control::InternalProjection::kPorts;
+  c.internal.project_on = {"r_hand"};
+  c.internal.safeguard = kind == InternalKind::kTank ? control::InternalSafeguard::kTank
+                                                     : control::InternalSafeguard::kNone;
+  c.internal.tank = {0.5, 0.0, 0.5,
+                     0.5};  // T(0), floor, cap [J], refill share of B_a's dissipation
+  auto rig = makeRig(Model(m), sim::DynamicsConfig{}, c, std::string("passivity.") + name);
+  if (!rig) return fail(rig.error());
+  Rig& r = **rig;
+  ControllerData& cd = *r.cd;
+  sim::forwardKinematics(m, cd.kin, r.q);
+  Target hold;
+  hold.pose = sim::framePlacement(m, cd.kin, r.cm.frame(0));
+  (void)control::setTarget(r.cm, cd, 0, hold, 0);
+  const std::size_t hand = *m.findFrame("l_hand");
+  sim::Data d(m);
+  sim::Jacobian J2(6, m.nv);
+  sim::TangentVector x(m.nv), qdot_other(m.nv), cvec(m.nv);
+  Eigen::Matrix<double, 6, 6> M;
+  Vec6 W = Vec6::Zero();
+  double u0 = 0.0;
+  for (std::int64_t k = 0; k < steps; ++k) {
+    sim::forwardKinematics(m, d, r.q);
+    sim::computeFrameJacobian(m, d, hand, J2);
+    if (k > 0) {
+      // the velocity the rest of the controller gives, from its last step
+      x = cd.Jw[0].transpose() * W;
+      cd.dyn.solveFactoredInPlace(x);
+      qdot_other = cd.qdot - x;
+      cvec = cd.J[0].transpose() * (r.cm.stiffness(0) * cd.error[0]);
+      cvec -= kInternalAlpha * cd.internal.gradient;
+      cd.dyn.solveFactoredInPlace(cvec);
+      for (int col = 0; col < 6; ++col) {
+        x = J2.row(col).transpose();
+        cd.dyn.solveFactoredInPlace(x);
+        M.col(col) = J2 * x;
+      }
+      M = (0.5 * (M + M.transpose())).eval();
+      W = -0.5 * M.ldlt().solve(J2 * qdot_other + J2 * cvec);
+      if (W.head<3>().norm() > kInternalMaxForce_n) {
+        W *= kInternalMaxForce_n / W.head<3>().norm();
+      }
+    }
+    (void)control::setPortWrench(r.cm, cd, 0, W, k);
+    if (const Status s = control::controllerStep(m, r.dyn, r.cm, cd, r.q, k); !s.isOk()) {
+      return fail(StatusCode::kInternal,
+                  std::string("passivity.") + name + ": " + std::string(s.what()));
+    }
+    if (k == 0) u0 = cd.internal.potential_j;
+    energy.push_back(cd.ledger.external.energy_j);
+  }
+  const auto& L = cd.ledger;
+  PassivityCase pc;
+  pc.name = name;
+  pc.storage_j = L.initial_storage_j;
+  pc.alpha_u0_j = kInternalAlpha * u0;
+  pc.tank0_j = kind == InternalKind::kTank ? c.internal.tank.initial_j : 0.0;
+  // with the tank the internal action's work is paid from T, not from U: the
+  // storage is S + T (U plays no part); without it S + αU
+  pc.bound_j = -(pc.storage_j + (kind == InternalKind::kTank ? pc.tank0_j : pc.alpha_u0_j));
+  pc.min_energy_j = L.external.min_energy_j;
+  pc.final_energy_j = L.external.energy_j;
+  pc.internal_work_j = L.internal.energy_j;
+  pc.tank_filled_j = cd.internal.tank.filled_j;
+  pc.tank_spent_j = cd.internal.tank.spent_j;
+  const double flow = std::abs(L.external.energy_j) + L.dissipated_j;
+  pc.passive = pc.min_energy_j >= pc.bound_j - passiveTolerance(flow);
+  // what the internal task may have done from its storage: αU(0), or what the
+  // tank held and was given
+  const double internal_budget =
+      kind == InternalKind::kTank ? pc.tank0_j + pc.tank_filled_j : pc.alpha_u0_j;
+  pc.internal_passive =
+      pc.internal_work_j <= internal_budget + passiveTolerance(std::abs(pc.internal_work_j));
+  return pc;
+}
+
+}  // namespace
+
+namespace {
+
+// The reason for a case's verdict, in words with its figures.
+std::string passivityWhy(const PassivityCase& c) {
+  const char* cmp = c.passive ? ">=" : "<";
+  if (c.name == "non_prioritized") {
+    return app::strPrintf(
+        "restarted at t_a = %.1f s with S(t_a) = %.3f J stored: the adversary took %.3f J "
+        "(%.0f %% of S(t_a)); min %.3f J %s bound -S(t_a) = %.3f J%s",
+        c.from_s, c.storage_j, -c.min_energy_j, 100.0 * c.extracted_share, c.min_energy_j, cmp,
+        c.bound_j,
+        c.passive ? ": the springs give back no more than they hold"
+                  : ": more came out than the springs held");
+  }
+  if (c.name == "prioritized_tasks") {
+    return app::strPrintf(
+        "eq. 8 at every step (|P + 1 W| <= %.1e W): %.3f J after %.1f s, %s bound -S(0) = "
+        "%.3f J%s",
+        c.eq8_mismatch_w, c.final_energy_j, -c.final_energy_j, cmp, c.bound_j,
+        c.passive ? "" : ", and falling by 1 J/s without bound");
+  }
+  if (c.name == "projected_internal_tank") {
+    return app::strPrintf(
+        "min %.3f J %s bound -(S(0) + T(0)) = -(%.3f + %.3f) J = %.3f J: the tank paid %.3f J "
+        "in all, %.3f J of it refilled from B_a's dissipation (already counted as dissipated, "
+        "so the bound stands)",
+        c.min_energy_j, cmp, c.storage_j, c.tank0_j, c.bound_j, c.tank_spent_j, c.tank_filled_j);
+  }
+  if (c.name == "projected_internal") {
+    return app::strPrintf(
+        "port 2: min %.3f J %s bound -(S(0) + aU(0)) = -(%.3f + %.3f) J = %.3f J%s; but the "
+        "internal task did %.3f J of work, %s aU(0) = %.3f J%s",
+        c.min_energy_j, cmp, c.storage_j, c.alpha_u0_j, c.bound_j,
+        c.passive ? " (not past it: the non-gradient part of the projected torque is a wrench "
+                    "a J1^T lambda at port 1, which works only while port 1 moves)"
+                  : "",
+        c.internal_work_j, c.internal_passive ? "within" : "past", c.alpha_u0_j,
+        c.internal_passive ? "" : ": the projected torque is no gradient, an energy source");
+  }
+  return app::strPrintf(
+      "min %.3f J %s bound -(S(0) + aU(0)) = -(%.3f + %.3f) J = %.3f J; the internal task did "
+      "%.3f J of work, %s aU(0)%s",
+      c.min_energy_j, cmp, c.storage_j, c.alpha_u0_j, c.bound_j, c.internal_work_j,
+      c.internal_passive ? "within" : "past",
+      c.passive && c.internal_passive ? ": the unprojected -a dU is a gradient, conservative" : "");
+}
 
 }  // namespace
 
@@ -673,15 +840,20 @@ Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
   const auto sample_every = static_cast<std::int64_t>(std::llround(kSampleEvery_s / dt));
   PassivityResult res;
   res.duration_s = duration_s;
-  res.series.columns = {"t_s", "non_prioritized_j", "prioritized_tasks_j", "projected_internal_j",
+  res.series.columns = {"t_s",
+                        "non_prioritized_j",
+                        "prioritized_tasks_j",
+                        "unprojected_internal_j",
+                        "projected_internal_j",
                         "projected_internal_tank_j"};
-  std::vector<std::vector<double>> energy(4);
+  std::vector<std::vector<double>> energy(5);
   sim::DynamicsConfig dc;  // gravity off
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
 
   // 1. the non-prioritised controller: random gains, moving targets, a random
-  // wrench, then an adversarial operator
+  // wrench; then an adversarial operator, and the passivity check restarted
+  // when it starts: its energy counted from t_a, bounded by the storage S(t_a)
   {
     ControllerConfig c;
     c.dt_s = dt;
@@ -696,27 +868,45 @@ Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
     if (!rig) return fail(rig.error());
     Rig& r = **rig;
     ControllerData& cd = *r.cd;
+    const auto& L = cd.ledger;
     sim::forwardKinematics(m, cd.kin, r.q);
     std::vector<Target> t(r.cm.pointCount());
     for (std::size_t i = 0; i < t.size(); ++i)
       t[i].pose = sim::framePlacement(m, cd.kin, r.cm.frame(i));
     const std::int64_t adversary_from = steps * 2 / 5;
+    // the adversary's speed bounds [m/s], [rad/s]
+    constexpr double kMaxSpeed = 0.5, kMaxSpin = 1.0;
+    sim::TangentVector x(m.nv);
+    Vec6 w = Vec6::Zero();
+    double e_a = 0.0, s_a = 0.0, min_from_a = 0.0;
     for (std::int64_t k = 0; k < steps; ++k) {
       if (k >= adversary_from) {
-        // the last 60 %: an operator who tries to take energy back out: each target
-        // moves along the pull of its spring (fᵀv_d < 0); the wrench is released
+        // the operator who tries to take the stored energy back out: each target
+        // moves so that its spring does the most work on it, the v_d that
+        // minimises fᵀv_d = (Ke − B_c v)ᵀv_d + v_dᵀB_c v_d (v the point's velocity
+        // of the last step): v_d = −½B_c⁻¹(Ke − B_c v), within the speed bounds;
+        // the wrench port pushes against the velocity the rest of the controller
+        // gives the head, with the strength that takes the most out (W = −γu,
+        // γ = |u|²/(2uᵀMu) minimises WᵀV = Wᵀu + WᵀMW along −u)
         for (std::size_t i = 0; i < t.size(); ++i) {
-          Vec6 v = -0.02 * cd.wrench[i];
-          if (v.head<3>().norm() > 0.5) v.head<3>() *= 0.5 / v.head<3>().norm();
-          if (v.tail<3>().norm() > 1.0) v.tail<3>() *= 1.0 / v.tail<3>().norm();
+          const Vec6 pull = r.cm.stiffness(i) * cd.error[i] - r.cm.damping(i) * cd.velocity[i];
+          Vec6 v = -0.5 * r.cm.damping(i).ldlt().solve(pull);
+          if (v.head<3>().norm() > kMaxSpeed) v.head<3>() *= kMaxSpeed / v.head<3>().norm();
+          if (v.tail<3>().norm() > kMaxSpin) v.tail<3>() *= kMaxSpin / v.tail<3>().norm();
           t[i].twist = v;
         }
-        (void)control::setPortWrench(r.cm, cd, 0, Vec6::Zero(), k);
+        x = cd.Jw[0].transpose() * w;
+        cd.dyn.solveFactoredInPlace(x);
+        const Vec6 uu = cd.port_velocity[0] - cd.Jw[0] * x;
+        x = cd.Jw[0].transpose() * uu;
+        cd.dyn.solveFactoredInPlace(x);
+        const double den = uu.dot(cd.Jw[0] * x);
+        w = den > 1e-12 ? Vec6(-(uu.squaredNorm() / (2.0 * den)) * uu) : Vec6::Zero();
+        (void)control::setPortWrench(r.cm, cd, 0, w, k);
       } else if (k % 500 == 0) {  // new random twists and wrench every 0.5 s
-        for (Target& x : t)
-          x.twist << 0.2 * u(rng), 0.2 * u(rng), 0.2 * u(rng), 0.5 * u(rng), 0.5 * u(rng),
+        for (Target& y : t)
+          y.twist << 0.2 * u(rng), 0.2 * u(rng), 0.2 * u(rng), 0.5 * u(rng), 0.5 * u(rng),
               0.5 * u(rng);
-        Vec6 w;
         w << 20 * u(rng), 20 * u(rng), 20 * u(rng), 2 * u(rng), 2 * u(rng), 2 * u(rng);
         (void)control::setPortWrench(r.cm, cd, 0, w, k);
       }
@@ -725,112 +915,103 @@ Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
         t[i].pose.R = sim::expSo3(t[i].twist.tail<3>() * dt) * t[i].pose.R;
         (void)control::setTarget(r.cm, cd, i, t[i], k);
       }
+      if (k == adversary_from) e_a = L.external.energy_j;
       if (const Status s = control::controllerStep(m, r.dyn, r.cm, cd, r.q, k); !s.isOk()) {
         return fail(StatusCode::kInternal, "passivity.non_prioritized: " + std::string(s.what()));
       }
-      energy[0].push_back(cd.ledger.external.energy_j);
+      if (k == adversary_from) {
+        // S at t_a: the storage this step booked, less the work its target move did
+        s_a = L.storage_j;
+        for (std::size_t i = 0; i < t.size(); ++i) s_a -= L.points[i].last_power_w * dt;
+      }
+      if (k >= adversary_from) min_from_a = std::min(min_from_a, L.external.energy_j - e_a);
+      energy[0].push_back(L.external.energy_j);
     }
-    const auto& L = cd.ledger;
+    PassivityCase pc;
+    pc.name = "non_prioritized";
+    pc.from_s = static_cast<double>(adversary_from) * dt;
+    pc.storage_j = s_a;
+    pc.bound_j = -s_a;
+    pc.min_energy_j = min_from_a;
+    pc.final_energy_j = L.external.energy_j - e_a;
+    pc.extracted_share = s_a > 0.0 ? -min_from_a / s_a : 0.0;
     const double flow = std::abs(L.external.energy_j) + L.dissipated_j;
-    PassivityCase pc{"non_prioritized", -L.initial_storage_j, L.external.min_energy_j,
-                     L.external.energy_j, false};
     pc.passive = pc.min_energy_j >= pc.bound_j - passiveTolerance(flow);
     res.cases.push_back(pc);
   }
 
-  // 2. prioritised external tasks (eq. 3-8): J₂ = J₁ (the right hand), port 2
-  // projected by Π₁ᵀ (eq. 14), W₁ = −½W₂, scaled so that eq. 8 takes 1 W out
+  // 2. prioritised external tasks (eq. 3-8) on the controller: task 1 the wrench
+  // port W₁ at the right hand; task 2 the wrench W₂ at the same frame (J₂ = J₁)
+  // given as the internal task's user gradient ∂U = −J₂ᵀW₂, projected by Π₁ᵀ
+  // (kPorts on a control point at the right hand, whose spring is too weak to
+  // matter: K, B_c = 1e-9) so that Γ = J₁ᵀW₁ + Π₁ᵀJ₂ᵀW₂ (eq. 3); W₁ = −½W₂ (eq. 7),
+  // W₂ scaled so that eq. 8 takes 1 W out. The power at port 1 is the ledger's,
+  // at port 2 W₂ᵀV₂ with V₂ the point's velocity J₁q̇ after the step's solve.
   {
-    auto dyn = sim::DynamicsModel::create(m, dc).value();
-    const sim::TangentMatrix Bi = dyn.dampingMatrix().inverse();
-    sim::Data d(m);
-    ConfigVector q = m.neutral();
-    const std::size_t hand = *m.findFrame("r_hand");
-    sim::Jacobian J1(6, m.nv);
-    sim::TangentMatrix Pt(m.nv, m.nv);
-    control::PortEnergy e;
-    for (std::int64_t k = 0; k < steps; ++k) {
-      sim::forwardKinematics(m, d, q);
-      sim::computeFrameJacobian(m, d, hand, J1);
-      control::nullSpaceProjector(J1, Bi, 1e-10, Pt);
-      Vec6 W2;
-      W2 << std::cos(1e-3 * static_cast<double>(k)), 1.0, 0.3, 0, 0, 0.2;
-      W2 *= std::sqrt(4.0 / W2.dot(J1 * Bi * J1.transpose() * W2));
-      const Vec6 W1 = -0.5 * W2;
-      const sim::TangentVector gamma = J1.transpose() * W1 + Pt * (J1.transpose() * W2);
-      const sim::TangentVector qdot = Bi * gamma;
-      const Vec6 V = J1 * qdot;
-      e.add(W1.dot(V) + W2.dot(V), dt);
-      energy[1].push_back(e.energy_j);
-      ConfigVector next(m.nq);
-      sim::integrate(m, q, qdot, dt, next);
-      q = next;
-    }
-    PassivityCase pc{"prioritized_tasks", 0.0, e.min_energy_j, e.energy_j, false};
-    pc.passive = pc.min_energy_j >= pc.bound_j - passiveTolerance(std::abs(e.energy_j));
-    res.cases.push_back(pc);
-  }
-
-  // 3-4. a projected internal potential and a second port: the right hand is held
-  // by its spring (port 1, the projection's port); the internal potential (a moving
-  // rest posture of the left arm) is projected into Ker(J₁B_a⁻¹); at the left hand
-  // (port 2) the environment pushes against where the internal action moves it,
-  // with the strength that takes the most energy out. Then the same with the tank.
-  for (bool tank : {false, true}) {
-    const char* name = tank ? "projected_internal_tank" : "projected_internal";
-    MovingRest mr;
-    mr.model = &m;
-    mr.rest = m.neutral();
-    mr.shoulder = *m.findJoint("l_shoulder");
-    mr.elbow = *m.findJoint("l_elbow");
-    mr.d.setZero(m.nv);
+    TaskTwo task;
     ControllerConfig c;
     c.dt_s = dt;
     c.joint_limits = false;
-    c.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 400, 20, 40, 2));
-    c.wrench_ports = {{"environment", "l_hand"}};
+    c.points.push_back(
+        control::ControlPointConfig::diagonal("task2", "r_hand", 1e-9, 1e-9, 1e-9, 1e-9));
+    c.wrench_ports = {{"task1", "r_hand"}};
     c.internal.enabled = true;
-    c.internal.gradient = &movingRestGradient;
-    c.internal.user = &mr;
+    c.internal.gradient = &taskTwoGradient;
+    c.internal.user = &task;
+    c.internal.alpha = 1.0;
     c.internal.projection = control::InternalProjection::kPorts;
-    c.internal.project_on = {"r_hand"};
-    c.internal.safeguard =
-        tank ? control::InternalSafeguard::kTank : control::InternalSafeguard::kNone;
-    c.internal.tank = {0.5, 0.0, 0.5, 0.5};
-    auto rig = makeRig(Model(m), dc, c, std::string("passivity.") + name);
+    c.internal.project_on = {"task2"};
+    auto rig = makeRig(Model(m), dc, c, "passivity.prioritized_tasks");
     if (!rig) return fail(rig.error());
     Rig& r = **rig;
     ControllerData& cd = *r.cd;
+    task.cd = &cd;
     sim::forwardKinematics(m, cd.kin, r.q);
     Target hold;
     hold.pose = sim::framePlacement(m, cd.kin, r.cm.frame(0));
     (void)control::setTarget(r.cm, cd, 0, hold, 0);
+    const std::size_t hand = *m.findFrame("r_hand");
+    sim::Data d(m);
+    sim::Jacobian J1(6, m.nv);
+    control::PortEnergy e;
+    double worst_eq8_w = 0.0;
     for (std::int64_t k = 0; k < steps; ++k) {
-      mr.t = static_cast<double>(k) * dt;
-      // the adversary, from the last step: u = J₂ H⁻¹Γ_int, M = J₂ H⁻¹ J₂ᵀ (H is
-      // factored from the first step on)
-      Vec6 W2 = Vec6::Zero();
-      if (k > 0) {
-        const Vec6 uu = cd.Jw[0] * cd.internal.qdot;
-        sim::TangentVector x = cd.Jw[0].transpose() * uu;
-        cd.dyn.solveFactoredInPlace(x);
-        const double den = uu.dot(cd.Jw[0] * x);
-        if (den > 1e-12) W2 = -(uu.squaredNorm() / (2.0 * den)) * uu;
-      }
-      (void)control::setPortWrench(r.cm, cd, 0, W2, k);
+      sim::forwardKinematics(m, d, r.q);
+      sim::computeFrameJacobian(m, d, hand, J1);
+      Vec6 w2;
+      w2 << std::cos(1e-3 * static_cast<double>(k)), 1.0, 0.3, 0, 0, 0.2;
+      const double eq8_unit = 0.25 * w2.dot(J1 * cd.Ba_inv * J1.transpose() * w2);
+      w2 *= std::sqrt(1.0 / eq8_unit);  // −¼W₂ᵀJ₁B_a⁻¹J₁ᵀW₂ = −1 W
+      task.w2 = w2;
+      (void)control::setPortWrench(r.cm, cd, 0, -0.5 * w2, k);
       if (const Status s = control::controllerStep(m, r.dyn, r.cm, cd, r.q, k); !s.isOk()) {
-        return fail(StatusCode::kInternal,
-                    std::string("passivity.") + name + ": " + std::string(s.what()));
+        return fail(StatusCode::kInternal, "passivity.prioritized_tasks: " + std::string(s.what()));
       }
-      energy[tank ? 3 : 2].push_back(cd.ledger.external.energy_j);
+      const double p = cd.ledger.wrenches[0].last_power_w + w2.dot(cd.velocity[0]);
+      worst_eq8_w = std::max(worst_eq8_w, std::abs(p + 1.0));
+      e.add(p, dt);
+      energy[1].push_back(e.energy_j);
     }
-    const auto& L = cd.ledger;
-    const double beta_sq = L.initial_storage_j + (tank ? c.internal.tank.initial_j : 0.0);
-    const double flow = std::abs(L.external.energy_j) + L.dissipated_j;
-    PassivityCase pc{name, -beta_sq, L.external.min_energy_j, L.external.energy_j, false};
-    pc.passive = pc.min_energy_j >= pc.bound_j - passiveTolerance(flow);
+    PassivityCase pc;
+    pc.name = "prioritized_tasks";
+    pc.storage_j = cd.ledger.initial_storage_j;
+    pc.bound_j = -pc.storage_j;
+    pc.min_energy_j = e.min_energy_j;
+    pc.final_energy_j = e.energy_j;
+    pc.eq8_mismatch_w = worst_eq8_w;
+    pc.passive = pc.min_energy_j >= pc.bound_j - passiveTolerance(std::abs(e.energy_j));
     res.cases.push_back(pc);
   }
+
+  // 3-5. the internal potential: the unprojected baseline, projected, projected
+  // with the tank, against the same adversary at the second port
+  for (InternalKind kind :
+       {InternalKind::kUnprojected, InternalKind::kProjected, InternalKind::kTank}) {
+    auto pc = runInternalCase(m, kind, steps, dt, energy[2 + static_cast<std::size_t>(kind)]);
+    if (!pc) return fail(pc.error());
+    res.cases.push_back(*pc);
+  }
+  for (PassivityCase& pc : res.cases) pc.why = passivityWhy(pc);
   for (std::int64_t k = 0; k < steps; k += sample_every) {
     std::vector<double> row{static_cast<double>(k + 1) * dt};
     for (const auto& e : energy) row.push_back(e[static_cast<std::size_t>(k)]);

@@ -167,20 +167,37 @@ Expected<DrillResult> runDrill(const Scene& scene, double duration_s, unsigned s
 
 struct PassivityCase {
   std::string name;
-  double bound_j = 0.0;  ///< −β²: the least the port energy may reach to be passive [J]
-  double min_energy_j = 0.0;
+  /// −β²: the least the port energy may reach to be passive [J]: −S(0) (or
+  /// −S(t_a) for a check restarted at t_a), −(S(0) + αU(0)) with an internal
+  /// potential, −(S(0) + T(0)) with the tank
+  double bound_j = 0.0;
+  double storage_j = 0.0;     ///< S(0), or S(t_a): the springs' energy [J]
+  double alpha_u0_j = 0.0;    ///< αU(0): the internal potential's share of β² [J]
+  double tank0_j = 0.0;       ///< T(0): the tank's share of β² [J]
+  double from_s = 0.0;        ///< t_a: where the energy is counted from [s]
+  double min_energy_j = 0.0;  ///< min of the port energy since from_s [J]
   double final_energy_j = 0.0;
-  bool passive = false;
+  bool passive = false;  ///< min_energy_j >= bound_j (within the tolerance): the external ports
+  /// the internal cases: the internal task's work stayed within αU(0) (+ T(0) and
+  /// the refill with the tank), as a gradient's must; true for the others
+  bool internal_passive = true;
+  double extracted_share = 0.0;  ///< non_prioritized: −min / S(t_a)
+  double eq8_mismatch_w = 0.0;   ///< prioritized_tasks: max |P + 1 W| over the steps [W]
+  double internal_work_j = 0.0;  ///< ∫ Γ_intᵀq̇ dt: what the internal task did [J]
+  double tank_spent_j = 0.0;     ///< the tank case: paid out of the tank [J]
+  double tank_filled_j = 0.0;    ///< the tank case: refilled from B_a's dissipation [J]
+  std::string why;               ///< the verdict's reason, in words with the figures
 };
 
 struct PassivityResult {
   double duration_s = 0.0;
-  std::vector<PassivityCase> cases;  ///< non_prioritized, prioritized_tasks,
-                                     ///< projected_internal, projected_internal_tank
-  Series series;                     ///< t_s, then the port energy of each case [J]
+  /// non_prioritized, prioritized_tasks, unprojected_internal,
+  /// projected_internal, projected_internal_tank
+  std::vector<PassivityCase> cases;
+  Series series;  ///< t_s, then the port energy of each case [J]
 };
 
-/// `passivity`: the four cases on the shipped humanoid (gravity off: the weight
+/// `passivity`: the five cases on the shipped humanoid (gravity off: the weight
 /// is conservative and only shifts the storage), at dt = 1 ms; `duration_s` <= 0:
 /// 10 s. Fewer than 10 steps, or more than kMaxSteps, are refused
 /// (kInvalidArgument). Setup only.
