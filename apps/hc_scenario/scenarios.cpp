@@ -656,10 +656,6 @@ std::vector<control::NamedJointValue> internalRestPosture() {
 constexpr double kInternalRestStiffness = 30.0;  // k of U = ½k|q ⊖ q_rest|² [N·m/rad]
 constexpr double kInternalAlpha = 1.0;           // α (dimensionless)
 
-}  // namespace
-
-namespace {
-
 enum class InternalKind : std::uint8_t { kUnprojected, kProjected, kTank };
 
 // The internal cases (eq. 11-15): the right hand held by a soft spring (port 1,
@@ -695,8 +691,8 @@ Expected<PassivityCase> runInternalCase(const Model& m, InternalKind kind, std::
   c.internal.project_on = {"r_hand"};
   c.internal.safeguard = kind == InternalKind::kTank ? control::InternalSafeguard::kTank
                                                      : control::InternalSafeguard::kNone;
-  c.internal.tank = {0.5, 0.0, 0.5,
-                     0.5};  // T(0), floor, cap [J], refill share of B_a's dissipation
+  // T(0), floor, cap [J]; the refill: half of what B_a dissipates
+  c.internal.tank = {0.5, 0.0, 0.5, 0.5};
   auto rig = makeRig(Model(m), sim::DynamicsConfig{}, c, std::string("passivity.") + name);
   if (!rig) return fail(rig.error());
   Rig& r = **rig;
@@ -793,8 +789,9 @@ std::string passivityWhy(const PassivityCase& c) {
   if (c.name == "projected_internal_tank") {
     return app::strPrintf(
         "min %.3f J %s bound -(S(0) + T(0)) = -(%.3f + %.3f) J = %.3f J: the tank paid %.3f J "
-        "in all, %.3f J of it refilled from B_a's dissipation (already counted as dissipated, "
-        "so the bound stands)",
+        "in all and was refilled with %.3f J (a share of B_a's dissipation, which the ledger "
+        "already counts as dissipated, and the work the internal task absorbed), so the bound "
+        "stands",
         c.min_energy_j, cmp, c.storage_j, c.tank0_j, c.bound_j, c.tank_spent_j, c.tank_filled_j);
   }
   if (c.name == "projected_internal") {

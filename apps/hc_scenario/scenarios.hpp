@@ -14,9 +14,10 @@
 ///  collision  the paper's Fig. 8: a hand pushed between two objects (a double
 ///             contact) and a hand driven into the torso (a self-collision)
 ///  passivity  the energy of section II: the non-prioritised controller is
-///             passive; prioritised external tasks (eq. 3-8) are not; a projected
-///             internal potential injects energy at a second port (eq. 13), and
-///             with the energy tank it does not
+///             passive; prioritised external tasks (eq. 3-8) are not; a static
+///             internal potential is a bounded source unprojected (within αU(0))
+///             and an unbounded one projected (eq. 13-15), and with the energy
+///             tank the ports stay within −(S(0) + T(0))
 
 #include <array>
 #include <string>
@@ -171,12 +172,12 @@ struct PassivityCase {
   /// −S(t_a) for a check restarted at t_a), −(S(0) + αU(0)) with an internal
   /// potential, −(S(0) + T(0)) with the tank
   double bound_j = 0.0;
-  double storage_j = 0.0;     ///< S(0), or S(t_a): the springs' energy [J]
-  double alpha_u0_j = 0.0;    ///< αU(0): the internal potential's share of β² [J]
-  double tank0_j = 0.0;       ///< T(0): the tank's share of β² [J]
-  double from_s = 0.0;        ///< t_a: where the energy is counted from [s]
-  double min_energy_j = 0.0;  ///< min of the port energy since from_s [J]
-  double final_energy_j = 0.0;
+  double storage_j = 0.0;  ///< S(0), or S(t_a): the springs' energy [J]
+  double alpha_u0_j = 0.0;  ///< αU(0): the internal potential's share of β² (not with the tank) [J]
+  double tank0_j = 0.0;     ///< T(0): the tank's share of β² [J]
+  double from_s = 0.0;      ///< t_a: where the energy is counted from [s]
+  double min_energy_j = 0.0;    ///< min of the port energy, counted from from_s [J]
+  double final_energy_j = 0.0;  ///< the port energy at the end, counted from from_s [J]
   bool passive = false;  ///< min_energy_j >= bound_j (within the tolerance): the external ports
   /// the internal cases: the internal task's work stayed within αU(0) (+ T(0) and
   /// the refill with the tank), as a gradient's must; true for the others
@@ -185,7 +186,7 @@ struct PassivityCase {
   double eq8_mismatch_w = 0.0;   ///< prioritized_tasks: max |P + 1 W| over the steps [W]
   double internal_work_j = 0.0;  ///< ∫ Γ_intᵀq̇ dt: what the internal task did [J]
   double tank_spent_j = 0.0;     ///< the tank case: paid out of the tank [J]
-  double tank_filled_j = 0.0;    ///< the tank case: refilled from B_a's dissipation [J]
+  double tank_filled_j = 0.0;    ///< the tank case: refilled (B_a's dissipation, absorbed work) [J]
   std::string why;               ///< the verdict's reason, in words with the figures
 };
 

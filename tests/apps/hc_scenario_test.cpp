@@ -46,34 +46,62 @@ TEST(HcScenario, PassivityReproducesSectionTwo) {
   auto r = runPassivity(4.0);
   ASSERT_TRUE(r) << r.error().message;
   const nlohmann::json j = toJson(*r);
-  for (const char* name :
-       {"non_prioritized", "prioritized_tasks", "projected_internal", "projected_internal_tank"}) {
+  for (const char* name : {"non_prioritized", "prioritized_tasks", "unprojected_internal",
+                           "projected_internal", "projected_internal_tank"}) {
     ASSERT_TRUE(j["cases"].contains(name)) << name;
-    for (const char* key : {"min_energy_j", "final_energy_j", "passive"}) {
+    for (const char* key : {"min_energy_j", "final_energy_j", "bound_j", "bound_parts_j", "passive",
+                            "internal_passive", "why"}) {
       EXPECT_TRUE(j["cases"][name].contains(key)) << name << "." << key;
     }
+    EXPECT_FALSE(j["cases"][name]["why"].get<std::string>().empty()) << name;
   }
   const auto& c = j["cases"];
-  EXPECT_TRUE(c["non_prioritized"]["passive"].get<bool>());
-  EXPECT_GE(c["non_prioritized"]["min_energy_j"].get<double>(), -1e-3);
-  // eq. 8: −1 W for 4 s
-  EXPECT_FALSE(c["prioritized_tasks"]["passive"].get<bool>());
-  EXPECT_NEAR(c["prioritized_tasks"]["final_energy_j"].get<double>(), -4.0, 1e-2);
-  // the projected internal potential takes energy out through port 2, and keeps doing so
-  EXPECT_FALSE(c["projected_internal"]["passive"].get<bool>());
-  EXPECT_LT(c["projected_internal"]["final_energy_j"].get<double>(), -1.0);
-  // with the tank: never below −T(0) = −0.5 J
-  EXPECT_TRUE(c["projected_internal_tank"]["passive"].get<bool>());
-  EXPECT_GE(c["projected_internal_tank"]["min_energy_j"].get<double>(), -0.5);
+  // the non-prioritised controller, the check restarted when the adversary starts
+  // (t_a = 40 % of the run): a real share of S(t_a) comes out, never more
+  const auto& np = c["non_prioritized"];
+  EXPECT_TRUE(np["passive"].get<bool>()) << np["why"];
+  EXPECT_NEAR(np["from_s"].get<double>(), 1.6, 1e-9);
+  const double s_a = np["bound_parts_j"]["storage"].get<double>();
+  EXPECT_GT(s_a, 0.1);
+  EXPECT_NEAR(np["bound_j"].get<double>(), -s_a, 1e-12);
+  EXPECT_GT(np["extracted_share"].get<double>(), 0.2);  // the adversary really takes energy out
+  EXPECT_LT(np["extracted_share"].get<double>(), 1.0);
+  EXPECT_NEAR(np["extracted_share"].get<double>(), -np["min_energy_j"].get<double>() / s_a, 1e-12);
+  // eq. 8 on the controller: −1 W at every step, for 4 s
+  const auto& pt = c["prioritized_tasks"];
+  EXPECT_FALSE(pt["passive"].get<bool>());
+  EXPECT_NEAR(pt["final_energy_j"].get<double>(), -4.0, 1e-3);
+  EXPECT_LT(pt["eq8_mismatch_w"].get<double>(), 1e-3);
+  // the internal potential (static): unprojected, its work within αU(0) and the
+  // ports within −(S(0) + αU(0)); projected, the same adversary makes it do work
+  // past αU(0); with the tank, the ports within −(S(0) + T(0))
+  const auto& un = c["unprojected_internal"];
+  const auto& pr = c["projected_internal"];
+  const auto& tk = c["projected_internal_tank"];
+  const double au0 = un["bound_parts_j"]["alpha_u0"].get<double>();
+  EXPECT_GT(au0, 1.0);
+  EXPECT_NEAR(pr["bound_parts_j"]["alpha_u0"].get<double>(), au0, 1e-12);  // the same U(0)
+  EXPECT_NEAR(un["bound_j"].get<double>(), -(un["bound_parts_j"]["storage"].get<double>() + au0),
+              1e-12);
+  EXPECT_TRUE(un["passive"].get<bool>()) << un["why"];
+  EXPECT_TRUE(un["internal_passive"].get<bool>()) << un["why"];
+  EXPECT_LE(un["internal_work_j"].get<double>(), au0 + 1e-3);
+  EXPECT_FALSE(pr["internal_passive"].get<bool>()) << pr["why"];
+  EXPECT_GT(pr["internal_work_j"].get<double>(), 10.0 * au0);
+  EXPECT_TRUE(tk["passive"].get<bool>()) << tk["why"];
+  EXPECT_NEAR(tk["bound_parts_j"]["tank0"].get<double>(), 0.5, 1e-12);
+  EXPECT_GE(tk["min_energy_j"].get<double>(), -0.5 - 1e-3);
   EXPECT_TRUE(verdictPassivity(*r).ok) << verdictPassivity(*r).why;
-  // the series: t and the four energies, sampled every 10 ms
-  ASSERT_EQ(r->series.columns.size(), 5u);
+  // the series: t and the five energies, sampled every 10 ms
+  ASSERT_EQ(r->series.columns.size(), 6u);
   EXPECT_EQ(r->series.rows.size(), 400u);
-  // and the unbounded decrease: twice the time, about twice the deficit
+  // twice the time: eq. 8 twice the deficit; the projected internal work keeps
+  // growing, the unprojected one stays within αU(0)
   auto r8 = runPassivity(8.0);
   ASSERT_TRUE(r8);
-  EXPECT_LT(r8->cases[2].final_energy_j, 1.5 * r->cases[2].final_energy_j);
-  EXPECT_NEAR(r8->cases[1].final_energy_j, -8.0, 2e-2);
+  EXPECT_NEAR(r8->cases[1].final_energy_j, -8.0, 2e-3);
+  EXPECT_GT(r8->cases[3].internal_work_j, 1.5 * r->cases[3].internal_work_j);
+  EXPECT_LE(r8->cases[2].internal_work_j, r8->cases[2].alpha_u0_j + 1e-3);
 }
 
 TEST(HcScenario, ReachGetsEveryPointWithinTolerance) {
@@ -227,6 +255,7 @@ TEST(HcScenarioProgram, PassivityJsonAndCsvAndExitCodes) {
   EXPECT_TRUE(run.result.success()) << run.result.describe() << run.err;
   const auto j = nlohmann::json::parse(run.out);
   EXPECT_TRUE(j["cases"]["projected_internal_tank"]["passive"].get<bool>());
+  EXPECT_FALSE(j["cases"]["projected_internal"]["why"].get<std::string>().empty());
   EXPECT_TRUE(j["verdict"]["ok"].get<bool>());
   const std::string c = slurp(csv);
   EXPECT_EQ(c.rfind("t_s,non_prioritized_j,", 0), 0u) << c.substr(0, 80);

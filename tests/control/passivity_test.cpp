@@ -104,116 +104,212 @@ TEST(Passivity, NonPrioritisedControllerIsPassiveForRandomTargetsAndGains) {
   }
 }
 
-// Case 2 (eq. 3-8): two external ports with J₂ = J₁, port 2 projected into the
-// null space of port 1 (Π₁ᵀ, eq. 14), and W₁ = −½W₂ so that J₁ᵀW₁ + ½J₂ᵀW₂ = 0:
-// the power is −¼ W₂ᵀJ₂B_a⁻¹J₂ᵀW₂ < 0 at every instant and the energy falls without bound.
-TEST(Passivity, PrioritisedExternalTasksBreakPassivityAsInEquationEight) {
+// Case 2 (eq. 3-8) on the controller: two external ports at the tip (J₂ = J₁).
+// Task 1 is a wrench port with W₁; task 2 the wrench W₂ given to the internal
+// task as its user gradient ∂U = −J₂ᵀW₂ and projected by Π₁ᵀ (kPorts on a
+// control point at the tip whose spring is negligible, K = B_c = 1e-9), so
+// Γ = J₁ᵀW₁ + Π₁ᵀJ₂ᵀW₂ (eq. 3). With W₁ = −½W₂ (eq. 7) the power at the two
+// ports, W₁ᵀV₁ (the ledger's) + W₂ᵀV₂ (V₂ = J₁q̇, the point's velocity), is
+// −¼W₂ᵀJ₂B_a⁻¹J₂ᵀW₂ < 0 at every step (eq. 8) and the energy falls without bound.
+// The controller's discrete form changes nothing here: the power is booked at the
+// step's q with its q̇ (Lie–Euler), where eq. 8 holds exactly; the weak spring
+// and the projection damping ε (1e-12 here; at the default 1e-8 the mismatch
+// reaches 2e-4 W where J B_a⁻¹ Jᵀ is least well conditioned) move it by < 1e-4 W. The baseline: the
+// same wrenches with the projection off (Γ = J₁ᵀ(W₁ + W₂)) take nothing out.
+struct TaskTwo {
+  const ControllerData* cd = nullptr;
+  Vec6 w2 = Vec6::Zero();  // [N; N·m]
+};
+
+void taskTwoGradient(const Model&, const ConfigVector&, TangentVector& g, void* user) {
+  const auto* t = static_cast<const TaskTwo*>(user);
+  g.noalias() -= t->cd->Jw[0].transpose() * t->w2;  // J₂ = the port's Jacobian, at q
+}
+
+struct EquationEight {
+  PortEnergy energy;
+  double energy_at_half_j = 0.0;
+  double worst_mismatch_w = 0.0;  // max |P − eq. 8| [W]
+  int non_negative_steps = 0;
+};
+
+EquationEight runEquationEight(InternalProjection projection) {
   const Model m = planarArm(4);
   const auto dyn = sim::DynamicsModel::create(m, {}).value();
-  const TangentMatrix Bi = dampingInverse(dyn);
-  sim::Data d(m);
+  TaskTwo task;
+  ControllerConfig c;
+  c.dt_s = 1e-3;
+  c.points.push_back(ControlPointConfig::diagonal("task2", "tip", 1e-9, 1e-9, 1e-9, 1e-9));
+  c.wrench_ports = {{"task1", "tip"}};
+  c.internal.enabled = true;
+  c.internal.gradient = &taskTwoGradient;
+  c.internal.user = &task;
+  c.internal.projection = projection;
+  c.internal.project_on = {"task2"};
+  c.internal.projection_damping = 1e-12;  // ε: the eq. 8 mismatch is ε over J B_a⁻¹ Jᵀ's least σ
+  const ControllerModel cm = ControllerModel::create(m, c).value();
+  auto cd = std::make_unique<ControllerData>(m, dyn, cm);
+  task.cd = cd.get();
   ConfigVector q = m.neutral();
   q << 0.3, 0.5, -0.4, 0.8;
+  sim::Data d(m);
+  sim::forwardKinematics(m, d, q);
   const std::size_t tip = *m.findFrame("tip");
+  Target hold;
+  hold.pose = sim::framePlacement(m, d, tip);
+  EXPECT_TRUE(setTarget(cm, *cd, 0, hold, 0).isOk());
   Jacobian J1(6, m.nv);
-  TangentMatrix Pt(m.nv, m.nv);
-  const double dt = 1e-3;
-  PortEnergy energy;
-  double energy_at_half = 0.0;
-  double worst_mismatch = 0.0;
+  EquationEight out;
   for (int step = 0; step < 4000; ++step) {
     sim::forwardKinematics(m, d, q);
     sim::computeFrameJacobian(m, d, tip, J1);
-    nullSpaceProjector(J1, Bi, 1e-10, Pt);
     // any direction; scaled so that eq. 8 takes 1 W out at every instant
-    Vec6 W2;
-    W2 << std::cos(1e-3 * step), 1.0, 0, 0, 0, 0.2;
-    W2 *= std::sqrt(4.0 / W2.dot(J1 * Bi * J1.transpose() * W2));
-    const Vec6 W1 = -0.5 * W2;
-    const TangentVector gamma = J1.transpose() * W1 + Pt * (J1.transpose() * W2);  // eq. 3
-    const TangentVector qdot = Bi * gamma;                                         // eq. 2
-    const Vec6 V = J1 * qdot;  // V₁ = V₂ (J₂ = J₁)
-    const double power = W1.dot(V) + W2.dot(V);
-    const double eq8 = -0.25 * W2.dot(J1 * Bi * J1.transpose() * W2);
-    worst_mismatch = std::max(worst_mismatch, std::abs(power - eq8));
-    ASSERT_LT(power, 0.0) << "step " << step;
-    energy.add(power, dt);
-    if (step == 1999) energy_at_half = energy.energy_j;
-    q += qdot * dt;
+    Vec6 w2;
+    w2 << std::cos(1e-3 * step), 1.0, 0, 0, 0, 0.2;
+    w2 *= std::sqrt(4.0 / w2.dot(J1 * cd->Ba_inv * J1.transpose() * w2));
+    task.w2 = w2;
+    EXPECT_TRUE(setPortWrench(cm, *cd, 0, -0.5 * w2, step).isOk());  // eq. 7
+    EXPECT_TRUE(controllerStep(m, dyn, cm, *cd, q, step).isOk());
+    const double power = cd->ledger.wrenches[0].last_power_w + w2.dot(cd->velocity[0]);
+    const double eq8 = -0.25 * w2.dot(J1 * cd->Ba_inv * J1.transpose() * w2);  // −1 W
+    out.worst_mismatch_w = std::max(out.worst_mismatch_w, std::abs(power - eq8));
+    if (power >= 0.0) ++out.non_negative_steps;
+    out.energy.add(power, c.dt_s);
+    if (step == 1999) out.energy_at_half_j = out.energy.energy_j;
   }
-  EXPECT_LT(worst_mismatch, 1e-4);  // eq. 8 holds (of 1 W; up to the projector damping)
-  // −1 W for 2 s, then for 4 s: the deficit grows with time, without a lower bound
-  EXPECT_NEAR(energy_at_half, -2.0, 1e-3);
-  EXPECT_NEAR(energy.energy_j, -4.0, 1e-3);
-  EXPECT_FALSE(energy.passiveWithin(3.9));
+  return out;
 }
 
-// Case 3 (eq. 11-15): a redundant arm keeps its tip port 1 still (W₁ = 0) while an
-// internal potential U = ½k|q − q_rest(t)|², projected by Π₁ᵀ (eq. 14), drags it
-// along its self-motion; port 2 (the "mid" frame) meets an adversarial wrench W₂.
-// Without a tank the energy through port 2 falls without bound; with the tank
-// the internal action only spends what the tank holds, and port 2 stays above −T₀.
+TEST(Passivity, PrioritisedExternalTasksBreakPassivityAsInEquationEight) {
+  const EquationEight e = runEquationEight(InternalProjection::kPorts);
+  EXPECT_EQ(e.non_negative_steps, 0);   // < 0 at every step
+  EXPECT_LT(e.worst_mismatch_w, 1e-4);  // eq. 8 holds (of 1 W)
+  // −1 W for 2 s, then for 4 s: the deficit grows with time, without a lower bound
+  EXPECT_NEAR(e.energy_at_half_j, -2.0, 1e-3);
+  EXPECT_NEAR(e.energy.energy_j, -4.0, 1e-3);
+  EXPECT_FALSE(e.energy.passiveWithin(3.9));
+  // the baseline: unprojected, the two wrenches only push (W₁ + W₂)ᵀJB_a⁻¹Jᵀ(W₁ + W₂) >= 0 in
+  const EquationEight g = runEquationEight(InternalProjection::kNone);
+  EXPECT_GE(g.energy.min_energy_j, -1e-9);
+  EXPECT_GT(g.energy.energy_j, 0.5);
+}
+
+// Case 3 (eq. 11-15) on the controller: the tip held by its spring (port 1, the
+// projection's port), a static rest-posture potential U = ½k|q|² (no time
+// dependence), and at "mid" (port 2) an adversary that knows the controller's
+// state and picks the wrench that makes the internal task do the most work net
+// of what the controller stores (as hc-scenario's passivity cases). Unprojected
+// (Γ = −α∂Uᵀ, a gradient) the internal work stays within αU(0); projected by Π₁ᵀ
+// it does not (the projected torque is no gradient); with the tank
+// (InternalSafeguard::kTank, EnergyTank::affordableScale) it stays within what
+// the tank held and was refilled with, and the ports within −(S(0) + T(0)).
 struct InternalCase {
-  double final_energy_j, min_energy_j;
+  double alpha_u0_j = 0.0, storage0_j = 0.0;
+  double internal_work_j = 0.0;  // the ledger's ∫ Γ_intᵀq̇ dt [J]
+  double external_min_j = 0.0;   // the ledger's observer minimum [J]
+  double tank_min_j = 1e300, tank_filled_j = 0.0, tank_spent_j = 0.0, tank_final_j = 0.0;
+  double ledger_over_spent_j = 0.0;  // ∫ Γ_intᵀq̇ − what the tank paid out [J]
 };
 
-InternalCase runInternalCase(bool with_tank, double seconds) {
+InternalCase runInternalCase(InternalProjection projection, InternalSafeguard safeguard,
+                             double seconds) {
   const Model m = planarArm(4);
   const auto dyn = sim::DynamicsModel::create(m, {}).value();
-  const TangentMatrix Bi = dampingInverse(dyn);
-  sim::Data d(m);
+  ControllerConfig c;
+  c.dt_s = 1e-3;
+  c.points.push_back(ControlPointConfig::diagonal("tip", "tip", 20.0, 1.0, 2.0, 0.1));
+  c.wrench_ports = {{"environment", "mid"}};
+  c.internal.enabled = true;
+  c.internal.rest_stiffness = 10.0;  // [N·m/rad], the rest at q = 0
+  c.internal.alpha = 1.0;
+  c.internal.projection = projection;
+  c.internal.project_on = {"tip"};
+  c.internal.safeguard = safeguard;
+  c.internal.tank = {0.5, 0.0, 0.5, 0.5};  // T(0), floor, cap [J], refill share
+  const ControllerModel cm = ControllerModel::create(m, c).value();
+  auto cd = std::make_unique<ControllerData>(m, dyn, cm);
   ConfigVector q = m.neutral();
   q << 0.3, 0.5, -0.4, 0.8;
-  const std::size_t tip = *m.findFrame("tip"), mid = *m.findFrame("mid");
-  Jacobian J1(6, m.nv), J2(6, m.nv);
-  TangentMatrix Pt(m.nv, m.nv);
-  const double dt = 1e-3, k = 50.0, alpha = 1.0;  // k [N·m/rad]
-  EnergyTank tank;
-  tank.energy_j = 0.5;
-  tank.max_j = 0.5;
-  PortEnergy port2;
-  const int steps = static_cast<int>(seconds / dt);
+  sim::Data d(m);
+  sim::forwardKinematics(m, d, q);
+  const std::size_t mid = *m.findFrame("mid");
+  Target hold;
+  hold.pose = sim::framePlacement(m, d, *m.findFrame("tip"));
+  EXPECT_TRUE(setTarget(cm, *cd, 0, hold, 0).isOk());
+  Jacobian J2(6, m.nv);
+  TangentVector x(m.nv), other(m.nv), cvec(m.nv);
+  Eigen::Matrix<double, 6, 6> M;
+  Vec6 W = Vec6::Zero();
+  InternalCase out;
+  const int steps = static_cast<int>(seconds / c.dt_s);
   for (int step = 0; step < steps; ++step) {
-    const double t = step * dt;
     sim::forwardKinematics(m, d, q);
-    sim::computeFrameJacobian(m, d, tip, J1);
     sim::computeFrameJacobian(m, d, mid, J2);
-    nullSpaceProjector(J1, Bi, 1e-10, Pt);
-    // a rest posture that keeps moving (a gait-like internal target)
-    TangentVector q_rest = q;
-    q_rest[1] = 0.5 + 0.6 * std::sin(2.0 * t);
-    q_rest[2] = -0.4 + 0.6 * std::cos(1.3 * t);
-    const TangentVector grad = k * (q - q_rest);
-    TangentVector gamma_int = -alpha * (Pt * grad);
-    // the adversary at port 2 pushes against where the internal action moves it, with
-    // the strength that takes the most energy out: W₂ = −γu, γ = |u|²/(2uᵀMu)
-    const Vec6 u = J2 * (Bi * gamma_int);
-    const Vec6 Mu = J2 * (Bi * (J2.transpose() * u));
-    const double den = u.dot(Mu);
-    const Vec6 W2 = den > 1e-12 ? Vec6(-(u.squaredNorm() / (2.0 * den)) * u) : Vec6::Zero();
-    TangentVector qdot = Bi * (J2.transpose() * W2 + gamma_int);
-    if (with_tank) {
-      // the internal action delivers Γ_intᵀq̇: the tank pays for it, or it is scaled down
-      const double s = tank.withdraw(gamma_int.dot(qdot), dt);
-      gamma_int *= s;
-      qdot = Bi * (J2.transpose() * W2 + gamma_int);
+    if (step > 0) {
+      x = cd->Jw[0].transpose() * W;
+      cd->dyn.solveFactoredInPlace(x);
+      other = cd->qdot - x;
+      cvec = cd->J[0].transpose() * (cm.stiffness(0) * cd->error[0]);
+      cvec -= c.internal.alpha * cd->internal.gradient;
+      cd->dyn.solveFactoredInPlace(cvec);
+      for (int col = 0; col < 6; ++col) {
+        x = J2.row(col).transpose();
+        cd->dyn.solveFactoredInPlace(x);
+        M.col(col) = J2 * x;
+      }
+      M = (0.5 * (M + M.transpose())).eval();
+      M.diagonal().array() += 1e-9;  // the planar arm's out-of-plane rows are zero
+      W = -0.5 * M.ldlt().solve(J2 * other + J2 * cvec);
+      if (W.head<3>().norm() > 200.0) W *= 200.0 / W.head<3>().norm();
     }
-    port2.add(W2.dot(J2 * qdot), dt);
-    q += qdot * dt;
+    EXPECT_TRUE(setPortWrench(cm, *cd, 0, W, step).isOk());
+    EXPECT_TRUE(controllerStep(m, dyn, cm, *cd, q, step).isOk());
+    if (step == 0) out.alpha_u0_j = c.internal.alpha * cd->internal.potential_j;
+    out.tank_min_j = std::min(out.tank_min_j, cd->internal.tank.energy_j);
   }
-  return {port2.energy_j, port2.min_energy_j};
+  const EnergyLedger& L = cd->ledger;
+  out.storage0_j = L.initial_storage_j;
+  out.internal_work_j = L.internal.energy_j;
+  out.external_min_j = L.external.min_energy_j;
+  const EnergyTank& t = cd->internal.tank;
+  out.tank_filled_j = t.filled_j;
+  out.tank_spent_j = t.spent_j;
+  out.tank_final_j = t.energy_j;
+  out.ledger_over_spent_j = L.internal.energy_j - t.spent_j;
+  return out;
 }
 
-TEST(Passivity, ProjectedInternalPotentialInjectsEnergyAtASecondPortUnlessTanked) {
-  const InternalCase free5 = runInternalCase(false, 5.0);
-  const InternalCase free10 = runInternalCase(false, 10.0);
-  EXPECT_LT(free5.final_energy_j, 0.0);
-  EXPECT_LT(free10.final_energy_j, 2.0 * free5.final_energy_j);  // keeps falling, faster
-  EXPECT_LT(free10.final_energy_j, -0.5);  // past any bound the tank would allow
-  const InternalCase tank10 = runInternalCase(true, 10.0);
-  EXPECT_GE(tank10.min_energy_j, -0.5 - 1e-9);  // β² = the tank's initial energy
-  std::printf("port-2 energy: no tank %.3f J (5 s), %.3f J (10 s); with tank min %.3f J\n",
-              free5.final_energy_j, free10.final_energy_j, tank10.min_energy_j);
+TEST(Passivity, ProjectedInternalPotentialIsNoGradientUnlessTanked) {
+  const InternalCase grad =
+      runInternalCase(InternalProjection::kNone, InternalSafeguard::kNone, 10.0);
+  const InternalCase proj5 =
+      runInternalCase(InternalProjection::kPorts, InternalSafeguard::kNone, 5.0);
+  const InternalCase proj10 =
+      runInternalCase(InternalProjection::kPorts, InternalSafeguard::kNone, 10.0);
+  const InternalCase tank =
+      runInternalCase(InternalProjection::kPorts, InternalSafeguard::kTank, 10.0);
+  std::printf(
+      "internal work: gradient %.3f J (aU(0) = %.3f J); projected %.3f J (5 s), %.3f J "
+      "(10 s); tank %.3f J (spent %.3f, refilled %.3f J); port minima %.3f / %.3f / %.3f J\n",
+      grad.internal_work_j, grad.alpha_u0_j, proj5.internal_work_j, proj10.internal_work_j,
+      tank.internal_work_j, tank.tank_spent_j, tank.tank_filled_j, grad.external_min_j,
+      proj10.external_min_j, tank.external_min_j);
+  ASSERT_GT(grad.alpha_u0_j, 0.5);
+  // the gradient: the internal task gives no more than αU(0), the ports within −(S(0) + αU(0))
+  EXPECT_LE(grad.internal_work_j, grad.alpha_u0_j + 1e-6);
+  EXPECT_GE(grad.external_min_j, -(grad.storage0_j + grad.alpha_u0_j) - 1e-6);
+  // projected: the same adversary gets more than αU(0) of work out of it, and more with time
+  EXPECT_GT(proj10.internal_work_j, 2.0 * proj10.alpha_u0_j);
+  EXPECT_GT(proj10.internal_work_j, 1.5 * proj5.internal_work_j);
+  // the tank: what the internal task did (the ledger) is no more than the tank paid
+  // (T(0) − T + filled), it never went below its floor, and the ports stay within
+  // −(S(0) + T(0)): the refill is a share of B_a's dissipation, energy the ledger
+  // has already counted as lost
+  EXPECT_LE(tank.ledger_over_spent_j, 1e-6);
+  EXPECT_NEAR(tank.tank_spent_j, 0.5 - tank.tank_final_j + tank.tank_filled_j, 1e-9);
+  EXPECT_GE(tank.tank_min_j, -1e-12);
+  EXPECT_LE(tank.internal_work_j, 0.5 + tank.tank_filled_j + 1e-6);
+  EXPECT_GE(tank.external_min_j, -(tank.storage0_j + 0.5) - 1e-6);
 }
 
 TEST(Passivity, ProjectorIsOrthogonalOntoTheKernel) {
