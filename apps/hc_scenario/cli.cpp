@@ -447,9 +447,9 @@ Verdict verdictPassivity(const PassivityResult& r) {
     }
   }
   return {true,
-          "as in the paper: non-prioritised passive; prioritised tasks not; the internal "
-          "potential's work within aU(0) unprojected, past it projected (an energy source), "
-          "and the tank keeps the ports passive"};
+          "non-prioritised passive; prioritised tasks not; the internal potential's work "
+          "within aU(0) unprojected, past it projected (an energy source, not taken out at "
+          "port 2: see its why), and the tank keeps the ports passive"};
 }
 
 namespace {

@@ -116,7 +116,11 @@ struct EnergyTank {
 /// With S = Σ ½eᵀKe + gravity potential the storage, the balance is
 ///   S(t) − S(0) + dissipated = points + wrenches + internal + constraints,
 /// and the controller seen from its external ports (targets and wrench ports)
-/// is passive iff `external` stays >= −S(0) (− T(0) with a tank).
+/// is passive when `external` stays >= −S(0): −(S(0) + αU(0)) with an unprojected
+/// internal potential U (Γ = −α∂Uᵀ, a gradient), −(S(0) + T(0)) with the tank
+/// (its refill is a share of what B_a dissipated, so the bound stands). A
+/// projected potential without the tank has no such bound: Γ = −α∂Uᵀ + αJ_Pᵀλ,
+/// and the work of αJ_Pᵀλ has no potential (`internal` can exceed αU(0)).
 struct EnergyLedger {
   std::array<PortEnergy, kMaxControlPoints> points;    ///< fᵢᵀ v_dᵢ: through each target [J]
   std::array<PortEnergy, kMaxControlPoints> wrenches;  ///< Wₖᵀ Vₖ at each wrench port [J]
