@@ -137,9 +137,10 @@ TargetSpec target(const Reader& p, const At& at, double dt_s) {
 }
 
 void internal(const Reader& p, const At& at, control::ControllerConfig& c) {
-  const MapView m(p, at,
-                  {"rest_stiffness", "rest_posture", "alpha", "projection", "projector",
-                   "projection_damping", "safeguard", "self_projective_tolerance", "tank"});
+  const MapView m(
+      p, at,
+      {"rest_stiffness", "rest_posture", "alpha", "projection", "projector", "projection_damping",
+       "safeguard", "self_projective_tolerance", "gate_hysteresis", "gate_rate", "tank"});
   control::InternalConfig& in = c.internal;
   in.enabled = true;
   if (auto a = m.get("rest_stiffness")) in.rest_stiffness = numberIn(p, *a, kNonNegative);
@@ -186,11 +187,17 @@ void internal(const Reader& p, const At& at, control::ControllerConfig& c) {
         p, *a,
         {{"none", control::InternalSafeguard::kNone},
          {"tank", control::InternalSafeguard::kTank},
-         {"self_projective", control::InternalSafeguard::kSelfProjectiveOnly}});
+         {"self_projective", control::InternalSafeguard::kSelfProjectiveOnly},
+         {"self_projective_switch", control::InternalSafeguard::kSelfProjectiveSwitch}});
   }
   if (auto a = m.get("self_projective_tolerance")) {
     in.self_projective_tolerance = numberIn(p, *a, kPositive);
   }
+  if (auto a = m.get("gate_hysteresis")) {
+    in.gate_hysteresis =
+        numberIn(p, *a, yaml::Range{1.0, false, std::numeric_limits<double>::infinity(), true});
+  }
+  if (auto a = m.get("gate_rate")) in.gate_rate_per_s = numberIn(p, *a, kPositive);
   if (auto a = m.get("tank")) {
     const MapView tm(p, *a, {"initial", "min", "max", "fill_fraction"});
     control::TankConfig& t = in.tank;

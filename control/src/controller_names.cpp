@@ -34,6 +34,8 @@ const char* internalSafeguardName(InternalSafeguard s) noexcept {
       return "tank";
     case InternalSafeguard::kSelfProjectiveOnly:
       return "self_projective";
+    case InternalSafeguard::kSelfProjectiveSwitch:
+      return "self_projective_switch";
   }
   return "?";
 }

@@ -132,6 +132,18 @@ Expected<void> resolveInternal(const sim::Model& model, const ControllerConfig& 
   if (!(in.self_projective_tolerance > 0.0) || !std::isfinite(in.self_projective_tolerance)) {
     return bad("self_projective_tolerance must be finite and > 0");
   }
+  if (!(in.gate_hysteresis >= 1.0) || !std::isfinite(in.gate_hysteresis)) {
+    return bad("gate_hysteresis must be finite and >= 1");
+  }
+  if (!(in.gate_rate_per_s > 0.0) || !std::isfinite(in.gate_rate_per_s)) {
+    return bad("gate_rate_per_s must be finite and > 0");
+  }
+  if (in.enabled && in.safeguard == InternalSafeguard::kSelfProjectiveOnly &&
+      in.gradient != nullptr && in.potential == nullptr) {
+    return bad(
+        "potential: the self-projective gate books s·α·U and needs the user potential's "
+        "value with its gradient");
+  }
   const TankConfig& t = in.tank;
   if (!finiteNonNegative(t.min_j) || !std::isfinite(t.initial_j) || !std::isfinite(t.max_j) ||
       t.initial_j < t.min_j || t.max_j < t.initial_j) {
@@ -377,6 +389,8 @@ ControllerData::ControllerData(const sim::Model& model, const sim::DynamicsModel
   internal.tank.energy_j = t.initial_j;
   internal.tank.min_j = t.min_j;
   internal.tank.max_j = t.max_j;
+  // the gate starts closed: s(0)·α·U(0) = 0, every rise is paid
+  if (cm.internal().safeguard == InternalSafeguard::kSelfProjectiveOnly) internal.scale = 0.0;
   A.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints), model.nv);
   Jp.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints), model.nv);
   AAt.setZero(6 * static_cast<Eigen::Index>(kMaxControlPoints),

@@ -56,11 +56,20 @@ void bookEnergy(const sim::Model& model, const sim::DynamicsModel& dyn, const Co
     L.started = true;
   }
   L.storage_j = storage;
-  if (cm.internalEnabled() && cm.internal().safeguard == InternalSafeguard::kTank) {
+  const InternalSafeguard guard = cm.internal().safeguard;
+  if (cm.internalEnabled() &&
+      (guard == InternalSafeguard::kTank || guard == InternalSafeguard::kSelfProjectiveOnly)) {
     InternalState& st = cd.internal;
-    st.tank.book(p_int, dt);
+    if (guard == InternalSafeguard::kTank) {
+      st.tank.book(p_int, dt);
+    } else {  // the gate charges it at the next step, against the potential's change
+      st.booked_power_w = p_int;
+      st.power_booked = true;
+    }
+    const double before = st.tank.filled_j;
     st.tank.deposit(cm.internal().tank.fill_fraction * cd.qdot.dot(dyn.dampingMatrix() * cd.qdot) *
                     dt);
+    st.refilled_j += st.tank.filled_j - before;
   }
 }
 

@@ -1,11 +1,68 @@
 #include "controller_internal.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 // The internal (null-space) task: the gradient of the internal potential, its
-// projection (eq. 14/15), and the safeguard (tank or self-projective only).
+// projection (eq. 14/15), and the safeguard (tank, the passive self-projective
+// gate, or the old self-projective switch).
 
 namespace hc::control::detail {
+
+namespace {
+
+// The passive eq. 15 gate (InternalSafeguard::kSelfProjectiveOnly): books the
+// last step against the gated potential, moves the latch and s, pays or refunds
+// the change of s·α·U. st.potential_j and st.projection_residual are at q; st.scale
+// still holds the last step's s. Returns the new s.
+double gateScale(const InternalConfig& in, double dt, InternalState& st) noexcept {
+  const double s_prev = std::isfinite(st.scale) ? std::clamp(st.scale, 0.0, 1.0) : 0.0;
+  const double au = in.alpha * st.potential_j;  // α·U at q [J]
+  // 1. the last step: its action Γᵀq̇ dt against the gated potential's own change,
+  // s α (U(q) − U(q⁻)); what it did beyond that (projection residual,
+  // discretisation) is charged to the tank
+  if (st.power_booked && std::isfinite(au)) {
+    const double m = st.booked_power_w * dt + s_prev * (au - st.alpha_potential_j);
+    if (std::isfinite(m)) {
+      st.tank.charge(m);
+      st.gate_mismatch_j += m;
+    }
+  }
+  st.power_booked = false;
+  st.booked_power_w = 0.0;
+  st.alpha_potential_j = std::isfinite(au) ? au : 0.0;
+  // 2. the latch: opens at the tolerance, closes beyond gate_hysteresis tolerances
+  const double r = st.projection_residual;
+  const bool open = st.gate_open
+                        ? std::isfinite(r) && r <= in.gate_hysteresis * in.self_projective_tolerance
+                        : std::isfinite(r) && r <= in.self_projective_tolerance;
+  if (open != st.gate_open) ++st.gate_transitions;
+  st.gate_open = open;
+  // 3. s toward its target at the rate limit; a tank the mismatch overdrew shuts
+  // it at once (a fall refunds α U s, and passivity comes before smoothness)
+  const double step = in.gate_rate_per_s * dt;
+  double s = !open ? std::max(0.0, s_prev - step) : std::min(1.0, s_prev + step);
+  if (st.tank.energy_j < st.tank.min_j) s = 0.0;
+  if (!std::isfinite(au)) return 0.0;
+  double cost = au * (s - s_prev);  // the change of s·α·U at fixed q [J]
+  if (s > s_prev && cost > 0.0) {
+    const double can = std::max(0.0, st.tank.energy_j - st.tank.min_j);
+    if (cost > can) {  // s rises only as far as the tank pays
+      s = s_prev + can / au;
+      cost = can;
+    }
+  }
+  st.tank.charge(cost);
+  if (cost > 0.0) {
+    st.gate_paid_j += cost;
+  } else {
+    st.gate_refunded_j -= cost;
+  }
+  st.gate_energy_j = s * au;
+  return s;
+}
+
+}  // namespace
 
 // Γ_int = −α Πᵀ ∂Uᵀ at q (FK and the point Jacobians are at q, H is factored),
 // scaled by the safeguard; adds its velocity to cd.qdot and holds it in tau_int.
@@ -22,6 +79,7 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
     in.gradient(model, q, st.projected, in.user);
     st.gradient += st.projected;
   }
+  if (in.potential != nullptr) st.potential_j += in.potential(model, q, in.user);
   // the projection of eq. 14 onto Ker(J_P B_a⁻¹), J_P the stacked port Jacobians
   Eigen::Index rows = 0;
   if (in.projection != InternalProjection::kNone) {
@@ -73,8 +131,10 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
   double s = 1.0;
   if (in.safeguard == InternalSafeguard::kTank) {
     s = st.tank.affordableScale(st.torque.dot(cd.qdot), st.torque.dot(st.qdot), cm.dt());
-  } else if (in.safeguard == InternalSafeguard::kSelfProjectiveOnly && !st.self_projective) {
+  } else if (in.safeguard == InternalSafeguard::kSelfProjectiveSwitch && !st.self_projective) {
     s = 0.0;
+  } else if (in.safeguard == InternalSafeguard::kSelfProjectiveOnly) {
+    s = gateScale(in, cm.dt(), st);
   }
   if (!std::isfinite(s) || !st.torque.allFinite()) s = 0.0;
   if (s <= 0.0) ++st.dropped_steps;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <string>
 
 #include "alloc_guard.hpp"
 #include "hc/control/controller.hpp"
@@ -126,7 +127,7 @@ TEST(ControllerCycleAlloc, SelfProjectiveSafeguardAndUserGradient) {
     c.internal.user = &on;
     c.internal.projection = InternalProjection::kPorts;
     c.internal.project_on = {"l_hand", "r_hand", "l_foot", "r_foot"};
-    c.internal.safeguard = InternalSafeguard::kSelfProjectiveOnly;
+    c.internal.safeguard = InternalSafeguard::kSelfProjectiveSwitch;
     Rig r = makeRig(c);
     const std::uint64_t dropped = r.cd->internal.dropped_steps;
     expectNoHeapInTheCycle(joint, [&](int k) { EXPECT_TRUE(stepWithMovingHand(r, k).isOk()); });
@@ -135,6 +136,49 @@ TEST(ControllerCycleAlloc, SelfProjectiveSafeguardAndUserGradient) {
     } else {
       EXPECT_EQ(r.cd->internal.dropped_steps, dropped) << joint;
       EXPECT_GT(r.cd->internal.torque.norm(), 1.0) << joint;
+    }
+  }
+}
+
+// The passive eq. 15 gate (kSelfProjectiveOnly) with a user potential and its
+// value: on the neck it opens and pays its rise from the tank (refilled from
+// B_a), on the elbow its latch stays closed.
+struct Linear {
+  int v, q;  // U = 10 + 2 q[q] (exact for the revolute elbow; a value for the books on the neck)
+};
+void linearGradient(const Model&, const ConfigVector&, TangentVector& g, void* user) {
+  g[static_cast<const Linear*>(user)->v] += 2.0;
+}
+double linearPotential(const Model&, const ConfigVector& q, void* user) {
+  return 10.0 + 2.0 * q[static_cast<const Linear*>(user)->q];
+}
+
+TEST(ControllerCycleAlloc, SelfProjectiveGateWithUserPotential) {
+  const Model& m = humanoid();
+  for (const char* joint : {"r_elbow", "neck"}) {
+    const auto j = *m.findJoint(joint);
+    Linear lin{m.idx_v[j], m.idx_q[j]};
+    ControllerConfig c;
+    c.internal.enabled = true;
+    c.internal.gradient = &linearGradient;
+    c.internal.potential = &linearPotential;
+    c.internal.user = &lin;
+    c.internal.projection = InternalProjection::kPorts;
+    c.internal.project_on = {"l_hand", "r_hand", "l_foot", "r_foot"};
+    c.internal.safeguard = InternalSafeguard::kSelfProjectiveOnly;
+    c.internal.gate_rate_per_s = 5.0;
+    c.internal.tank.fill_fraction = 0.5;
+    Rig r = makeRig(c);
+    expectNoHeapInTheCycle(joint, [&](int k) { EXPECT_TRUE(stepWithMovingHand(r, k).isOk()); });
+    const InternalState& st = r.cd->internal;
+    if (std::string(joint) == "r_elbow") {
+      EXPECT_FALSE(st.gate_open) << joint;
+      EXPECT_EQ(st.scale, 0.0) << joint;
+    } else {
+      EXPECT_TRUE(st.gate_open) << joint;
+      EXPECT_GT(st.scale, 0.0) << joint;
+      EXPECT_NE(st.gate_paid_j, 0.0) << joint;
+      EXPECT_NE(st.gate_mismatch_j, 0.0) << joint;  // the step-late booking ran
     }
   }
 }

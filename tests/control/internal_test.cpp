@@ -2,10 +2,12 @@
 // wrench ports and the energy ledger.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <random>
+#include <vector>
 
 #include "alloc_guard.hpp"
 #include "hc/control/controller.hpp"
@@ -234,7 +236,7 @@ TEST(Internal, SinglePortProjectionLeavesOnlyThatPortStill) {
 
 // Eq. 15: a potential on the neck only is self-projective for hand/foot ports
 // (B_a is block-diagonal and the neck is on none of their chains); one on the
-// elbow is not, and the kSelfProjectiveOnly safeguard then drops the action.
+// elbow is not, and the kSelfProjectiveSwitch baseline then drops the action.
 struct NeckOrElbow {
   int coordinate;
 };
@@ -253,7 +255,7 @@ TEST(Internal, SelfProjectiveTestOfEquationFifteen) {
     c.internal.rest_stiffness = 0.0;
     c.internal.gradient = &userGradient;
     c.internal.user = &w;
-    c.internal.safeguard = InternalSafeguard::kSelfProjectiveOnly;
+    c.internal.safeguard = InternalSafeguard::kSelfProjectiveSwitch;
     Rig r = makeRig(c, q);
     ConfigVector x = q;
     ASSERT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, x, 0).isOk());
@@ -415,6 +417,289 @@ TEST(Internal, FullCycleDoesNotAllocate) {
     EXPECT_EQ(guard.frees(), 0u) << sim::integratorName(kind);
     EXPECT_GT(r.cd->rows.rows, 0);  // the elbows and knees sit at their limits
   }
+}
+
+// ---- the eq. 15 gate: the old switch pumps energy, the passive gate does not ----
+//
+// Ports: the left hand and both feet (projected on), and the right hand, a control
+// point the internal task is not projected off: the adversary drives it. The user
+// potential, on the right elbow x, the right wrist flexion y and the left elbow z,
+//   U = ½ k (x − x₀)² + ψ(y − y₀) c (z − z₀),  ψ a smoothstep from 0 (y − y₀ ≤ 0.2)
+//                                                to 1 (y − y₀ ≥ 0.4),
+// is self-projective while ψ = 0 (x and y are on no projected chain) and not while
+// ψ > 0 (z is on the left hand's chain). The adversary moves the right hand's
+// target around a cycle in (x, y): y up (the gate's test fails), x up by X (U rises
+// while the switch is off, for free), y down (the switch turns on), x down (the
+// potential does α ½ k X² through the internal port, which nothing paid).
+struct Adversarial {
+  int x_v, x_q, y_v, y_q, z_v, z_q;
+  double x0, y0, z0;
+  double k = 4.0;  // [N·m/rad]
+  double c = 1.0;  // [N·m]
+};
+double smoothstep(double t) {
+  t = std::clamp(t, 0.0, 1.0);
+  return t * t * (3.0 - 2.0 * t);
+}
+double smoothstepSlope(double t) { return t <= 0.0 || t >= 1.0 ? 0.0 : 6.0 * t * (1.0 - t); }
+double adversarialPotential(const Model&, const ConfigVector& q, void* user) {
+  const auto* a = static_cast<const Adversarial*>(user);
+  const double dx = q[a->x_q] - a->x0;
+  const double psi = smoothstep((q[a->y_q] - a->y0 - 0.2) / 0.2);
+  return 0.5 * a->k * dx * dx + psi * a->c * (q[a->z_q] - a->z0);
+}
+void adversarialGradient(const Model&, const ConfigVector& q, TangentVector& g, void* user) {
+  const auto* a = static_cast<const Adversarial*>(user);
+  const double u = (q[a->y_q] - a->y0 - 0.2) / 0.2;
+  g[a->x_v] += a->k * (q[a->x_q] - a->x0);
+  g[a->y_v] += smoothstepSlope(u) / 0.2 * a->c * (q[a->z_q] - a->z0);
+  g[a->z_v] += smoothstep(u) * a->c;
+}
+
+// The gradient above against central differences of the value (the baseline's
+// pumping must come from the switch, not from a non-conservative gradient).
+TEST(InternalGate, AdversarialPotentialGradientMatchesItsValue) {
+  const Model& m = humanoid();
+  const auto jx = *m.findJoint("r_elbow"), jy = *m.findJoint("r_wrist_flexion"),
+             jz = *m.findJoint("l_elbow");
+  Adversarial a{m.idx_v[jx], m.idx_q[jx], m.idx_v[jy], m.idx_q[jy], m.idx_v[jz],
+                m.idx_q[jz], 0.1,         -0.1,        0.2};
+  for (double y : {0.0, 0.25, 0.3, 0.35, 0.6}) {
+    ConfigVector q = m.neutral();
+    q[a.x_q] = 0.7;
+    q[a.y_q] = a.y0 + y;
+    q[a.z_q] = 0.5;
+    TangentVector g = TangentVector::Zero(m.nv);
+    adversarialGradient(m, q, g, &a);
+    for (int i : {a.x_q, a.y_q, a.z_q}) {
+      const int v = i == a.x_q ? a.x_v : i == a.y_q ? a.y_v : a.z_v;
+      ConfigVector qp = q, qm = q;
+      qp[i] += 1e-6;
+      qm[i] -= 1e-6;
+      const double fd = (adversarialPotential(m, qp, &a) - adversarialPotential(m, qm, &a)) / 2e-6;
+      EXPECT_NEAR(g[v], fd, 1e-6) << "y " << y << " coordinate " << i;
+    }
+  }
+}
+
+struct CycleRun {
+  double internal_j = 0.0;  // ∫ Γ_intᵀq̇ dt, the ledger's internal port [J]
+  std::vector<double> per_cycle_j;
+  double tank_initial_j = 0.0, tank_end_j = 0.0, gate_energy_j = 0.0;
+  double refilled_j = 0.0, overflow_j = 0.0;
+  double pending_j = 0.0;  // the last step's Γᵀq̇ dt, charged to the tank at the next step [J]
+  std::uint64_t switch_on_steps = 0;
+};
+
+CycleRun runAdversary(InternalSafeguard guard, int cycles, double fill_fraction) {
+  const Model& m = humanoid();
+  ControllerConfig c;
+  for (const char* f : {"l_hand", "l_foot", "r_foot", "pelvis", "head"}) {
+    c.points.push_back(ControlPointConfig::diagonal(f, f, 400.0, 20.0, 40.0, 2.0));
+  }
+  c.points.push_back(ControlPointConfig::diagonal("r_hand", "r_hand", 2000.0, 50.0, 100.0, 5.0));
+  c.joint_limits = false;
+  c.internal.enabled = true;
+  c.internal.projection = InternalProjection::kPorts;
+  c.internal.project_on = {"l_hand", "l_foot", "r_foot", "pelvis", "head"};
+  c.internal.safeguard = guard;
+  c.internal.tank = {0.5, 0.0, 0.5, fill_fraction};
+  const auto jx = *m.findJoint("r_elbow"), jy = *m.findJoint("r_wrist_flexion"),
+             jz = *m.findJoint("l_elbow");
+  ConfigVector q0 = m.neutral();
+  q0[m.idx_q[jx]] = 0.4;
+  q0[m.idx_q[jz]] = 0.4;
+  Adversarial a{m.idx_v[jx], m.idx_q[jx],     m.idx_v[jy],     m.idx_q[jy],    m.idx_v[jz],
+                m.idx_q[jz], q0[m.idx_q[jx]], q0[m.idx_q[jy]], q0[m.idx_q[jz]]};
+  c.internal.gradient = &adversarialGradient;
+  c.internal.potential = &adversarialPotential;
+  c.internal.user = &a;
+  Rig r = makeRig(c, q0);
+  ControllerData& cd = *r.cd;
+  CycleRun out;
+  out.tank_initial_j = cd.internal.tank.energy_j;
+  sim::Data kin(m);
+  constexpr double kX = 1.0, kY = 0.6;  // the cycle's size [rad]
+  const int leg = static_cast<int>(0.5 / c.dt_s);
+  ConfigVector q = q0;
+  std::int64_t k = 0;
+  for (int n = 0; n < cycles; ++n) {
+    for (int phase = 0; phase < 4; ++phase) {
+      for (int i = 0; i < leg; ++i, ++k) {
+        const double t = smoothstep(static_cast<double>(i + 1) / leg);
+        const double xs[4] = {0.0, t, 1.0, 1.0 - t}, ys[4] = {t, 1.0, 1.0 - t, 0.0};
+        ConfigVector qa = q0;
+        qa[a.x_q] = a.x0 + kX * xs[phase];
+        qa[a.y_q] = a.y0 + kY * ys[phase];
+        sim::forwardKinematics(m, kin, qa);
+        Target tg;
+        tg.pose = sim::framePlacement(m, kin, r.cm.frame(5));
+        EXPECT_TRUE(setTarget(r.cm, cd, 5, tg, k).isOk());
+        EXPECT_TRUE(controllerStep(m, r.dyn, r.cm, cd, q, k).isOk());
+        if (cd.internal.scale > 0.0) ++out.switch_on_steps;
+      }
+    }
+    out.per_cycle_j.push_back(cd.ledger.internal.energy_j);
+  }
+  out.internal_j = cd.ledger.internal.energy_j;
+  out.tank_end_j = cd.internal.tank.energy_j;
+  out.refilled_j = cd.internal.refilled_j;
+  out.overflow_j = cd.internal.tank.overflow_j;
+  out.pending_j = cd.ledger.internal.last_power_w * c.dt_s;
+  out.gate_energy_j = cd.internal.gate_energy_j;
+  return out;
+}
+
+// The baseline (the old switch) injects α ½ k X² per cycle without bound; the
+// passive gate injects at most what its tank held and was refilled with.
+TEST(InternalGate, SwitchPumpsEnergyTheGateDoesNot) {
+  constexpr int kCyclesRun = 16;
+  const CycleRun sw = runAdversary(InternalSafeguard::kSelfProjectiveSwitch, kCyclesRun, 0.0);
+  const CycleRun gate = runAdversary(InternalSafeguard::kSelfProjectiveOnly, kCyclesRun, 0.0);
+  const CycleRun filled = runAdversary(InternalSafeguard::kSelfProjectiveOnly, kCyclesRun, 0.5);
+  constexpr double kTankMax = 0.5;  // [J], as configured
+  std::printf(
+      "switch: internal port %.3f J after %d cycles (first %.3f J, last %.3f J per cycle)\n",
+      sw.internal_j, kCyclesRun, sw.per_cycle_j[0],
+      sw.per_cycle_j[kCyclesRun - 1] - sw.per_cycle_j[kCyclesRun - 2]);
+  std::printf("gate: internal port %.4f J (tank %.4f -> %.4f J, gate energy %.4f J)\n",
+              gate.internal_j, gate.tank_initial_j, gate.tank_end_j, gate.gate_energy_j);
+  std::printf("gate, fill 0.5: internal port %.4f J (tank %.4f -> %.4f J, refilled %.4f J)\n",
+              filled.internal_j, filled.tank_initial_j, filled.tank_end_j, filled.refilled_j);
+  // the switch: every cycle injects about the same, the total passes any bound
+  EXPECT_GT(sw.internal_j, 10.0 * kTankMax);
+  for (int n = 1; n < kCyclesRun; ++n) {
+    EXPECT_GT(sw.per_cycle_j[n] - sw.per_cycle_j[n - 1], 0.2) << "cycle " << n;
+  }
+  EXPECT_GT(sw.switch_on_steps, 0u);
+  // the gate: ∫Γᵀq̇ ≤ T(0) (s(0) = 0, no refill), and it did act (it is not just off)
+  EXPECT_LE(gate.internal_j, gate.tank_initial_j + 1e-3);
+  EXPECT_GT(gate.internal_j, 0.1);
+  EXPECT_GT(gate.switch_on_steps, 0u);
+  // ... what it injected is what the tank and the gated potential gave up (less
+  // what a full tank could not take back)
+  EXPECT_NEAR(gate.internal_j - gate.pending_j,
+              gate.tank_initial_j - gate.tank_end_j - gate.gate_energy_j - gate.overflow_j, 1e-9);
+  // refilled from B_a: ∫Γᵀq̇ ≤ T(0) + refill − T(t)
+  EXPECT_GT(filled.refilled_j, 0.1);
+  EXPECT_LE(filled.internal_j,
+            filled.tank_initial_j + filled.refilled_j - filled.tank_end_j + 1e-3);
+}
+
+// A residual hovering at the tolerance: the switch chatters, the gate's latch
+// (hysteresis 2) opens once and stays open.
+struct Hover {
+  int x_v, x_q, z_v, z_q;
+  double c = 0.0;  // the non-self-projective share, set by the test every step
+};
+double hoverPotential(const Model&, const ConfigVector& q, void* user) {
+  const auto* h = static_cast<const Hover*>(user);
+  return 10.0 + q[h->x_q] + h->c * q[h->z_q];
+}
+void hoverGradient(const Model&, const ConfigVector&, TangentVector& g, void* user) {
+  const auto* h = static_cast<const Hover*>(user);
+  g[h->x_v] += 1.0;
+  g[h->z_v] += h->c;
+}
+
+TEST(InternalGate, HoveringResidualDoesNotMakeTheGateChatter) {
+  const Model& m = humanoid();
+  const auto jx = *m.findJoint("r_elbow"), jz = *m.findJoint("l_elbow");
+  for (auto guard :
+       {InternalSafeguard::kSelfProjectiveSwitch, InternalSafeguard::kSelfProjectiveOnly}) {
+    Hover h{m.idx_v[jx], m.idx_q[jx], m.idx_v[jz], m.idx_q[jz], 1e-3};
+    ControllerConfig c;
+    for (const char* f : {"l_hand", "l_foot", "r_foot"}) {
+      c.points.push_back(ControlPointConfig::diagonal(f, f, 400.0, 20.0, 40.0, 2.0));
+    }
+    c.joint_limits = false;
+    c.internal.enabled = true;
+    c.internal.projection = InternalProjection::kPorts;
+    c.internal.project_on = {"l_hand", "l_foot", "r_foot"};
+    c.internal.safeguard = guard;
+    c.internal.self_projective_tolerance = 1e-3;
+    c.internal.gate_hysteresis = 2.0;
+    c.internal.tank = {20.0, 0.0, 20.0, 0.0};
+    c.internal.gradient = &hoverGradient;
+    c.internal.potential = &hoverPotential;
+    c.internal.user = &h;
+    ConfigVector q = m.neutral();
+    q[m.idx_q[jz]] = 0.5;
+    Rig r = makeRig(c, q);
+    InternalState& st = r.cd->internal;
+    std::mt19937_64 rng(8);
+    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    int flips = 0, above = 0, below = 0;
+    bool last = false;
+    for (int k = 0; k < 3000; ++k) {
+      ASSERT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, q, k).isOk());
+      const bool on = st.self_projective;
+      if (k > 0 && on != last) ++flips;
+      last = on;
+      (st.projection_residual > 1e-3 ? above : below) += 1;
+      // the residual is about linear in c: aim the next one at 1e-3 (1 ± 0.3)
+      if (st.projection_residual > 0.0) h.c *= 1e-3 * (1.0 + u(rng)) / st.projection_residual;
+    }
+    EXPECT_GT(above, 500);
+    EXPECT_GT(below, 500);
+    if (guard == InternalSafeguard::kSelfProjectiveSwitch) {
+      EXPECT_GT(flips, 500);  // s jumps 0 ↔ 1 at every crossing
+    } else {
+      EXPECT_EQ(st.gate_transitions, 1u);  // opened once, never closed
+      EXPECT_TRUE(st.gate_open);
+      EXPECT_EQ(st.scale, 1.0);
+    }
+    std::printf("%s: %d crossings of the tolerance, gate transitions %llu, s = %.3f\n",
+                internalSafeguardName(guard), flips,
+                static_cast<unsigned long long>(st.gate_transitions), st.scale);
+  }
+}
+
+// A truly self-projective potential (the rest posture of the right elbow, on no
+// projected chain): the gate opens fully at its rate, paying α U ds from the tank,
+// and then acts exactly as the unguarded task.
+TEST(InternalGate, SelfProjectivePotentialOpensTheGateFully) {
+  const Model& m = humanoid();
+  ControllerConfig c;
+  for (const char* f : {"l_hand", "l_foot", "r_foot"}) {
+    c.points.push_back(ControlPointConfig::diagonal(f, f, 400.0, 20.0, 40.0, 2.0));
+  }
+  c.joint_limits = false;
+  c.internal.enabled = true;
+  c.internal.rest_stiffness = 3.0;
+  c.internal.projection = InternalProjection::kPorts;
+  c.internal.project_on = {"l_hand", "l_foot", "r_foot"};
+  c.internal.safeguard = InternalSafeguard::kSelfProjectiveOnly;
+  c.internal.gate_rate_per_s = 4.0;  // fully open after 0.25 s
+  c.internal.tank = {2.0, 0.0, 2.0, 0.0};
+  ConfigVector q = m.neutral();
+  const auto je = *m.findJoint("r_elbow");
+  q[m.idx_q[je]] = 0.8;  // U(0) = ½ 3 0.8² = 0.96 J
+  Rig r = makeRig(c, q);
+  InternalState& st = r.cd->internal;
+  double paid_expected = 0.0;
+  int full_at = -1;
+  for (int k = 0; k < 400; ++k) {
+    const double s_before = st.scale;
+    ASSERT_TRUE(controllerStep(m, r.dyn, r.cm, *r.cd, q, k).isOk());
+    paid_expected += c.internal.alpha * st.potential_j * (st.scale - s_before);
+    if (full_at < 0 && st.scale == 1.0) full_at = k;
+    EXPECT_LT(st.projection_residual, 1e-12);
+  }
+  EXPECT_EQ(full_at, 249);  // s = (k + 1) · rate · dt
+  EXPECT_EQ(st.scale, 1.0);
+  EXPECT_EQ(st.gate_transitions, 1u);
+  EXPECT_NEAR(st.gate_paid_j, paid_expected, 1e-12);
+  EXPECT_GT(st.gate_paid_j, 0.1);
+  // fully open, the torque is −α Πᵀ∂Uᵀ = −α ∂Uᵀ, unscaled
+  EXPECT_LT((st.torque + c.internal.alpha * st.gradient).norm(), 1e-12);
+  EXPECT_GT(st.torque.norm(), 0.1);
+  // the books: the internal port gave what the tank and the gated potential lost
+  const double injected = r.cd->ledger.internal.energy_j;
+  EXPECT_GT(injected, 0.1);
+  const double pending = r.cd->ledger.internal.last_power_w * c.dt_s;  // charged at the next step
+  EXPECT_NEAR(injected - pending, 2.0 - st.tank.energy_j - st.gate_energy_j - st.tank.overflow_j,
+              1e-9);
 }
 
 }  // namespace

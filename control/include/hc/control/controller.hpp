@@ -57,6 +57,10 @@ namespace hc::control {
 /// and allocation-free. `user` is ControllerConfig::internal.user.
 using PotentialGradientFn = void (*)(const sim::Model& model, const sim::ConfigVector& q,
                                      sim::TangentVector& gradient, void* user);
+/// U(q) of the same user potential [J], for the self-projective gate, which books
+/// the gated potential's energy s·α·U (and so must know U). Same cycle rules.
+using PotentialValueFn = double (*)(const sim::Model& model, const sim::ConfigVector& q,
+                                    void* user);
 
 /// A joint's value by name (setup only): nq_j numbers (a quaternion [x,y,z,w] for
 /// spherical joints; [x,y,z, qx,qy,qz,qw] for the free root).
@@ -73,9 +77,21 @@ enum class InternalProjection : std::uint8_t {
 };
 /// The paper's safeguards against the energy a projection injects (section II.B.3).
 enum class InternalSafeguard : std::uint8_t {
-  kNone,                ///< α only (the paper's first safeguard: keep α small)
-  kTank,                ///< the internal action spends only what an energy tank holds
-  kSelfProjectiveOnly,  ///< act only while Πᵀ∂Uᵀ = ∂Uᵀ holds (eq. 15) within a tolerance
+  kNone,  ///< α only (the paper's first safeguard: keep α small)
+  kTank,  ///< the internal action spends only what an energy tank holds
+  /// A passive gate on eq. 15: Γ_int = −s α Πᵀ∂Uᵀ with s in [0, 1] moving toward 1
+  /// while Πᵀ∂Uᵀ = ∂Uᵀ holds within self_projective_tolerance and toward 0 once the
+  /// residual exceeds gate_hysteresis × that tolerance, at most gate_rate_per_s. The
+  /// gated potential s·α·U is stored energy: a rise of s costs α·U·Δs, paid from the
+  /// internal task's tank (s rises only as far as the tank pays), a fall refunds it
+  /// (up to the cap); what the action does beyond −d(s α U) (the projection residual,
+  /// the step's discretisation) is charged to the tank too, one step late. So
+  /// ∫Γ_intᵀq̇ ≤ T(0) + s(0)αU(0) + the tank's refills (U ≥ 0 assumed).
+  kSelfProjectiveOnly,
+  /// The non-passive baseline: s = 1 while eq. 15 holds within the tolerance, 0 when
+  /// it does not, decided afresh every step. A potential switched off while other
+  /// ports raise U and on while U falls does work nobody paid for: kept to show it.
+  kSelfProjectiveSwitch,
 };
 /// Which projector onto Ker(J_P B_a⁻¹) eq. 14 uses.
 enum class InternalProjector : std::uint8_t {
@@ -110,6 +126,7 @@ struct InternalConfig {
   double rest_stiffness = 0.0;
   std::vector<NamedJointValue> rest_posture;  ///< joints not named rest at neutral
   PotentialGradientFn gradient = nullptr;     ///< optional user potential
+  PotentialValueFn potential = nullptr;       ///< its value; required by the gate
   void* user = nullptr;
   double alpha = 1.0;  ///< scaling α >= 0 (dimensionless)
   InternalProjection projection = InternalProjection::kAllPorts;
@@ -118,7 +135,11 @@ struct InternalConfig {
   double projection_damping = 1e-8;     ///< ε in (A J_Pᵀ + ε I)⁻¹ (or A Aᵀ), > 0
   InternalSafeguard safeguard = InternalSafeguard::kNone;
   double self_projective_tolerance = 1e-3;  ///< |Πᵀg − g| / |g| accepted as eq. 15
-  TankConfig tank;
+  /// kSelfProjectiveOnly: the gate closes once the residual exceeds this many
+  /// tolerances (>= 1; 1: no hysteresis), and opens again at the tolerance
+  double gate_hysteresis = 2.0;
+  double gate_rate_per_s = 2.0;  ///< the largest |ds/dt| of the gate [1/s], > 0
+  TankConfig tank;               ///< kTank and kSelfProjectiveOnly (which pays its gate from it)
 };
 
 /// An external wrench port: the environment (or the operator, through the
@@ -344,16 +365,30 @@ class ControllerModel {
 
 /// The internal task's state at the last step.
 struct InternalState {
-  sim::TangentVector gradient;       ///< ∂U/∂qᵀ
-  sim::TangentVector projected;      ///< Πᵀ ∂U/∂qᵀ
-  sim::TangentVector torque;         ///< Γ_int as applied (after α and the safeguard) [N·m, N]
-  sim::TangentVector qdot;           ///< H⁻¹ Γ_int: the velocity it causes [rad/s, m/s]
-  double potential_j = 0.0;          ///< U_rest at q [J] (the user part is not known)
+  sim::TangentVector gradient;   ///< ∂U/∂qᵀ
+  sim::TangentVector projected;  ///< Πᵀ ∂U/∂qᵀ
+  sim::TangentVector torque;     ///< Γ_int as applied (after α and the safeguard) [N·m, N]
+  sim::TangentVector qdot;       ///< H⁻¹ Γ_int: the velocity it causes [rad/s, m/s]
+  /// U at q [J]: U_rest plus the user part when InternalConfig::potential is given
+  double potential_j = 0.0;
   double projection_residual = 0.0;  ///< |Πᵀg − g| / |g| (eq. 15), 0 without projection
   bool self_projective = true;       ///< residual within the tolerance
   double scale = 1.0;                ///< what the safeguard let through, [0, 1]
   std::uint64_t dropped_steps = 0;   ///< steps the safeguard scaled to 0
   EnergyTank tank;
+  double refilled_j = 0.0;  ///< what the tank took of B_a's dissipation (fill_fraction) [J]
+  // the self-projective gate (kSelfProjectiveOnly); `scale` is its s
+  bool gate_open = false;              ///< the hysteresis latch: s moves toward 1
+  std::uint64_t gate_transitions = 0;  ///< times the latch changed
+  double gate_energy_j = 0.0;    ///< s·α·U at the last step: stored in the gated potential [J]
+  double gate_paid_j = 0.0;      ///< ∫ α U ds over the rises of s, paid by the tank [J]
+  double gate_refunded_j = 0.0;  ///< ∫ α U |ds| over the falls, offered back to the tank [J]
+  /// Σ over the steps of Γ_intᵀq̇ dt + s α ΔU: what the action did beyond the gated
+  /// potential's own energy (residual, discretisation), charged to the tank [J]
+  double gate_mismatch_j = 0.0;
+  double alpha_potential_j = 0.0;  ///< α·U at the last step [J]
+  double booked_power_w = 0.0;     ///< Γ_intᵀq̇ of the last booked step, not yet charged [W]
+  bool power_booked = false;       ///< booked_power_w waits for the next step's U
 };
 
 /// All mutable state of the controller. Sized at setup (large: allocate it once,

@@ -60,11 +60,12 @@ void weightedNullSpaceProjector(const sim::Jacobian& J, const sim::TangentMatrix
 /// never drops below T_min. The tank is filled by deposit() (e.g. a share of the
 /// energy the damping B_a dissipates). RT-safe.
 struct EnergyTank {
-  double energy_j = 1.0;  ///< T [J]
-  double min_j = 0.01;    ///< ε: never spend below this [J]
-  double max_j = 2.0;     ///< T̄: cap, so the tank cannot store without bound [J]
-  double spent_j = 0.0;   ///< total paid out [J]
-  double filled_j = 0.0;  ///< total deposited [J]
+  double energy_j = 1.0;    ///< T [J]
+  double min_j = 0.01;      ///< ε: never spend below this [J]
+  double max_j = 2.0;       ///< T̄: cap, so the tank cannot store without bound [J]
+  double spent_j = 0.0;     ///< total paid out [J]
+  double filled_j = 0.0;    ///< total deposited [J]
+  double overflow_j = 0.0;  ///< offered to a full tank and not stored (lost to the cap) [J]
 
   /// The action would deliver `power_w` (> 0: energy leaves the tank) for dt.
   /// Returns the scale to apply to it and books the energy.
@@ -95,12 +96,15 @@ struct EnergyTank {
   }
   /// Books what the action actually delivered, power_w over dt: > 0 is paid from
   /// the tank, < 0 (the action absorbed energy) refills it up to the cap.
-  void book(double power_w, double dt_s) noexcept {
-    if (power_w > 0.0) {
-      energy_j -= power_w * dt_s;
-      spent_j += power_w * dt_s;
+  void book(double power_w, double dt_s) noexcept { charge(power_w * dt_s); }
+  /// Pays e_j [J] from the tank (it may drop below min_j: the caller limits what it
+  /// asks); e_j < 0 refills it up to the cap.
+  void charge(double e_j) noexcept {
+    if (e_j > 0.0) {
+      energy_j -= e_j;
+      spent_j += e_j;
     } else {
-      deposit(-power_w * dt_s);
+      deposit(-e_j);
     }
   }
   void deposit(double e_j) noexcept {
@@ -109,6 +113,7 @@ struct EnergyTank {
     const double put = std::min(room, e_j);
     energy_j += put;
     filled_j += put;
+    overflow_j += e_j - put;
   }
 };
 
