@@ -699,6 +699,14 @@ TEST(Scene, EnumsAndProjectionForms) {
   ASSERT_TRUE(none) << none.error().message;
   EXPECT_EQ(none->controller.internal.projection, control::InternalProjection::kNone);
   EXPECT_EQ(none->controller.internal.safeguard, control::InternalSafeguard::kSelfProjectiveOnly);
+  auto gate = loadSceneString(
+      with("internal: {safeguard: self_projective, gate_rate: 8, gate_hysteresis: 1.5}\n"));
+  ASSERT_TRUE(gate) << gate.error().message;
+  EXPECT_DOUBLE_EQ(gate->controller.internal.gate_rate_per_s, 8.0);
+  EXPECT_DOUBLE_EQ(gate->controller.internal.gate_hysteresis, 1.5);
+  auto sw = loadSceneString(with("internal: {safeguard: self_projective_switch}\n"));
+  ASSERT_TRUE(sw) << sw.error().message;
+  EXPECT_EQ(sw->controller.internal.safeguard, control::InternalSafeguard::kSelfProjectiveSwitch);
   auto all = loadSceneString(with("internal: {projection: all}\n"));
   ASSERT_TRUE(all) << all.error().message;
   EXPECT_TRUE(all->controller.internal.enabled);
@@ -905,13 +913,17 @@ TEST(SceneErrors, NonFiniteAndOutOfRange) {
   expectError(kMinimal + "infeasibility:\n  persist_s: 0\n", 9, "infeasibility.persist_s",
               "must be > 0, got 0");
   expectError(kMinimal + "internal:\n  alpha: -1\n", 9, "internal.alpha", "must be >= 0, got -1");
+  expectError(kMinimal + "internal:\n  gate_rate: 0\n", 9, "internal.gate_rate",
+              "must be > 0, got 0");
+  expectError(kMinimal + "internal:\n  gate_hysteresis: 0.5\n", 9, "internal.gate_hysteresis",
+              "must be >= 1, got 0.5");
 }
 
 TEST(SceneErrors, BadEnums) {
   expectError(kMinimal + "controller:\n  integrator: euler\n", 9, "controller.integrator",
               "must be one of lie_euler, rkmk2, rkmk4, got 'euler'");
   expectError(kMinimal + "internal:\n  safeguard: battery\n", 9, "internal.safeguard",
-              "none, tank, self_projective");
+              "none, tank, self_projective, self_projective_switch");
   expectError(kMinimal + "internal:\n  projection: some\n", 9, "internal.projection",
               "must be one of none, all, got 'some'");
 }

@@ -385,6 +385,18 @@ TEST(Internal, BadConfigurationsAreRefusedWithTheField) {
   c.internal.rest_posture = {{"tail", {0.1}}};
   EXPECT_NE(err(c).find("no joint 'tail'"), std::string::npos) << err(c);
   c = handsAndFeet();
+  c.internal.gate_rate_per_s = 0.0;
+  EXPECT_NE(err(c).find("internal.gate_rate_per_s"), std::string::npos) << err(c);
+  c = handsAndFeet();
+  c.internal.gate_hysteresis = 0.9;
+  EXPECT_NE(err(c).find("internal.gate_hysteresis"), std::string::npos) << err(c);
+  c = handsAndFeet();  // the gate books s α U: a user gradient needs its value
+  c.internal.safeguard = InternalSafeguard::kSelfProjectiveOnly;
+  c.internal.gradient = &userGradient;
+  EXPECT_NE(err(c).find("internal.potential"), std::string::npos) << err(c);
+  c.internal.safeguard = InternalSafeguard::kSelfProjectiveSwitch;
+  EXPECT_EQ(err(c), "accepted");
+  c = handsAndFeet();
   c.wrench_ports = {{"push", "nowhere"}};
   EXPECT_NE(err(c).find("wrench port 'push': frame 'nowhere'"), std::string::npos) << err(c);
 }
