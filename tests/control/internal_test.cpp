@@ -277,10 +277,12 @@ TEST(Internal, SelfProjectiveTestOfEquationFifteen) {
 // The energy balance the ledger books, against the storage it did not book:
 //   S(t) − S(0) + dissipated = Σ ports,  with moving targets, gravity, a wrench
 // port and an (unprojected) internal task, Lie–Euler at a small step.
-TEST(Internal, LedgerBalancesTheStoredAndDissipatedEnergy) {
+void ledgerBalance(InternalSafeguard guard) {
   const Model& m = humanoid();
   ControllerConfig c = handsAndFeet();
   c.internal.projection = InternalProjection::kNone;
+  c.internal.safeguard = guard;
+  c.internal.tank = {100.0, 0.0, 200.0, 0.0};  // [J]: U here is tens of J
   c.internal.rest_posture = {{"r_elbow", {0.8}}};
   c.wrench_ports = {{"push", "head"}};
   c.dt_s = 1e-4;
@@ -322,6 +324,24 @@ TEST(Internal, LedgerBalancesTheStoredAndDissipatedEnergy) {
   EXPECT_NE(L.wrenches[0].energy_j, 0.0);
   EXPECT_NE(L.internal.energy_j, 0.0);
   EXPECT_NE(L.gravity.energy_j, 0.0);
+  if (guard == InternalSafeguard::kSelfProjectiveOnly) {
+    const InternalState& st = cd.internal;
+    EXPECT_GT(st.scale, 0.999);  // open (rate 2/s: by the end of the 0.5 s run)
+    const double pending = L.internal.last_power_w * c.dt_s;  // charged at the next step
+    EXPECT_NEAR(
+        L.internal.energy_j - pending,
+        c.internal.tank.initial_j - st.tank.energy_j - st.gate_energy_j - st.tank.overflow_j, 1e-9);
+  }
+}
+
+// The same with the passive eq. 15 gate (the projection off: the potential is
+// self-projective, the gate opens): the internal port is a port like the others,
+// and its energy is what the tank and the gated potential s·α·U gave up.
+TEST(Internal, LedgerBalancesTheStoredAndDissipatedEnergy) {
+  for (auto guard : {InternalSafeguard::kNone, InternalSafeguard::kSelfProjectiveOnly}) {
+    SCOPED_TRACE(internalSafeguardName(guard));
+    ledgerBalance(guard);
+  }
 }
 
 // With the tank the internal action never spends more than the tank held.
