@@ -123,9 +123,9 @@ struct EnergyTank {
 /// and the controller seen from its external ports (targets and wrench ports)
 /// is passive iff `external` stays >= −S(0) (− T(0) with a tank). The internal
 /// port's own books (InternalState): with the tank, internal ≤ T(0) + refills;
-/// with the self-projective gate, internal = T(0) − T − s·α·U (gate_energy_j)
-/// + refilled_j − tank.overflow_j, up to the last step's Γᵀq̇ dt, which the gate
-/// charges at the next step.
+/// with the self-projective gate, internal ≤ T(0) − T − s·α·U (gate_energy_j)
+/// + refilled_j, equal less tank.overflow_j while no refill meets the cap, up to
+/// the last step's Γᵀq̇ dt, which the gate charges at the next step.
 struct EnergyLedger {
   std::array<PortEnergy, kMaxControlPoints> points;    ///< fᵢᵀ v_dᵢ: through each target [J]
   std::array<PortEnergy, kMaxControlPoints> wrenches;  ///< Wₖᵀ Vₖ at each wrench port [J]
