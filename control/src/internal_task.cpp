@@ -43,7 +43,10 @@ double gateScale(const InternalConfig& in, double dt, InternalState& st) noexcep
   const double step = in.gate_rate_per_s * dt;
   double s = !open ? std::max(0.0, s_prev - step) : std::min(1.0, s_prev + step);
   if (st.tank.energy_j < st.tank.min_j) s = 0.0;
-  if (!std::isfinite(au)) return 0.0;
+  if (!std::isfinite(au)) {
+    st.gate_energy_j = 0.0;
+    return 0.0;
+  }
   double cost = au * (s - s_prev);  // the change of s·α·U at fixed q [J]
   if (s > s_prev && cost > 0.0) {
     const double can = std::max(0.0, st.tank.energy_j - st.tank.min_j);
@@ -136,7 +139,10 @@ void solveInternal(const sim::Model& model, const ControllerModel& cm, Controlle
   } else if (in.safeguard == InternalSafeguard::kSelfProjectiveOnly) {
     s = gateScale(in, cm.dt(), st);
   }
-  if (!std::isfinite(s) || !st.torque.allFinite()) s = 0.0;
+  if (!std::isfinite(s) || !st.torque.allFinite()) {
+    s = 0.0;
+    st.gate_energy_j = 0.0;  // a non-finite potential: the gate forgets it, refunds nothing
+  }
   if (s <= 0.0) ++st.dropped_steps;
   st.scale = s;
   st.torque *= s;
