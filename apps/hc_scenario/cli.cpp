@@ -141,10 +141,17 @@ nlohmann::json toJson(const RunResult& r, bool with_flags) {
                      {"pos_err_m", p.pos_err_m},
                      {"rot_err_rad", p.rot_err_rad},
                      {"feasible", p.feasible}};
+    // flagged at the end: infeasible (its own target) or displaced (by another point)
+    e["status"] = p.feasible ? "feasible" : p.displaced ? "displaced" : "infeasible";
+    if (p.displaced) e["displaced_by"] = p.displaced_by;
     if (with_flags) {
       e["flags"] = nlohmann::json::array();
       for (const FlagEvent& f : p.flags) {
-        nlohmann::json fe{{"raised_s", f.raised_s}, {"reason", f.reason}};
+        nlohmann::json fe{{"since_s", f.since_s},
+                          {"raised_s", f.raised_s},
+                          {"reason", f.reason},
+                          {"cause", f.displaced ? "displaced" : "infeasible"}};
+        if (f.displaced) fe["by"] = f.by;
         fe["cleared_s"] = f.cleared_s >= 0.0 ? nlohmann::json(f.cleared_s) : nlohmann::json();
         e["flags"].push_back(fe);
       }
@@ -285,10 +292,41 @@ std::optional<Verdict> runFailure(const char* what, const RunResult& r) {
 
 }  // namespace
 
+namespace {
+// "l_hand (its target out of reach since 0.512 s; displaced by it: pelvis, r_foot)":
+// the flagged points at the end, the infeasible ones first with what they pull off.
+std::string whoIsOff(const RunResult& r) {
+  std::string out;
+  for (const PointResult& p : r.points) {
+    if (p.feasible || p.displaced) continue;
+    if (!out.empty()) out += "; ";
+    const double since = p.flags.empty() ? 0.0 : p.flags.back().since_s;
+    out += p.name + app::strPrintf(" (its target out of reach since %.3f s", since);
+    std::string pulled;
+    for (const PointResult& d : r.points) {
+      if (d.displaced && d.displaced_by == p.name) pulled += (pulled.empty() ? "" : ", ") + d.name;
+    }
+    out += pulled.empty() ? ")" : "; displaced by it: " + pulled + ")";
+  }
+  for (const PointResult& d : r.points) {  // displaced by no flagged point
+    if (!d.displaced) continue;
+    bool named = false;
+    for (const PointResult& p : r.points)
+      named |= !p.feasible && !p.displaced && p.name == d.displaced_by;
+    if (!named)
+      out += (out.empty() ? "" : "; ") + d.name + " displaced by " +
+             (d.displaced_by.empty() ? std::string("no control point") : d.displaced_by);
+  }
+  return out;
+}
+}  // namespace
+
 Verdict verdictReach(const RunResult& r) {
   if (auto f = runFailure("REACH", r)) return *f;
+  bool flagged = false;
+  for (const PointResult& p : r.points) flagged |= !p.feasible;
+  if (flagged) return {false, "REACH NOT SHOWN: infeasible: " + whoIsOff(r)};
   for (const PointResult& p : r.points) {
-    if (!p.feasible) return {false, "REACH NOT SHOWN: " + p.name + " is flagged infeasible"};
     if (p.pos_err_m > r.position_tolerance_m || p.rot_err_rad > r.rotation_tolerance_rad) {
       return {false, "REACH NOT SHOWN: " + p.name +
                          app::strPrintf(" ends %.4g m, %.4g rad from its target (tolerance %g m, "
@@ -308,6 +346,15 @@ Verdict verdictRetarget(const RunResult& r) {
     if (isHand(p.name)) {
       ++hands;
       if (p.flags.empty()) return {false, "RETARGET NOT SHOWN: " + p.name + " was never flagged"};
+      for (const FlagEvent& f : p.flags) {
+        if (f.displaced) {
+          return {false,
+                  "RETARGET NOT SHOWN: " + p.name +
+                      app::strPrintf(" was flagged displaced (by %s) at %.3f s, not "
+                                     "infeasible",
+                                     f.by.empty() ? "no control point" : f.by.c_str(), f.raised_s)};
+        }
+      }
       if (p.flags.back().cleared_s < 0.0) {
         return {false, "RETARGET NOT SHOWN: " + p.name + "'s flag did not clear"};
       }
@@ -483,16 +530,24 @@ void printRun(const RunResult& r, bool flags) {
               static_cast<unsigned long long>(r.step.steps));
   std::printf("%-10s %12s %13s %9s\n", "point", "pos err [m]", "rot err [rad]", "feasible");
   for (const PointResult& p : r.points) {
+    const std::string status =
+        p.feasible ? "yes"
+        : p.displaced
+            ? "NO, displaced by " + (p.displaced_by.empty() ? std::string("?") : p.displaced_by)
+            : "NO, infeasible";
     std::printf("%-10s %12.4f %13.4f %9s\n", p.name.c_str(), p.pos_err_m, p.rot_err_rad,
-                p.feasible ? "yes" : "NO");
+                status.c_str());
     if (flags) {
       for (const FlagEvent& f : p.flags) {
+        const std::string cause =
+            f.displaced ? "displaced by " + (f.by.empty() ? std::string("no control point") : f.by)
+                        : std::string("infeasible");
         if (f.cleared_s >= 0.0) {
-          std::printf("           flagged %s at %.3f s, cleared at %.3f s\n", f.reason.c_str(),
-                      f.raised_s, f.cleared_s);
+          std::printf("           %s (%s) since %.3f s, flagged at %.3f s, cleared at %.3f s\n",
+                      cause.c_str(), f.reason.c_str(), f.since_s, f.raised_s, f.cleared_s);
         } else {
-          std::printf("           flagged %s at %.3f s, still at the end\n", f.reason.c_str(),
-                      f.raised_s);
+          std::printf("           %s (%s) since %.3f s, flagged at %.3f s, still at the end\n",
+                      cause.c_str(), f.reason.c_str(), f.since_s, f.raised_s);
         }
       }
     }
@@ -653,11 +708,11 @@ int run(const Command& cmd) {
   }
   const Verdict v = retarget ? verdictRetarget(*r) : verdictReach(*r);
   if (cmd.json) {
-    nlohmann::json j = toJson(*r, retarget);
+    nlohmann::json j = toJson(*r, true);
     j["verdict"] = {{"ok", v.ok}, {"why", v.why}};
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    printRun(*r, retarget);
+    printRun(*r, true);
     std::printf("verdict: %s\n", v.why.c_str());
   }
   std::vector<std::size_t> cols;

@@ -121,7 +121,7 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
     res.points[i].name = cm.name(i);
     res.series.columns.push_back(cm.name(i) + ".pos_err_m");
     res.series.columns.push_back(cm.name(i) + ".rot_err_rad");
-    res.series.columns.push_back(cm.name(i) + ".infeasible");
+    res.series.columns.push_back(cm.name(i) + ".flag");  // 0, 1 infeasible, 2 displaced
   }
   auto inf = std::make_unique<control::InfeasibilityData>();
   auto hist = std::make_unique<LatencyHistogram>();
@@ -185,14 +185,26 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
                       "controller.dt, the targets)");
     }
     const auto now_ns = static_cast<std::int64_t>(std::llround((t + dt) * 1e9));
-    std::array<bool, kMaxControlPoints> before = inf->infeasible;
+    const std::array<bool, kMaxControlPoints> was_inf = inf->infeasible;
+    const std::array<bool, kMaxControlPoints> was_dis = inf->displaced;
+    const std::array<std::int16_t, kMaxControlPoints> was_by = inf->displaced_by;
     control::updateInfeasibility(icfg, cm, cd, *inf, now_ns);
     for (std::size_t i = 0; i < n; ++i) {
-      if (inf->infeasible[i] && !before[i]) {
-        res.points[i].flags.push_back(
-            {t + dt, -1.0, control::infeasibleReasonName(inf->reason[i])});
-      } else if (!inf->infeasible[i] && before[i] && !res.points[i].flags.empty()) {
-        res.points[i].flags.back().cleared_s = t + dt;
+      const bool was = was_inf[i] || was_dis[i];
+      const bool changed = inf->infeasible[i] != was_inf[i] || inf->displaced[i] != was_dis[i] ||
+                           (inf->displaced[i] && inf->displaced_by[i] != was_by[i]);
+      if (!changed) continue;
+      if (was && !res.points[i].flags.empty()) res.points[i].flags.back().cleared_s = t + dt;
+      if (inf->flagged(i)) {
+        FlagEvent f;
+        f.since_s = static_cast<double>(inf->since_ns[i]) * 1e-9;
+        f.raised_s = t + dt;
+        f.reason = control::infeasibleReasonName(inf->reason[i]);
+        f.displaced = inf->displaced[i];
+        if (f.displaced && inf->displaced_by[i] != control::kNoPoint) {
+          f.by = cm.name(static_cast<std::size_t>(inf->displaced_by[i]));
+        }
+        res.points[i].flags.push_back(std::move(f));
       }
     }
     res.max_limit_violation_rad =
@@ -202,7 +214,7 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
       for (std::size_t i = 0; i < n; ++i) {
         row.push_back(cd.has_target[i] ? cd.error[i].head<3>().norm() : 0.0);
         row.push_back(cd.has_target[i] ? cd.error[i].tail<3>().norm() : 0.0);
-        row.push_back(inf->infeasible[i] ? 1.0 : 0.0);
+        row.push_back(inf->infeasible[i] ? 1.0 : inf->displaced[i] ? 2.0 : 0.0);
       }
       res.series.rows.push_back(std::move(row));
     }
@@ -210,7 +222,11 @@ Expected<RunResult> runLoop(Rig& rig, const control::InfeasibilityConfig& icfg,
   for (std::size_t i = 0; i < n; ++i) {
     res.points[i].pos_err_m = cd.error[i].head<3>().norm();
     res.points[i].rot_err_rad = cd.error[i].tail<3>().norm();
-    res.points[i].feasible = !inf->infeasible[i];
+    res.points[i].feasible = !inf->flagged(i);
+    res.points[i].displaced = inf->displaced[i];
+    if (inf->displaced[i] && inf->displaced_by[i] != control::kNoPoint) {
+      res.points[i].displaced_by = cm.name(static_cast<std::size_t>(inf->displaced_by[i]));
+    }
     const Vec3 p = sim::framePlacement(rig.model, cd.kin, cm.frame(i)).p;
     res.points[i].position_m = {p.x(), p.y(), p.z()};
   }

@@ -38,21 +38,28 @@ struct StepTimes {
   std::uint64_t steps = 0;
 };
 
+/// One flag of the infeasibility monitor, or one cause of it: a flag whose cause
+/// (or pulling point) changes ends there and the next begins.
 struct FlagEvent {
-  double raised_s = 0.0;
+  double since_s = 0.0;     ///< when the condition began (InfeasibilityData::since_ns)
+  double raised_s = 0.0;    ///< when the flag (or this cause) was raised
   double cleared_s = -1.0;  ///< -1: still raised at the end
-  std::string reason;
+  std::string reason;       ///< stalled, energy_not_decreasing, limits_saturated
+  bool displaced = false;   ///< false: its own target is out of reach (infeasible)
+  std::string by;           ///< displaced: the point pulling it off ("" if not a point)
 };
 
 struct PointResult {
   std::string name;
   double pos_err_m = 0.0;    ///< |p_d − p| at the end
   double rot_err_rad = 0.0;  ///< |log(R_d Rᵀ)| at the end
-  bool feasible = true;      ///< the monitor's flag at the end
+  bool feasible = true;      ///< not flagged (infeasible or displaced) at the end
   /// where the point's frame ended [m, world] (with guides its target is the
   /// guide's, so the errors above are against the guide's end)
   std::array<double, 3> position_m{};
   std::vector<FlagEvent> flags;
+  bool displaced = false;    ///< flagged displaced at the end (not infeasible)
+  std::string displaced_by;  ///< ... by this point ("" if not a control point)
 };
 
 struct RunResult {
@@ -70,7 +77,8 @@ struct RunResult {
   double position_tolerance_m = 0.0;  ///< the infeasibility monitor's, for the verdicts
   double rotation_tolerance_rad = 0.0;
   double max_limit_violation_rad = 0.0;  ///< the worst any joint passed its limit [rad] or [m]
-  Series series;  ///< t_s, then per point pos_err_m, rot_err_rad, infeasible (0/1)
+  Series series;  ///< t_s, then per point pos_err_m, rot_err_rad, flag (0 none, 1 infeasible, 2
+                  ///< displaced)
 };
 
 /// Runs a scene for `duration_s` (< 0: the scene's own duration; > 0: hc-scenario's

@@ -221,7 +221,7 @@ void internal(const Reader& p, const At& at, control::ControllerConfig& c) {
 control::InfeasibilityConfig infeasibility(const Reader& p, const At& at) {
   const MapView m(p, at,
                   {"position_tolerance_m", "rotation_tolerance_rad", "stall_speed_m_s",
-                   "stall_rate_rad_s", "persist_s", "energy_progress"});
+                   "stall_rate_rad_s", "persist_s", "energy_progress", "lag_time_factor"});
   control::InfeasibilityConfig c;
   const std::pair<const char*, double*> fields[] = {
       {"position_tolerance_m", &c.position_tolerance_m},
@@ -230,6 +230,7 @@ control::InfeasibilityConfig infeasibility(const Reader& p, const At& at) {
       {"stall_rate_rad_s", &c.stall_rate_rad_s},
       {"persist_s", &c.persist_s},
       {"energy_progress", &c.energy_progress},
+      {"lag_time_factor", &c.lag_time_factor},
   };
   for (const auto& [key, field] : fields) {
     if (auto a = m.get(key)) *field = numberIn(p, *a, kPositive);

@@ -39,6 +39,8 @@ const char* eventCodeName(EventCode code) noexcept {
       return "hal_bus_off";
     case EventCode::kLoopSafeState:
       return "loop_safe_state";
+    case EventCode::kPointDisplaced:
+      return "point_displaced";
   }
   return "unknown_event";
 }

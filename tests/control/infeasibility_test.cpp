@@ -1,10 +1,17 @@
 // The paper's conflicting-retargeting case: a dwarf given the targets of a giant
 // raising his hands. The hands are flagged infeasible, the (stiffer) feet stay
-// feasible, and the flags clear when the targets come back within reach.
+// feasible, and the flags clear when the targets come back within reach. Lag is
+// not infeasibility (a reachable target moving away faster than the spring
+// follows), and the cause is named: one hand's target out of reach drags the
+// body, the points it drags are displaced by it, not infeasible.
 #include "hc/control/infeasibility.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <vector>
 
@@ -118,6 +125,11 @@ TEST(Infeasibility, ConfigIsValidatedAndUpdateDoesNotAllocate) {
   InfeasibilityConfig bad;
   bad.persist_s = 0.0;
   EXPECT_FALSE(validateInfeasibilityConfig(bad));
+  InfeasibilityConfig lag;
+  lag.lag_time_factor = 0.5;  // less lag than the spring's own B_c/K
+  EXPECT_FALSE(validateInfeasibilityConfig(lag));
+  lag.lag_time_factor = 0.0;  // no allowance: accepted (the baseline)
+  EXPECT_TRUE(validateInfeasibilityConfig(lag));
   EXPECT_TRUE(validateInfeasibilityConfig({}));
   Retarget r;
   const std::vector<Target> targets = r.giantTargets();
@@ -127,6 +139,181 @@ TEST(Infeasibility, ConfigIsValidatedAndUpdateDoesNotAllocate) {
   r.run(1.0);
   EXPECT_EQ(guard.allocations(), 0u);
   EXPECT_EQ(guard.frees(), 0u);
+}
+
+// The humanoid (scale 1, no gravity) held by its pelvis, feet and hands, with the
+// gains of scenes/out-of-reach.yaml; one point's target moves by `offset` over
+// [0.5, 1.5] s (no twist given: the spring follows without feed-forward, its lag
+// largest), the others hold their start poses.
+struct Body {
+  Model m = sim::loadHumanoid(1.0).value();
+  sim::DynamicsModel dyn = sim::DynamicsModel::create(m, {}).value();
+  ControllerModel cm = [&] {
+    ControllerConfig c;
+    c.points.push_back(ControlPointConfig::diagonal("pelvis", "pelvis", 2000, 200, 200, 20));
+    for (const char* f : {"l_foot", "r_foot"})
+      c.points.push_back(ControlPointConfig::diagonal(f, f, 1000, 100, 50, 5));
+    for (const char* f : {"l_hand", "r_hand"})
+      c.points.push_back(ControlPointConfig::diagonal(f, f, 400, 40, 20, 2));
+    return ControllerModel::create(m, c).value();
+  }();
+  std::unique_ptr<ControllerData> cd = std::make_unique<ControllerData>(m, dyn, cm);
+  InfeasibilityConfig icfg;
+  InfeasibilityData inf;
+  EventRing events;
+  ConfigVector q = m.neutral();
+  std::vector<sim::Se3> start;
+  // what each point's flags were over the run
+  std::array<bool, kMaxControlPoints> ever_infeasible{}, ever_displaced{};
+  std::array<std::int16_t, kMaxControlPoints> displaced_by{};
+
+  Body() {
+    sim::forwardKinematics(m, cd->kin, q);
+    for (std::size_t i = 0; i < cm.pointCount(); ++i)
+      start.push_back(sim::framePlacement(m, cd->kin, cm.frame(i)));
+    displaced_by.fill(kNoPoint);
+  }
+  std::int64_t steps = 0;  // since the start: run() goes on from where it stopped
+
+  // moves point `moving`'s target by s·offset, s = clamp(t − 0.5, 0, 1)
+  void run(std::size_t moving, const Vec3& offset, double seconds) {
+    run(seconds, [&](std::size_t i, double s) {
+      sim::Se3 p = start[i];
+      if (i == moving) p.p += s * offset;
+      return p;
+    });
+  }
+  // every target from `pose(i, s)`, s = clamp(t − 0.5, 0, 1)
+  template <class Pose>
+  void run(double seconds, Pose&& pose) {
+    const double dt = cm.dt();
+    for (int n = 0; n < static_cast<int>(std::lround(seconds / dt)); ++n) {
+      const std::int64_t k = steps++;
+      const double t = static_cast<double>(k) * dt;
+      const double s = std::clamp(t - 0.5, 0.0, 1.0);
+      for (std::size_t i = 0; i < cm.pointCount(); ++i) {
+        Target tg;
+        tg.pose = pose(i, s);
+        ASSERT_TRUE(setTarget(cm, *cd, i, tg, k).isOk());
+      }
+      const auto now = static_cast<std::int64_t>(std::llround((t + dt) * 1e9));
+      ASSERT_TRUE(controllerStep(m, dyn, cm, *cd, q, now).isOk());
+      updateInfeasibility(icfg, cm, *cd, inf, now, &events);
+      if (std::getenv("INF_DEBUG") && k % 50 == 0) {
+        std::printf("t=%.2f", t);
+        for (std::size_t i = 0; i < cm.pointCount(); ++i)
+          std::printf(" | %s e=%.3f lag=%.3f T=%.2f D=%.2f f=%d%d by=%d", cm.name(i).c_str(),
+                      cd->error[i].head<3>().norm(), inf.lag_m[i], inf.target_work_j[i],
+                      inf.drag_work_j[i], inf.infeasible[i], inf.displaced[i], inf.displaced_by[i]);
+        std::printf("\n");
+      }
+      for (std::size_t i = 0; i < cm.pointCount(); ++i) {
+        ever_infeasible[i] = ever_infeasible[i] || inf.infeasible[i];
+        ever_displaced[i] = ever_displaced[i] || inf.displaced[i];
+        if (inf.displaced[i]) displaced_by[i] = inf.displaced_by[i];
+        EXPECT_FALSE(inf.infeasible[i] && inf.displaced[i]);
+      }
+    }
+  }
+};
+
+// The right hand's pose with the right arm moved by s of the way to shoulder
+// flexion 0.8 rad (forward-up) and elbow 1.2 rad: reachable by construction.
+struct ArmPath {
+  const Model& m;
+  std::size_t frame;
+  sim::Data d{m};
+  sim::Se3 operator()(double s) {
+    ConfigVector q = m.neutral();
+    const Eigen::Quaterniond r(sim::expSo3(Vec3(0, -0.8 * s, 0)));
+    q.segment<4>(m.idx_q[*m.findJoint("r_shoulder")]) << r.x(), r.y(), r.z(), r.w();
+    q[m.idx_q[*m.findJoint("r_elbow")]] = 1.2 * s;
+    sim::forwardKinematics(m, d, q);
+    return sim::framePlacement(m, d, frame);
+  }
+};
+
+TEST(Infeasibility, LagBehindAReachableMovingTargetIsNotFlagged) {
+  // the right hand's target follows the arm's own motion over 1 s (a pose the
+  // body takes, so within reach); without feed-forward the hand trails it by
+  // about v (B_c + B_body)/K, several cm, for the whole second
+  Body lag;
+  ArmPath arm{lag.m, lag.cm.frame(4)};
+  auto pose = [&](std::size_t i, double s) { return i == 4 ? arm(s) : lag.start[i]; };
+  lag.run(1.45, pose);
+  EXPECT_GT(lag.cd->error[4].head<3>().norm(),
+            2 * lag.icfg.position_tolerance_m);  // a real lag, beyond tolerance
+  lag.run(2.0, pose);                            // the target has stopped: the hand gets there
+  EXPECT_LT(lag.cd->error[4].head<3>().norm(), lag.icfg.position_tolerance_m);
+  for (std::size_t i = 0; i < lag.cm.pointCount(); ++i) {
+    EXPECT_FALSE(lag.ever_infeasible[i] || lag.ever_displaced[i]) << lag.cm.name(i);
+  }
+  // the baseline: without the lag allowance the same run flags the hand while it follows
+  Body old;
+  old.icfg.lag_time_factor = 0.0;
+  ArmPath arm2{old.m, old.cm.frame(4)};
+  auto pose2 = [&](std::size_t i, double s) { return i == 4 ? arm2(s) : old.start[i]; };
+  old.run(3.45, pose2);
+  EXPECT_TRUE(old.ever_infeasible[4]);
+  EXPECT_EQ(old.inf.raised[4], 1u);
+  EXPECT_FALSE(old.inf.flagged(4));  // and clears it once the hand has caught up
+}
+
+TEST(Infeasibility, OneHandOutOfReachIsInfeasibleTheBodyItDragsIsDisplacedByIt) {
+  // the left hand's target goes 2 m to the left (+y): out of any reach with the
+  // pelvis and feet held; its spring drags the body after it
+  Body b;
+  b.run(3, Vec3(0.0, 2.0, 0.0), 4.0);
+  const std::size_t pelvis = 0, l_hand = 3;
+  EXPECT_TRUE(b.inf.infeasible[l_hand]);
+  EXPECT_FALSE(b.ever_displaced[l_hand]);
+  EXPECT_GT(b.cd->error[l_hand].head<3>().norm(), 0.5);  // far out of reach
+  // the pelvis is pulled well past its tolerance, and flagged: displaced by the left hand
+  EXPECT_GT(b.cd->error[pelvis].head<3>().norm(), 2 * b.icfg.position_tolerance_m);
+  EXPECT_TRUE(b.inf.displaced[pelvis]);
+  EXPECT_EQ(b.inf.displaced_by[pelvis], static_cast<std::int16_t>(l_hand));
+  for (std::size_t i = 0; i < b.cm.pointCount(); ++i) {
+    if (i == l_hand) continue;
+    EXPECT_FALSE(b.ever_infeasible[i]) << b.cm.name(i);
+    if (b.ever_displaced[i]) {
+      EXPECT_EQ(b.displaced_by[i], static_cast<std::int16_t>(l_hand));
+    }
+  }
+  // the energy book says why: the hand's spring energy came from its target's motion,
+  // the pelvis's from being dragged
+  EXPECT_GT(b.inf.target_work_j[l_hand], b.inf.drag_work_j[l_hand]);
+  EXPECT_GT(b.inf.drag_work_j[pelvis], b.inf.target_work_j[pelvis]);
+  int infeasible_events = 0, displaced_events = 0;
+  b.events.drain([&](const Event& e) {
+    if (e.code == EventCode::kInfeasibleTarget) {
+      ++infeasible_events;
+      EXPECT_EQ(e.source, l_hand);
+    }
+    if (e.code == EventCode::kPointDisplaced) {
+      ++displaced_events;
+      EXPECT_EQ(e.value, static_cast<std::int64_t>(l_hand));
+    }
+  });
+  EXPECT_EQ(infeasible_events, 1);
+  EXPECT_GE(displaced_events, 1);
+}
+
+TEST(Infeasibility, APelvisTargetOutOfReachIsInfeasibleTheFeetDisplacedByIt) {
+  // the robust case: the target out of reach is the pelvis's own (1.5 m up, the
+  // feet held): the pelvis is infeasible, what it drags is displaced by it
+  Body b;
+  b.run(0, Vec3(0.0, 0.0, 1.5), 4.0);
+  EXPECT_TRUE(b.inf.infeasible[0]);
+  EXPECT_FALSE(b.ever_displaced[0]);
+  bool a_foot_displaced = false;
+  for (std::size_t i = 1; i < b.cm.pointCount(); ++i) {
+    EXPECT_FALSE(b.ever_infeasible[i]) << b.cm.name(i);
+    if (b.ever_displaced[i]) {
+      EXPECT_EQ(b.displaced_by[i], 0) << b.cm.name(i);
+    }
+  }
+  for (std::size_t i : {1u, 2u}) a_foot_displaced = a_foot_displaced || b.inf.displaced[i];
+  EXPECT_TRUE(a_foot_displaced);
 }
 
 }  // namespace

@@ -30,7 +30,7 @@ TEST(EventRing, DrainsInOrderAndCountsDrops) {
 TEST(EventRing, DescribeNamesTheEvent) {
   const std::string s = describe(Event{1'500'000'000, EventCode::kPhaseOverrun, 2, 1234});
   EXPECT_EQ(s, "t=1.500000 s phase_overrun source=2 value=1234");
-  for (int c = 0; c <= static_cast<int>(EventCode::kLoopSafeState); ++c) {
+  for (int c = 0; c <= static_cast<int>(EventCode::kPointDisplaced); ++c) {
     EXPECT_STRNE(eventCodeName(static_cast<EventCode>(c)), "unknown_event");
   }
 }

@@ -1,13 +1,38 @@
 #pragma once
 /// Infeasibility monitor (paper section I: "knowing if the movement is feasible
-/// or not"): per control point, flags a target the manikin cannot reach — the
-/// error stays above a tolerance while the point has stopped moving (the springs
-/// are in equilibrium with the body, or the spring energy no longer decreases) —
-/// with a reason and the time it started; clears the flag when the error comes
-/// back within tolerance. The reason says why: a joint limit on the point's chain
-/// holds it back (limits saturated), it stopped, or its spring energy no longer
-/// falls. A warning, never a stop. Configuration is setup only;
-/// updateInfeasibility() is RT-safe.
+/// or not"): per control point, flags a target the manikin cannot reach, tells
+/// that from lag, and names the cause. A warning, never a stop. Configuration is
+/// setup only; updateInfeasibility() is RT-safe.
+///
+/// Lag is not infeasibility. A point follows its target through its spring with
+/// the first-order dynamics of eq. 10: along one axis, (B_body + B_c) v =
+/// K e + B_c v_d, so ė = (B_body v_d − K e)/(B_body + B_c): a target moving at
+/// speed v leaves an error of at most v·τ, τ = (B_body + B_c)/K (B_body the
+/// joint damping B_a seen at the point, (J B_a⁻¹ Jᵀ)⁻¹). The monitor keeps that
+/// bound per point, the lag allowance a: ȧ = |ṗ_d| − a/τ (and the same for the
+/// rotation), with |ṗ_d| from the target's last two poses (a jump counts as
+/// motion) and τ = lag_time_factor × max over the axes of B_c,kk/K_kk (B_body is
+/// unbounded where the chain is stretched, exactly where a target goes out of
+/// reach, so it cannot be computed: the factor stands for it). A point is off
+/// when its error exceeds tolerance + allowance; off for persist_s while it has
+/// stopped or its spring energy no longer falls, it is flagged; the flag clears
+/// when the error is back within tolerance + allowance.
+///
+/// The cause. A flagged point's spring energy E = ½ eᵀ K e changes by what its
+/// target's motion puts in and by what the point's own motion does,
+/// −(K e)ᵀ v dt: its own spring only ever pulls the point towards its target, so
+/// a positive share means the body dragged it away. Summed since the error left
+/// the tolerance, the first is target_work_j, the second drag_work_j. A flagged
+/// point whose energy came more from being dragged (drag_work_j > target_work_j)
+/// is *displaced* (its own target is where it can be), the others *infeasible*
+/// (their target went where the body cannot follow). Who displaces it: eq. 10 is
+/// linear in the springs' pulls u_j = K_j e_j + B_c,j v_d,j, q̇ = H⁻¹ Σ_j J_jᵀ u_j
+/// (+ the rest), so j's share of the power dragging i off its target is
+/// −(K_i e_i)ᵀ J_i H⁻¹ J_jᵀ u_j; the infeasible point with the largest positive
+/// share is displaced_by[i] (kNoPoint if none: a port, a limit, the internal
+/// task). It uses the factor of H the step's last solve left (cd.dyn), one
+/// back-substitution per infeasible point. The reason (stalled, energy not
+/// decreasing, a joint limit on the chain) says why the flag was raised.
 
 #include <array>
 #include <cstdint>
@@ -26,6 +51,12 @@ struct InfeasibilityConfig {
   double persist_s = 0.3;               ///< the condition must hold this long [s]
   /// relative decrease of the spring energy over persist_s below which it "no longer decreases"
   double energy_progress = 0.01;
+  /// the lag allowance's time constant in units of the spring's own B_c/K (the
+  /// largest over the axes), >= 1: the share of the body's damping B_a it covers
+  /// (1: none). 2 covers a body as damped at the point as the spring (B_body = B_c).
+  /// 0: no allowance (every error above tolerance counts: the rule before lag was
+  /// told apart, kept as a baseline).
+  double lag_time_factor = 3.0;
 };
 
 enum class InfeasibleReason : std::uint8_t {
@@ -36,23 +67,50 @@ enum class InfeasibleReason : std::uint8_t {
 };
 const char* infeasibleReasonName(InfeasibleReason r) noexcept;
 
-/// The monitor's state per control point.
+/// displaced_by[i] when the pull is not a control point's (a port, a limit, the internal task)
+inline constexpr std::int16_t kNoPoint = -1;
+
+/// The monitor's state per control point. At most one of infeasible[i] and
+/// displaced[i] is set (flagged(i)); the cause may change while flagged (one
+/// event per change).
 struct InfeasibilityData {
+  /// flagged, and its own target is out of reach
   std::array<bool, kMaxControlPoints> infeasible{};
+  /// flagged, held off its target by point displaced_by[i]'s pull
+  std::array<bool, kMaxControlPoints> displaced{};
+  std::array<std::int16_t, kMaxControlPoints> displaced_by{};  ///< a point index or kNoPoint
   std::array<InfeasibleReason, kMaxControlPoints> reason{};
-  std::array<std::int64_t, kMaxControlPoints> since_ns{};  ///< when the flag was raised
+  std::array<std::int64_t, kMaxControlPoints> since_ns{};  ///< when the condition began, flagged
   std::array<std::int64_t, kMaxControlPoints>
       condition_ns{};                                       ///< when the condition began (0: not)
   std::array<double, kMaxControlPoints> energy_at_start{};  ///< spring energy then [J]
-  std::array<std::uint64_t, kMaxControlPoints> raised{};    ///< how often raised
+  std::array<std::uint64_t, kMaxControlPoints> raised{};    ///< how often flagged
+  // lag allowance (see the top)
+  std::array<double, kMaxControlPoints> lag_m{};        ///< position allowance a [m]
+  std::array<double, kMaxControlPoints> lag_rad{};      ///< rotation allowance [rad]
+  std::array<Vec3, kMaxControlPoints> last_target_p{};  ///< the target at the last update [m]
+  std::array<sim::Mat3, kMaxControlPoints> last_target_R{};
+  std::array<bool, kMaxControlPoints> had_target{};
+  // energy book (see the top), since the error left the tolerance
+  std::array<double, kMaxControlPoints> target_work_j{};      ///< put in by the target's motion [J]
+  std::array<double, kMaxControlPoints> drag_work_j{};        ///< put in by the point's motion [J]
+  std::array<double, kMaxControlPoints> last_energy_j{};      ///< E at the last update [J]
+  std::array<double, kMaxControlPoints> last_drag_power_w{};  ///< −(K e)ᵀ v then [W]
+  std::int64_t last_ns = 0;                                   ///< the last update (0: none yet)
+  sim::TangentVector work;  ///< H⁻¹ J_jᵀ u_j workspace (fixed capacity: no allocation)
+
+  bool flagged(std::size_t i) const noexcept { return infeasible[i] || displaced[i]; }
 };
 
 /// Validates the thresholds. Setup only.
 Expected<void> validateInfeasibilityConfig(const InfeasibilityConfig& c);
 
-/// Updates the flags from the controller's last computeVelocity/controllerStep.
-/// Pushes kInfeasibleTarget (source = point, value = reason) when a flag is raised
-/// and kTargetFeasibleAgain when it clears. RT-safe.
+/// Updates the flags from the controller's last computeVelocity/controllerStep
+/// (call it once per step, after it). Pushes kInfeasibleTarget (source = point,
+/// value = reason) when a point is flagged infeasible, kPointDisplaced (source =
+/// point, value = displaced_by) when flagged displaced (either again when the
+/// cause or the pulling point changes), and kTargetFeasibleAgain when the flag
+/// clears. Bounded by the points and their chains; RT-safe.
 void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& cm,
                          const ControllerData& cd, InfeasibilityData& inf, std::int64_t now_ns,
                          EventRing* events = nullptr) noexcept;

@@ -35,6 +35,9 @@ enum class EventCode : std::uint16_t {
   kHalHeartbeatLost = 13,  ///< (hal) a drive fell silent; source = drive, value = ns silent
   kHalBusOff = 14,         ///< (hal) our controller went bus-off
   kLoopSafeState = 15,     ///< (coupling) the loop's safe state; source = cause, value = detail
+  /// (control) a point is held off its (reachable) target by another point's pull;
+  /// source = point, value = the pulling point's index (-1: not a control point)
+  kPointDisplaced = 16,
 };
 
 /// Stable lowercase name, e.g. "cycle_overrun". RT-safe.
