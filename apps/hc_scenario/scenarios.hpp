@@ -38,8 +38,8 @@ struct StepTimes {
   std::uint64_t steps = 0;
 };
 
-/// One flag of the infeasibility monitor, or one cause of it: a flag whose cause
-/// (or pulling point) changes ends there and the next begins.
+/// One flag of the infeasibility monitor: a displaced point's flag whose pulling
+/// point changes ends there and the next begins (the cause itself is kept).
 struct FlagEvent {
   double since_s = 0.0;     ///< when the condition began (InfeasibilityData::since_ns)
   double raised_s = 0.0;    ///< when the flag (or this cause) was raised

@@ -90,10 +90,18 @@ void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& 
     const Target& tg = cd.target[i];
     // the target's recent motion, and the lag it allows
     const auto [tau_p, tau_r] = lagTimes(cfg, cm, i);
+    // the lag's driver: how fast the point closes in on its target, at most as
+    // fast as the target moves (a point that follows trails it by about v·τ; one
+    // held at the edge of its reach does not close in, whatever the target does)
     double speed = 0.0, rate = 0.0;
     if (has && inf.had_target[i] && dt > 0.0) {
-      speed = (tg.pose.p - inf.last_target_p[i]).norm() / dt;
-      rate = sim::logSo3(tg.pose.R * inf.last_target_R[i].transpose()).norm() / dt;
+      const Vec3 ep_dir = cd.error[i].head<3>().normalized();  // 0 for a zero error
+      const Vec3 er_dir = cd.error[i].tail<3>().normalized();
+      const double closing = std::max(0.0, cd.velocity[i].head<3>().dot(ep_dir));
+      const double turning = std::max(0.0, cd.velocity[i].tail<3>().dot(er_dir));
+      speed = std::min(closing, (tg.pose.p - inf.last_target_p[i]).norm() / dt);
+      rate =
+          std::min(turning, sim::logSo3(tg.pose.R * inf.last_target_R[i].transpose()).norm() / dt);
     }
     if (has) {
       inf.lag_m[i] = followLag(inf.lag_m[i], speed, tau_p, dt);
@@ -159,8 +167,12 @@ void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& 
     }
   }
   // 2. the cause: dragged more than pulled → displaced, else infeasible
+  // (decided when the flag is raised and kept while it stays: once the target
+  // heads back, its motion takes energy out and the book no longer tells)
   for (std::size_t i = 0; i < n; ++i) {
-    const bool dragged = inf.drag_work_j[i] > inf.target_work_j[i];
+    const bool dragged = was_infeasible[i]  ? false
+                         : was_displaced[i] ? true
+                                            : inf.drag_work_j[i] > inf.target_work_j[i];
     inf.infeasible[i] = flag[i] && !dragged;
     inf.displaced[i] = flag[i] && dragged;
     if (!flag[i]) inf.reason[i] = InfeasibleReason::kNone;

@@ -14,6 +14,8 @@
 #include "drill_motion.hpp"
 #include "hc/app/file.hpp"
 #include "hc/app/process.hpp"
+#include "hc/sim/kinematics.hpp"
+#include "hc/sim/models.hpp"
 #include "program_runner.hpp"
 #include "scenarios.hpp"
 
@@ -101,6 +103,49 @@ TEST(HcScenario, ReachGetsEveryPointWithinTolerance) {
   EXPECT_EQ(j["step_us"]["steps"].get<std::uint64_t>(), 5000u);
 }
 
+// When the retarget recording's hand target leaves the dwarf's reach and comes
+// back, from the models (not from the run): the giant (scale `giant`) raises both
+// arms about y by a(t) = 2.9 rad · ramp((t − 0.5)/1.5) and lowers them over
+// [3.5, 5] s (scenarios.hpp), the dwarf's target is its hand's pose at t = 0
+// moved as the giant's hand moved; the reach is the dwarf's straight arm
+// (shoulder to hand frame at neutral) plus the position tolerance, from its
+// shoulder at t = 0 (the trunk may lean a little further: this is the earliest
+// the target is out of reach and the latest it is back).
+struct ReachWindow {
+  double out_s = -1.0, back_s = -1.0;
+};
+ReachWindow retargetReach(double dwarf_scale, double giant_scale, const char* hand,
+                          const char* shoulder, double tolerance_m) {
+  const sim::Model dwarf = sim::loadHumanoid(dwarf_scale).value();
+  const sim::Model giant = sim::loadHumanoid(giant_scale).value();
+  sim::Data dd(dwarf), gd(giant);
+  sim::forwardKinematics(dwarf, dd, dwarf.neutral());
+  const sim::Vec3 hand0 = sim::framePlacement(dwarf, dd, *dwarf.findFrame(hand)).p;
+  const sim::Vec3 s0 = dd.oMi[*dwarf.findJoint(shoulder)].p;
+  const double reach = (hand0 - s0).norm() + tolerance_m;
+  auto giantHand = [&](double t) {
+    auto ramp = [](double x) {
+      return x <= 0 ? 0.0 : x >= 1 ? 1.0 : 0.5 - 0.5 * std::cos(M_PI * x);
+    };
+    const double a = 2.9 * (t < 3.5 ? ramp((t - 0.5) / 1.5) : 1.0 - ramp((t - 3.5) / 1.5));
+    sim::ConfigVector q = giant.neutral();
+    const Eigen::Quaterniond r(sim::expSo3(sim::Vec3(0, -a, 0)));
+    for (const char* j : {"l_shoulder", "r_shoulder"})
+      q.segment<4>(giant.idx_q[*giant.findJoint(j)]) << r.x(), r.y(), r.z(), r.w();
+    sim::forwardKinematics(giant, gd, q);
+    return sim::framePlacement(giant, gd, *giant.findFrame(hand)).p;
+  };
+  const sim::Vec3 g0 = giantHand(0.0);
+  ReachWindow w;
+  for (int k = 0; k <= 7000; ++k) {
+    const double t = k * 1e-3;
+    const bool out = (hand0 + giantHand(t) - g0 - s0).norm() > reach;
+    if (out && w.out_s < 0.0) w.out_s = t;
+    if (out) w.back_s = t + 1e-3;
+  }
+  return w;
+}
+
 TEST(HcScenario, RetargetFlagsTheDwarfsHandsNotItsFeetAndClears) {
   auto scene = loadSceneFile(scenePath("retarget.yaml"));
   ASSERT_TRUE(scene) << scene.error().message;
@@ -109,10 +154,23 @@ TEST(HcScenario, RetargetFlagsTheDwarfsHandsNotItsFeetAndClears) {
   EXPECT_TRUE(verdictRetarget(*r).ok) << verdictRetarget(*r).why;
   for (const PointResult& p : r->points) {
     if (p.name.find("hand") != std::string::npos) {
+      const ReachWindow w = retargetReach(scene->model_scale, 1.3, p.name.c_str(),
+                                          p.name[0] == 'l' ? "l_shoulder" : "r_shoulder",
+                                          scene->infeasibility.position_tolerance_m);
+      ASSERT_GT(w.out_s, 0.5);   // the geometry: out after the giant starts ...
+      ASSERT_LT(w.back_s, 5.0);  // ... back before his arms are down
       ASSERT_FALSE(p.flags.empty()) << p.name;
-      EXPECT_GT(p.flags[0].raised_s, 0.5);       // not before the giant starts moving
-      EXPECT_LT(p.flags[0].raised_s, 2.0);       // while the arms go up
-      EXPECT_GT(p.flags.back().cleared_s, 5.0);  // after they are down again
+      ASSERT_EQ(p.flags.size(), 1u) << p.name;  // one flag, up while out of reach
+      const FlagEvent& f = p.flags[0];
+      EXPECT_FALSE(f.displaced) << p.name;  // its own target: infeasible
+      // lag is not infeasibility: the flag rises once the target is out of reach,
+      // and its condition began no earlier than a hand's lag (~50 ms at the
+      // target's speed then) before the target crossed the edge
+      EXPECT_GT(f.raised_s, w.out_s) << p.name;
+      EXPECT_GT(f.since_s, w.out_s - 0.05) << p.name;
+      // it clears within 0.5 s of the target coming back within reach, not long before
+      EXPECT_LE(f.cleared_s, w.back_s + 0.5) << p.name;
+      EXPECT_GE(f.cleared_s, w.back_s - 0.25) << p.name;
       EXPECT_TRUE(p.feasible);
     } else {
       EXPECT_TRUE(p.flags.empty()) << p.name;
@@ -121,11 +179,78 @@ TEST(HcScenario, RetargetFlagsTheDwarfsHandsNotItsFeetAndClears) {
   }
   const nlohmann::json j = toJson(*r, true);
   EXPECT_TRUE(j["control_points"][0]["flags"][0].contains("raised_s"));
+  EXPECT_EQ(j["control_points"][0]["flags"][0]["cause"], "infeasible");
+  // the baseline: without the lag allowance (the rule before) the hands' error
+  // counts from the moment it passes the tolerance, while they still follow a
+  // target within reach, and the flag stays up long after the target is back
+  Scene old = *scene;
+  old.infeasibility.lag_time_factor = 0.0;
+  auto b = runRetarget(old, -1.0);
+  ASSERT_TRUE(b) << b.error().message;
+  for (const PointResult& p : b->points) {
+    if (p.name.find("hand") == std::string::npos) continue;
+    ASSERT_FALSE(p.flags.empty()) << p.name;
+    const ReachWindow w = retargetReach(scene->model_scale, 1.3, p.name.c_str(),
+                                        p.name[0] == 'l' ? "l_shoulder" : "r_shoulder",
+                                        old.infeasibility.position_tolerance_m);
+    EXPECT_LT(p.flags[0].since_s, w.out_s - 0.05) << p.name;
+    EXPECT_GT(p.flags.back().cleared_s, w.back_s + 0.5) << p.name;
+  }
   // the verdict fails when the claim does not hold: the same run, cut before the
   // giant's hands come down, leaves the flags up
   auto cut = runRetarget(*scene, 3.0);
   ASSERT_TRUE(cut);
   EXPECT_FALSE(verdictRetarget(*cut).ok);
+}
+
+TEST(HcScenario, OutOfReachNamesTheLeftHandNotThePelvis) {
+  auto scene = loadSceneFile(scenePath("out-of-reach.yaml"));
+  ASSERT_TRUE(scene) << scene.error().message;
+  auto r = runScene(*scene, -1.0);
+  ASSERT_TRUE(r) << r.error().message;
+  for (const PointResult& p : r->points) {
+    if (p.name == "l_hand") {
+      ASSERT_FALSE(p.flags.empty());
+      EXPECT_FALSE(p.feasible);
+      EXPECT_FALSE(p.displaced);
+      for (const FlagEvent& f : p.flags) EXPECT_FALSE(f.displaced);
+      continue;
+    }
+    // the others: feasible, or displaced by the left hand; never infeasible
+    for (const FlagEvent& f : p.flags) {
+      EXPECT_TRUE(f.displaced) << p.name << " flagged infeasible at " << f.raised_s;
+      EXPECT_EQ(f.by, "l_hand") << p.name;
+    }
+    if (!p.feasible) {
+      EXPECT_TRUE(p.displaced) << p.name;
+      EXPECT_EQ(p.displaced_by, "l_hand") << p.name;
+    }
+    if (p.name == "pelvis") {  // dragged well off its target, and flagged for it
+      EXPECT_GT(p.pos_err_m, 2 * scene->infeasibility.position_tolerance_m);
+      EXPECT_TRUE(p.displaced);
+    }
+  }
+  // the verdict names the left hand as the infeasible one, the pelvis as displaced
+  const Verdict v = verdictReach(*r);
+  EXPECT_FALSE(v.ok);
+  EXPECT_NE(v.why.find("infeasible: l_hand"), std::string::npos) << v.why;
+  EXPECT_EQ(v.why.find("infeasible: pelvis"), std::string::npos) << v.why;
+  EXPECT_NE(v.why.find("displaced by it: pelvis"), std::string::npos) << v.why;
+  // and the JSON says it per point
+  const nlohmann::json j = toJson(*r, true);
+  for (const auto& p : j["control_points"]) {
+    if (p["name"] == "l_hand") {
+      EXPECT_EQ(p["status"], "infeasible");
+    }
+    if (p["name"] == "pelvis") {
+      EXPECT_EQ(p["status"], "displaced");
+      EXPECT_EQ(p["displaced_by"], "l_hand");
+      ASSERT_FALSE(p["flags"].empty());
+      EXPECT_EQ(p["flags"][0]["cause"], "displaced");
+      EXPECT_EQ(p["flags"][0]["by"], "l_hand");
+      EXPECT_TRUE(p["flags"][0].contains("since_s"));
+    }
+  }
 }
 
 // A scene of one point (the right hand) for the verdict tests; `tail` adds keys.
@@ -166,7 +291,7 @@ TEST(HcScenarioVerdict, RefusedTargetsFailIt) {
 
 TEST(HcScenarioVerdict, NoStepOrNoArrivalFailsIt) {
   RunResult r;
-  r.points.push_back(PointResult{"r_hand", 0.0, 0.0, true, {}, {}});
+  r.points.push_back(PointResult{"r_hand", 0.0, 0.0, true, {}, {}, false, {}});
   r.position_tolerance_m = 0.02;
   r.rotation_tolerance_rad = 0.1;
   r.step.steps = 0;  // a run that did nothing

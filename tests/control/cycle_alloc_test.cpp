@@ -5,12 +5,14 @@
 // guarded cycles, so the test fails if the branch silently stops being exercised.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
 
 #include "alloc_guard.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/control/infeasibility.hpp"
 #include "hc/sim/models.hpp"
 
 namespace hc::control {
@@ -305,6 +307,38 @@ TEST(ControllerCycleAlloc, ContactRowsTableKinematicPlateSelfCollision) {
       EXPECT_GE(most_rows, 2) << "no contact rows in the guarded cycles";
     }
   }
+}
+
+// The infeasibility monitor after every step (a cycle entry point): the left
+// hand's target goes 2 m to the side and comes back within the guarded cycles, so
+// the lag allowance, the energy book, an infeasible flag, displaced flags with
+// their attribution solves (H⁻¹ J_jᵀ u_j), their events and the clearing all run.
+TEST(ControllerCycleAlloc, InfeasibilityMonitorRaisesAttributesAndClears) {
+  Rig r = makeRig(ControllerConfig{});
+  // without gravity (the same B_a): with it the whole body sags off every target
+  r.dyn = sim::DynamicsModel::create(humanoid(), {}).value();
+  ControllerData& cd = *r.cd;
+  InfeasibilityConfig icfg;
+  icfg.persist_s = 0.05;  // [s]: 50 cycles, so every branch fits in the guarded ones
+  auto inf = std::make_unique<InfeasibilityData>();
+  EventRing events;
+  int infeasible = 0, displaced = 0, cleared = 0;
+  expectNoHeapInTheCycle("infeasibility monitor", [&](int k) {
+    const int j = k - kWarmUp;  // out over cycles [0, 100), held, back over [400, 500)
+    Target t = r.start[0];
+    t.pose.p.y() += 2.0 * (std::clamp(j, 0, 100) - std::clamp(j - 400, 0, 100)) / 100.0;
+    (void)setTarget(r.cm, cd, 0, t, k);
+    EXPECT_TRUE(controllerStep(humanoid(), r.dyn, r.cm, cd, r.q, 1'000'000LL * (k + 1)).isOk());
+    updateInfeasibility(icfg, r.cm, cd, *inf, 1'000'000LL * (k + 1), &events);
+    for (std::size_t i = 0; i < r.cm.pointCount(); ++i) {
+      infeasible += inf->infeasible[i];
+      displaced += inf->displaced[i];
+    }
+  });
+  events.drain([&](const Event& e) { cleared += e.code == EventCode::kTargetFeasibleAgain; });
+  EXPECT_GT(infeasible, 0) << "no point flagged infeasible in the guarded cycles";
+  EXPECT_GT(displaced, 0) << "no point flagged displaced in the guarded cycles";
+  EXPECT_GT(cleared, 0) << "no flag cleared in the guarded cycles";
 }
 
 // The eq. 10 factor on both paths: the tree factorisation (the default on the

@@ -10,8 +10,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <vector>
 
@@ -199,14 +197,6 @@ struct Body {
       const auto now = static_cast<std::int64_t>(std::llround((t + dt) * 1e9));
       ASSERT_TRUE(controllerStep(m, dyn, cm, *cd, q, now).isOk());
       updateInfeasibility(icfg, cm, *cd, inf, now, &events);
-      if (std::getenv("INF_DEBUG") && k % 50 == 0) {
-        std::printf("t=%.2f", t);
-        for (std::size_t i = 0; i < cm.pointCount(); ++i)
-          std::printf(" | %s e=%.3f lag=%.3f T=%.2f D=%.2f f=%d%d by=%d", cm.name(i).c_str(),
-                      cd->error[i].head<3>().norm(), inf.lag_m[i], inf.target_work_j[i],
-                      inf.drag_work_j[i], inf.infeasible[i], inf.displaced[i], inf.displaced_by[i]);
-        std::printf("\n");
-      }
       for (std::size_t i = 0; i < cm.pointCount(); ++i) {
         ever_infeasible[i] = ever_infeasible[i] || inf.infeasible[i];
         ever_displaced[i] = ever_displaced[i] || inf.displaced[i];

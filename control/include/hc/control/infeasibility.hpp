@@ -25,7 +25,9 @@
 /// the tolerance, the first is target_work_j, the second drag_work_j. A flagged
 /// point whose energy came more from being dragged (drag_work_j > target_work_j)
 /// is *displaced* (its own target is where it can be), the others *infeasible*
-/// (their target went where the body cannot follow). Who displaces it: eq. 10 is
+/// (their target went where the body cannot follow). The cause is decided when
+/// the flag is raised and kept until it clears (a target heading back takes
+/// energy out, and the book then no longer tells). Who displaces it: eq. 10 is
 /// linear in the springs' pulls u_j = K_j e_j + B_c,j v_d,j, q̇ = H⁻¹ Σ_j J_jᵀ u_j
 /// (+ the rest), so j's share of the power dragging i off its target is
 /// −(K_i e_i)ᵀ J_i H⁻¹ J_jᵀ u_j; the infeasible point with the largest positive
@@ -71,8 +73,8 @@ const char* infeasibleReasonName(InfeasibleReason r) noexcept;
 inline constexpr std::int16_t kNoPoint = -1;
 
 /// The monitor's state per control point. At most one of infeasible[i] and
-/// displaced[i] is set (flagged(i)); the cause may change while flagged (one
-/// event per change).
+/// displaced[i] is set (flagged(i)); the cause is kept while flagged, the
+/// displacing point (displaced_by) may change (an event per change).
 struct InfeasibilityData {
   /// flagged, and its own target is out of reach
   std::array<bool, kMaxControlPoints> infeasible{};
