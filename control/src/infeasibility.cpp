@@ -90,18 +90,13 @@ void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& 
     const Target& tg = cd.target[i];
     // the target's recent motion, and the lag it allows
     const auto [tau_p, tau_r] = lagTimes(cfg, cm, i);
-    // the lag's driver: how fast the point closes in on its target, at most as
-    // fast as the target moves (a point that follows trails it by about v·τ; one
-    // held at the edge of its reach does not close in, whatever the target does)
-    double speed = 0.0, rate = 0.0;
+    // the target's recent motion (a jump counts), and how fast the point closes in
+    double speed = 0.0, rate = 0.0, closing = 0.0, turning = 0.0;
     if (has && inf.had_target[i] && dt > 0.0) {
-      const Vec3 ep_dir = cd.error[i].head<3>().normalized();  // 0 for a zero error
-      const Vec3 er_dir = cd.error[i].tail<3>().normalized();
-      const double closing = std::max(0.0, cd.velocity[i].head<3>().dot(ep_dir));
-      const double turning = std::max(0.0, cd.velocity[i].tail<3>().dot(er_dir));
-      speed = std::min(closing, (tg.pose.p - inf.last_target_p[i]).norm() / dt);
-      rate =
-          std::min(turning, sim::logSo3(tg.pose.R * inf.last_target_R[i].transpose()).norm() / dt);
+      speed = (tg.pose.p - inf.last_target_p[i]).norm() / dt;
+      rate = sim::logSo3(tg.pose.R * inf.last_target_R[i].transpose()).norm() / dt;
+      closing = cd.velocity[i].head<3>().dot(cd.error[i].head<3>().normalized());  // 0 if e = 0
+      turning = cd.velocity[i].tail<3>().dot(cd.error[i].tail<3>().normalized());
     }
     if (has) {
       inf.lag_m[i] = followLag(inf.lag_m[i], speed, tau_p, dt);
@@ -132,8 +127,15 @@ void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& 
     inf.last_energy_j[i] = energy;
     inf.last_drag_power_w[i] = has ? -(cm.stiffness(i) * cd.error[i]).dot(cd.velocity[i]) : 0.0;
 
-    const bool off = has && (ep > cfg.position_tolerance_m + inf.lag_m[i] ||
-                             er > cfg.rotation_tolerance_rad + inf.lag_rad[i]);
+    // lag excuses an error only while the point follows: it closes in at half the
+    // speed the first-order follower would (a/τ) or more. A point that trails a
+    // moving target closes in at about its speed; one held at the edge of its reach
+    // does not close in, however fast its target moves.
+    const double lag_p = tau_p > 0.0 && closing >= 0.5 * inf.lag_m[i] / tau_p ? inf.lag_m[i] : 0.0;
+    const double lag_r =
+        tau_r > 0.0 && turning >= 0.5 * inf.lag_rad[i] / tau_r ? inf.lag_rad[i] : 0.0;
+    const bool off =
+        has && (ep > cfg.position_tolerance_m + lag_p || er > cfg.rotation_tolerance_rad + lag_r);
     if (!off) {
       inf.condition_ns[i] = 0;
       continue;

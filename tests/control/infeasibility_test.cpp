@@ -249,6 +249,50 @@ TEST(Infeasibility, LagBehindAReachableMovingTargetIsNotFlagged) {
   EXPECT_FALSE(old.inf.flagged(4));  // and clears it once the hand has caught up
 }
 
+// The lag model, checked on the analytic case: one prismatic joint (damping b_a)
+// carrying a point (k, b_c) whose target moves at v without feed-forward:
+// eq. 10 is (b_a + b_c) q̇ = k (x_d − q), so the point trails by
+// v (b_a + b_c)/k in the steady state. The allowance covers it when
+// lag_time_factor >= (b_a + b_c)/b_c (here 4), and not below.
+TEST(Infeasibility, LagAllowanceBoundsTheAnalyticLagOfASlider) {
+  constexpr double b_a = 30.0, k = 200.0, b_c = 10.0, v = 0.2;  // N·s/m, N/m, N·s/m, m/s
+  sim::ModelBuilder mb("slider");
+  (void)mb.addJoint("x", sim::JointType::kPrismatic, 0, sim::Se3::identity(), Vec3::UnitX(),
+                    "cart");
+  const Model m = std::move(mb).build().value();
+  sim::DynamicsConfig dc;
+  dc.prismatic_n_s_per_m = b_a;
+  const sim::DynamicsModel dyn = sim::DynamicsModel::create(m, dc).value();
+  ControllerConfig c;
+  c.points.push_back(ControlPointConfig::diagonal("cart", "cart", k, b_c, 1.0, 1.0));
+  const ControllerModel cm = ControllerModel::create(m, c).value();
+  auto run = [&](double factor, double& lag_err) {
+    auto cd = std::make_unique<ControllerData>(m, dyn, cm);
+    InfeasibilityConfig icfg;
+    icfg.position_tolerance_m = 0.005;  // below the lag, so only the allowance can excuse it
+    icfg.lag_time_factor = factor;
+    InfeasibilityData inf;
+    ConfigVector q = m.neutral();
+    bool flagged = false;
+    for (int i = 0; i < 2000; ++i) {  // 2 s at 1 kHz, the target at v throughout
+      Target t;
+      t.pose.p = Vec3(v * i * 1e-3, 0, 0);
+      EXPECT_TRUE(setTarget(cm, *cd, 0, t, i).isOk());
+      EXPECT_TRUE(controllerStep(m, dyn, cm, *cd, q, (i + 1) * 1'000'000LL).isOk());
+      updateInfeasibility(icfg, cm, *cd, inf, (i + 1) * 1'000'000LL);
+      flagged = flagged || inf.flagged(0);
+    }
+    lag_err = cd->error[0][0];
+    return flagged;
+  };
+  double e5 = 0.0, e3 = 0.0;
+  EXPECT_FALSE(run(5.0, e5));  // 5 >= 4: the allowance covers the lag
+  EXPECT_TRUE(run(3.0, e3));   // 3 < 4: it does not, and the lag is flagged
+  // the steady lag is the analytic one (Lie–Euler at 1 kHz: within 1 %)
+  EXPECT_NEAR(e5, v * (b_a + b_c) / k, 0.01 * v * (b_a + b_c) / k);
+  EXPECT_DOUBLE_EQ(e3, e5);  // the monitor only watches
+}
+
 TEST(Infeasibility, OneHandOutOfReachIsInfeasibleTheBodyItDragsIsDisplacedByIt) {
   // the left hand's target goes 2 m to the left (+y): out of any reach with the
   // pelvis and feet held; its spring drags the body after it
