@@ -13,10 +13,13 @@
 /// rotation), with |ṗ_d| from the target's last two poses (a jump counts as
 /// motion) and τ = lag_time_factor × max over the axes of B_c,kk/K_kk (B_body is
 /// unbounded where the chain is stretched, exactly where a target goes out of
-/// reach, so it cannot be computed: the factor stands for it). A point is off
-/// when its error exceeds tolerance + allowance; off for persist_s while it has
-/// stopped or its spring energy no longer falls, it is flagged; the flag clears
-/// when the error is back within tolerance + allowance.
+/// reach, so it cannot be computed: the factor stands for it; on the humanoid's
+/// hand, in the lag test, B_body came out about 1.5 B_c, hence the default 3). The allowance
+/// excuses an error only while the point follows: it closes in on its target (velocity along the
+/// error) at half the speed of that follower (a/τ) or more; a point held at the edge of its reach
+/// does not close in, however fast its target moves. A point is off when its error exceeds
+/// tolerance + the allowance it is granted; off for persist_s while it has stopped or its spring
+/// energy no longer falls, it is flagged; the flag clears when the point is no longer off.
 ///
 /// The cause. A flagged point's spring energy E = ½ eᵀ K e changes by what its
 /// target's motion puts in and by what the point's own motion does,
@@ -32,9 +35,9 @@
 /// (+ the rest), so j's share of the power dragging i off its target is
 /// −(K_i e_i)ᵀ J_i H⁻¹ J_jᵀ u_j; the infeasible point with the largest positive
 /// share is displaced_by[i] (kNoPoint if none: a port, a limit, the internal
-/// task). It uses the factor of H the step's last solve left (cd.dyn), one
-/// back-substitution per infeasible point. The reason (stalled, energy not
-/// decreasing, a joint limit on the chain) says why the flag was raised.
+/// task). It uses the factor of H the step's last solve left (cd.dyn; with RKMK the last stage's),
+/// one back-substitution per infeasible point. The reason (stalled, energy not decreasing, a joint
+/// limit on the chain) says why the flag was raised.
 
 #include <array>
 #include <cstdint>
