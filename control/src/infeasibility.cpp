@@ -88,7 +88,6 @@ void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& 
   for (std::size_t i = 0; i < n; ++i) {
     const bool has = cd.has_target[i];
     const Target& tg = cd.target[i];
-    // the target's recent motion, and the lag it allows
     const auto [tau_p, tau_r] = lagTimes(cfg, cm, i);
     // the target's recent motion (a jump counts), and how fast the point closes in
     double speed = 0.0, rate = 0.0, closing = 0.0, turning = 0.0;
@@ -202,7 +201,7 @@ void updateInfeasibility(const InfeasibilityConfig& cfg, const ControllerModel& 
       }
     }
   }
-  // 4. events: a new flag, a changed cause, a cleared flag
+  // 4. events: a new flag, a displaced point's new puller, a cleared flag
   if (events == nullptr) return;
   for (std::size_t i = 0; i < n; ++i) {
     const auto src = static_cast<std::uint16_t>(i);
