@@ -108,6 +108,11 @@ void DevicePort::recordSent(std::span<const double> torque_nm) noexcept {
   for (std::size_t i = 0; i < st_.joints && i < torque_nm.size(); ++i) slot[i] = torque_nm[i];
 }
 
+void DevicePort::amendSent(std::span<const double> torque_nm) noexcept {
+  auto& slot = st_.sent[st_.head];
+  for (std::size_t i = 0; i < st_.joints && i < torque_nm.size(); ++i) slot[i] = torque_nm[i];
+}
+
 double DevicePort::filter(std::span<double> torque_nm,
                           std::span<const double> velocity_rad_s) noexcept {
   const std::size_t n = std::min({st_.joints, torque_nm.size(), velocity_rad_s.size()});

@@ -211,6 +211,22 @@ Status CouplingLoop::finishSetup(std::int64_t period_ns) {
   return Status::ok();
 }
 
+Expected<void> CouplingLoop::setupDevicePort() {
+  // the device port: the loop's period, the device's torque limits where it says
+  control::DevicePortConfig pc = cfg_.device_port;
+  pc.period_s = period_s_;
+  for (std::size_t i = 0; i < joints_; ++i) {
+    const double lim = device_.torqueLimitNm(i);
+    if (lim > 0.0) pc.torque_limit_nm[i] = lim;
+  }
+  auto port = control::DevicePort::create(pc, joints_);
+  if (!port) return fail(port.error().withContext("coupling loop"));
+  port_ = std::make_unique<control::DevicePort>(std::move(*port));
+  cfg_.device_port = pc;
+  bookDevicePort();
+  return {};
+}
+
 Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::createDeviceLoop(hal::HapticDevice& device,
                                                                        const CouplingConfig& c) {
   if (c.hook == nullptr) {
@@ -230,6 +246,7 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::createDeviceLoop(hal::Hapt
   if (const Status s = l->finishSetup(period_ns); !s.isOk()) {
     return fail(StatusCode::kInvalidArgument, s.what());
   }
+  if (auto p = l->setupDevicePort(); !p) return fail(p.error());
   return l;
 }
 
@@ -285,6 +302,7 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   std::unique_ptr<CouplingLoop> l(
       new CouplingLoop(&manikin, &dyn, &exo_model, device, c, std::move(*monitor)));
   if (const Status s = l->finishSetup(period_ns); !s.isOk()) return bad(s.what());
+  if (auto p = l->setupDevicePort(); !p) return fail(p.error());
   l->cm_ = std::make_unique<control::ControllerModel>(std::move(*cm));
   l->cd_ = std::make_unique<control::ControllerData>(manikin, dyn, *l->cm_);
   l->q_ = q0;
@@ -392,6 +410,23 @@ void CouplingLoop::readDevice() noexcept {
   device_.read(now());
   if (device_.inSafeState()) {
     fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(device_.safeReason()));
+  }
+  // the device port: the interval since the last full reading, charged the
+  // command held over it (delay_cycles on the bus); a resume starts it again
+  std::array<double, kMaxDrives> theta{};
+  bool valid = true;
+  for (std::size_t i = 0; i < joints_; ++i) {
+    const hal::DeviceJointState& j = device_.joint(i);
+    theta[i] = j.position_rad;
+    valid = valid && j.valid;
+  }
+  if (!valid) return;
+  const std::span<const double> th(theta.data(), joints_);
+  if (port_reset_) {
+    port_->reset(th);
+    port_reset_ = false;
+  } else {
+    (void)port_->observe(th);
   }
 }
 
@@ -581,13 +616,48 @@ void CouplingLoop::writeDevice() noexcept {
     for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
   }
   // the gate: a fault seen in this cycle (or before) sends torque 0 + quick stop now
+  const std::span<double> tau(c.torque_nm.data(), joints_);
   if (inSafeState()) {
     for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
     if (!device_.inSafeState()) device_.requestSafeState(now());
     ++state_.safe_cycles;
   }
+  if (inSafeState() || warmingUp()) {
+    // torque 0 goes out: the passivity controller adds nothing in the safe state
+    port_->recordSent(tau);
+  } else {
+    // within the drives' limits first (the device clamps anyway), then the
+    // passivity controller's damper at the joints' velocity, which keeps them
+    std::array<double, kMaxDrives> vel{};
+    const control::DevicePortConfig& pc = port_->config();
+    for (std::size_t i = 0; i < joints_; ++i) {
+      vel[i] = device_.joint(i).velocity_rad_s;
+      const double lim = pc.torque_limit_nm[i];
+      if (lim > 0.0) c.torque_nm[i] = std::clamp(c.torque_nm[i], -lim, lim);
+    }
+    (void)port_->filter(tau, std::span<const double>(vel.data(), joints_));
+  }
   const Status s = device_.write(std::span<const double>(c.torque_nm.data(), joints_), now());
   if (!s.isOk()) ++state_.send_errors;  // a bus that refuses frames goes bus-off: read next cycle
+  // the observer charges each interval what the drives applied (their rate limit,
+  // a drive not yet enabled, the bus's torque resolution): the device's sent_nm
+  std::array<double, kMaxDrives> applied{};
+  for (std::size_t i = 0; i < joints_; ++i) applied[i] = device_.joint(i).sent_nm;
+  port_->amendSent(std::span<const double>(applied.data(), joints_));
+  bookDevicePort();
+}
+
+void CouplingLoop::bookDevicePort() noexcept {
+  const control::DevicePortState& p = port_->state();
+  state_.device_port_j = p.energy_j;
+  state_.device_port_min_j = p.min_energy_j;
+  state_.device_port_bound_j = p.bound_j;
+  state_.device_port_tank_j = p.tank_j;
+  state_.device_port_dissipated_j = p.dissipated_j;
+  state_.device_port_damping = p.last_damping;
+  state_.device_port_active = p.active;
+  state_.device_port_saturated = p.saturated;
+  state_.device_port_below_speed = p.below_speed;
 }
 
 void CouplingLoop::fault(LoopFault f, std::uint64_t detail) noexcept {
@@ -645,6 +715,15 @@ void CouplingLoop::publishStatus() noexcept {
   s.force_n = state_.force_n.norm();
   s.observer_j = state_.observer_j;
   s.observer_min_j = state_.observer_min_j;
+  s.device_port_j = state_.device_port_j;
+  s.device_port_min_j = state_.device_port_min_j;
+  s.device_port_bound_j = state_.device_port_bound_j;
+  s.device_port_tank_j = state_.device_port_tank_j;
+  s.device_port_dissipated_j = state_.device_port_dissipated_j;
+  s.device_port_damping = state_.device_port_damping;
+  s.device_port_active = state_.device_port_active;
+  s.device_port_saturated = state_.device_port_saturated;
+  s.device_port_below_speed = state_.device_port_below_speed;
   s.hand_guided = state_.hand_guided;
   s.guide_w = state_.guide_w;
   s.guide_force_n = state_.guide_operator_wrench.head<3>().norm();
@@ -747,6 +826,7 @@ Status CouplingLoop::requestResume(std::int64_t now_ns) noexcept {
   state_.fault = LoopFault::kNone;
   state_.faults.clearAll();  // the counts keep the history
   anchored_ = false;         // the next fresh reading re-anchors the hand mapping
+  port_reset_ = true;        // and starts the device port again (torque 0 was held)
   return Status::ok();
 }
 

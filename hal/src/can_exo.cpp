@@ -161,6 +161,7 @@ void CanExo::refreshJoints() noexcept {
     o.velocity_rad_s = j.velocity_rad_s;
     o.torque_nm = j.torque_nm;
     o.commanded_nm = j.commanded_nm;
+    o.sent_nm = j.sent_nm;
     o.valid = j.feedback_age_ns != ExoDriver::kNoFeedback;
     o.fresh = j.fresh;
     o.age_ns = j.feedback_age_ns;

@@ -332,6 +332,7 @@ Expected<void> ExoDriver::boot(CanTransport& bus, std::function<void()> pump,
     joints_[i].last_heartbeat_ns = t;
     cw_[i] = cia402::kCwDisableVoltage;
     joints_[i].commanded_nm = 0.0;
+    joints_[i].sent_nm = 0.0;
     joints_[i].fresh = false;
     joints_[i].feedback_age_ns = kNoFeedback;
     joints_[i].last_emcy_code = 0;  // booted afresh: a fault that stays shows in the statusword
@@ -645,7 +646,9 @@ Status ExoDriver::send(CanTransport& bus, std::span<const double> torque_nm,
     const std::uint16_t cw = cia402::nextControlword(j.state, goal, fault_reset_, cw_[i]);
     cw_[i] = cw;
     image_[i].setRaw(kControlword, 0, cw);
-    image_[i].setRaw(kTargetTorque, 0, static_cast<std::uint16_t>(dc.scaling.torquePermille(tau)));
+    const std::int16_t permille = dc.scaling.torquePermille(tau);
+    j.sent_nm = dc.scaling.torqueNm(permille);
+    image_[i].setRaw(kTargetTorque, 0, static_cast<std::uint16_t>(permille));
     out[i] = encodePdo(rpdo_[i], image_[i]);
     tpdo_since_sync_[i] = false;
   }

@@ -39,7 +39,9 @@ void VirtualDrive::step(double dt, double t_s) noexcept {
   const double q_op = operatorTargetRad(t_s);
   const double v_op = o.amplitude_rad * w * std::cos(w * t_s + o.phase_rad);
   tau_op_ = o.stiffness_nm_per_rad * (q_op - pos_) + o.damping_nm_s_per_rad * (v_op - vel_);
+  const double p0 = pos_;
   stepJointPhysics(ph, tau_motor_ + tau_op_, dt, pos_, vel_);
+  motor_work_j_ += tau_motor_ * (pos_ - p0);  // τ_motor is held over the step
 }
 
 void stepJointPhysics(const JointPhysics& ph, double tau_nm, double dt, double& pos_rad,

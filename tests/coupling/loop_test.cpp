@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <ostream>
@@ -62,9 +63,23 @@ struct HookPlan {
   std::uint64_t stall_from = ~0ULL, stall_cycles = 0;
   std::int64_t stall_ns = 0;
   std::uint64_t nan_at = ~0ULL;
+  /// an active hook: τ += c θ̇ on every joint, a negative damper [N·m·s/rad]
+  double push_along_motion = 0.0;
+  /// ± this on every joint, alternating each cycle [N·m] (a command that
+  /// changes fast, so the pairing of command and interval matters)
+  double dither_nm = 0.0;
 };
 void testHook(const CycleView& v, Command& c, void* user) noexcept {
   auto* p = static_cast<HookPlan*>(user);
+  if (p->dither_nm != 0.0 && !v.safe) {
+    for (std::size_t i = 0; i < c.joints; ++i)
+      c.torque_nm[i] += v.index % 2 ? p->dither_nm : -p->dither_nm;
+  }
+  if (p->push_along_motion != 0.0 && !v.safe) {
+    for (std::size_t i = 0; i < c.joints; ++i) {
+      c.torque_nm[i] += p->push_along_motion * v.device->joint(i).velocity_rad_s;
+    }
+  }
   if (v.index >= p->stall_from && v.index < p->stall_from + p->stall_cycles) {
     *p->clock += p->stall_ns;  // this phase took stall_ns
   }
@@ -117,7 +132,8 @@ struct Rig {
   std::vector<hal::CanFrame> sniffed;
 
   explicit Rig(double max_operator_speed_m_s = 2.0, std::uint32_t warmup_cycles = 1,
-               std::vector<guides::GuideConfig> guides = {}) {
+               std::vector<guides::GuideConfig> guides = {},
+               const control::DevicePortConfig& device_port = {}) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -147,6 +163,7 @@ struct Rig {
     lc.hook = &testHook;
     lc.hook_user = &plan;
     lc.guides = std::move(guides);
+    lc.device_port = device_port;
     auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, *sx, lc);
     if (!l) {
       ADD_FAILURE() << l.error().message;
@@ -519,32 +536,185 @@ TEST(CouplingLoop, ResumeRefusedWhileTheDriveIsInFault) {
   EXPECT_TRUE(rig.loop->inSafeState());
 }
 
+// With the device port's passivity controller on too (and an active hook, so
+// its damper acts inside the guarded run), the cycle still allocates nothing.
 TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
-  Rig rig;
-  ASSERT_TRUE(rig.loop);
-  rig.run(200);  // warm-up
-  std::uint64_t allocs = 0, frees = 0;
-  const std::uint64_t start = rig.frames.size();
-  rig.plan.nan_at = start + 1200;      // a fault inside the guarded run
-  rig.plan.stall_from = start + 2400;  // and a monitor hard limit
-  rig.plan.stall_cycles = 1;
-  rig.plan.stall_ns = 4 * kPeriod;
-  for (int i = 0; i < 3000; ++i) {
-    const test::AllocGuard g;
-    (void)rig.loop->cycle(rig.t);
-    rig.sx->poll(rig.t);
-    if (i == 1800) (void)rig.loop->requestResume(rig.t);
-    if (i == 2000) rig.loop->requestSafeState(rig.t);
-    if (i == 2200) (void)rig.loop->requestResume(rig.t);
-    allocs += g.allocations();
-    frees += g.frees();
-    rig.t += kPeriod;
+  for (const bool controller : {false, true}) {
+    SCOPED_TRACE(controller ? "device port: hannaford_ryu" : "device port: off");
+    control::DevicePortConfig dp;
+    if (controller) dp.controller = control::DevicePassivityMode::kHannafordRyu;
+    Rig rig(2.0, 1, {}, dp);
+    ASSERT_TRUE(rig.loop);
+    if (controller) rig.plan.push_along_motion = 2.0;
+    rig.run(200);  // warm-up
+    std::uint64_t allocs = 0, frees = 0;
+    const std::uint64_t start = rig.frames.size();
+    rig.plan.nan_at = start + 1200;      // a fault inside the guarded run
+    rig.plan.stall_from = start + 2400;  // and a monitor hard limit
+    rig.plan.stall_cycles = 1;
+    rig.plan.stall_ns = 4 * kPeriod;
+    for (int i = 0; i < 3000; ++i) {
+      const test::AllocGuard g;
+      (void)rig.loop->cycle(rig.t);
+      rig.sx->poll(rig.t);
+      if (i == 1800) (void)rig.loop->requestResume(rig.t);
+      if (i == 2000) rig.loop->requestSafeState(rig.t);
+      if (i == 2200) (void)rig.loop->requestResume(rig.t);
+      allocs += g.allocations();
+      frees += g.frees();
+      rig.t += kPeriod;
+    }
+    EXPECT_EQ(allocs, 0u);
+    EXPECT_EQ(frees, 0u);
+    EXPECT_TRUE(
+        rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kNonFiniteCommand)) > 0);
+    EXPECT_TRUE(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kMonitor)) > 0);
+    if (controller) {
+      EXPECT_GT(rig.loop->state().device_port_active, 0u) << "the damper never acted";
+    }
   }
-  EXPECT_EQ(allocs, 0u);
-  EXPECT_EQ(frees, 0u);
-  EXPECT_TRUE(
-      rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kNonFiniteCommand)) > 0);
-  EXPECT_TRUE(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kMonitor)) > 0);
+}
+
+// The device port's observer against the simulated joints' own physics: the
+// loop's device-port energy is the operator's work into the virtual side,
+// −Σ_joints (the motor's work on its joint, VirtualDrive::motorWorkJ). The
+// observer pairs each interval the loop reads with the command held over it:
+// on the bus that is the command of delay_cycles = 1 cycle before the last
+// (the drives sample at the previous SYNC). Checked per interval (the motor's
+// work read after each poll, i.e. at each SYNC: the interval the loop observes
+// in cycle k is [SYNC k−2, SYNC k−1]) and in total. A dither of ±0.5 N·m
+// alternating each cycle on top of the coupling makes the command change fast:
+// the baseline, delay_cycles = 0, charges each interval the neighbouring
+// command and misses by far more. The run ends in the safe state (torque 0,
+// observed until no command is in flight), so the totals cover the same motion.
+TEST(DevicePortLoop, TheObserverIsTheMotorsWorkWithTheBusDelay) {
+  double rms[2] = {0.0, 0.0}, total_err[2] = {0.0, 0.0}, work[2] = {0.0, 0.0};
+  double mean_work[2] = {0.0, 0.0};
+  for (const std::uint32_t delay : {1u, 0u}) {
+    control::DevicePortConfig dp;
+    dp.delay_cycles = delay;
+    Rig rig(2.0, 1, {}, dp);
+    ASSERT_TRUE(rig.loop);
+    rig.plan.dither_nm = 0.5;
+    std::vector<double> e, w;  // after each cycle (and its poll)
+    auto motorWork = [&] {
+      double sum = 0.0;
+      for (std::size_t i = 0; i < 4; ++i) sum += rig.sx->drive(i).motorWorkJ();
+      return sum;
+    };
+    for (int k = 0; k < 4000; ++k) {
+      (void)rig.cycle();
+      e.push_back(rig.loop->state().device_port_j);
+      w.push_back(motorWork());
+    }
+    ASSERT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    double sq = 0.0, gross = 0.0;
+    std::size_t n = 0;
+    for (std::size_t k = 100; k < e.size(); ++k) {
+      const double de = e[k] - e[k - 1];
+      const double truth = -(w[k - 1] - w[k - 2]);
+      sq += (de - truth) * (de - truth);
+      gross += std::fabs(truth);
+      ++n;
+    }
+    rms[delay] = std::sqrt(sq / static_cast<double>(n));
+    mean_work[delay] = gross / static_cast<double>(n);
+    rig.loop->requestSafeState(rig.t);
+    rig.run(20);
+    work[delay] = motorWork();
+    total_err[delay] = std::fabs(rig.loop->state().device_port_j + work[delay]);
+    std::printf(
+        "delay_cycles %u: device port %.6f J, -motor work %.6f J, |total error| %.3e J; per "
+        "interval: rms error %.3e J, mean |work| %.3e J\n",
+        delay, rig.loop->state().device_port_j, -work[delay], total_err[delay], rms[delay],
+        gross / static_cast<double>(n));
+    EXPECT_GT(std::fabs(work[delay]), 0.05) << "the run must move energy through the device";
+  }
+  EXPECT_NEAR(work[0], work[1], 1e-9) << "the observer only watches: the same motion";
+  // what is left with the right pairing is the position encoders' resolution,
+  // δθ = 2π / (4096 counts · gear 100) = 1.5e-5 rad: per interval |τ|·δθ ≈
+  // 1e-5 J at the torques here (1.4 % of an interval's work); in total it
+  // telescopes but for the command's changes, Σ Δτ·e_k, a random walk of
+  // 1 N·m · 7e-6 rad over √4000 steps ≈ 5e-4 J
+  EXPECT_LT(rms[1], 0.03 * mean_work[1]);
+  EXPECT_LT(total_err[1], 1e-3 * std::fabs(work[1]));
+  EXPECT_GT(rms[0], 20.0 * rms[1]);
+  EXPECT_GT(total_err[0], 5.0 * total_err[1]);
+}
+
+// An active hook (τ += c θ̇, a negative damper at the device) makes the
+// coupling put energy into the operator: with the controller off the
+// device-port observer goes well below its bound; with Hannaford–Ryu's
+// controller it stays at the bound less a small margin. The margin: the
+// controller keeps its forecast above floor_j = 1 mJ, but the forecast takes
+// the commands in flight at the current velocity and the drives' rate limit
+// and torque quantization change what is applied; the observer (the truth)
+// then misses by the forecast's error of a cycle or two, which is well under
+// the floor here. 2 mJ is the margin asserted (measured figure in the output).
+TEST(DevicePortLoop, TheControllerKeepsAnActiveHookPassiveAtTheDevice) {
+  double min_e[2] = {0.0, 0.0};
+  for (const bool on : {false, true}) {
+    control::DevicePortConfig dp;
+    dp.controller =
+        on ? control::DevicePassivityMode::kHannafordRyu : control::DevicePassivityMode::kOff;
+    Rig rig(2.0, 1, {}, dp);
+    ASSERT_TRUE(rig.loop);
+    rig.plan.push_along_motion = 2.0;  // [N·m·s/rad]
+    double worst = 0.0;
+    for (int k = 0; k < 4000; ++k) {
+      (void)rig.cycle();
+      worst =
+          std::min(worst, rig.loop->state().device_port_j - rig.loop->state().device_port_bound_j);
+    }
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    const CouplingState& st = rig.loop->state();
+    min_e[on] = st.device_port_min_j;
+    EXPECT_DOUBLE_EQ(worst, st.device_port_min_j - st.device_port_bound_j);
+    std::printf(
+        "controller %s: device port %.4f J, min %.4f J (bound %.4f), dissipated %.4f J, "
+        "active %llu, saturated %llu, below speed %llu\n",
+        on ? "hannaford_ryu" : "off", st.device_port_j, st.device_port_min_j,
+        st.device_port_bound_j, st.device_port_dissipated_j,
+        static_cast<unsigned long long>(st.device_port_active),
+        static_cast<unsigned long long>(st.device_port_saturated),
+        static_cast<unsigned long long>(st.device_port_below_speed));
+    if (on) {
+      EXPECT_GE(st.device_port_min_j, st.device_port_bound_j - 2e-3);
+      EXPECT_GT(st.device_port_active, 0u);
+      EXPECT_GT(st.device_port_dissipated_j, 0.0);
+    } else {
+      EXPECT_EQ(st.device_port_active, 0u);
+      EXPECT_DOUBLE_EQ(st.device_port_dissipated_j, 0.0);
+    }
+  }
+  EXPECT_LT(min_e[0], -0.1) << "the baseline must not be passive, or the test proves nothing";
+}
+
+// In the safe state the controller adds nothing: the frames carry torque 0
+// while the operator still moves the joints (the damper would act on that
+// motion if filter() ran there).
+TEST(DevicePortLoop, TheSafeStateSendsZeroWithTheControllerOn) {
+  control::DevicePortConfig dp;
+  dp.controller = control::DevicePassivityMode::kHannafordRyu;
+  Rig rig(2.0, 1, {}, dp);
+  ASSERT_TRUE(rig.loop);
+  rig.plan.push_along_motion = 2.0;
+  rig.drainSniffer();
+  rig.run(500);
+  const std::uint64_t active = rig.loop->state().device_port_active;
+  EXPECT_GT(active, 0u);
+  rig.loop->requestSafeState(rig.t);
+  const std::size_t from = rig.frames.size();
+  rig.run(200);
+  for (std::size_t i = from; i < rig.frames.size(); ++i) {
+    ASSERT_FALSE(rig.frames[i].anyTorque()) << "torque in the safe state, cycle " << i;
+  }
+  EXPECT_EQ(rig.loop->state().device_port_active, active) << "filter() ran in the safe state";
+  // a resume starts the port again at the joints' positions
+  ASSERT_TRUE(rig.loop->requestResume(rig.t).isOk());
+  rig.run(300);
+  EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+  EXPECT_GE(rig.loop->state().device_port_min_j, rig.loop->state().device_port_bound_j - 2e-3);
 }
 
 TEST(CouplingLoop, SetupErrorsNameTheField) {

@@ -130,6 +130,12 @@ class DevicePort {
   /// the observer pairs the next intervals right. RT-safe.
   void recordSent(std::span<const double> torque_nm) noexcept;
 
+  /// Replaces the command last recorded (by filter() or recordSent()) with the
+  /// one the device applied: its own limits and torque rate limit may have
+  /// changed it (HapticDevice's commanded_nm after write()), and the observer
+  /// must charge each interval what acted over it. RT-safe.
+  void amendSent(std::span<const double> torque_nm) noexcept;
+
  private:
   const std::array<double, kMaxDrives>& heldOver(std::size_t ago) const noexcept;
   DevicePortConfig cfg_;

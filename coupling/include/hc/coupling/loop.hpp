@@ -96,6 +96,7 @@
 #include <vector>
 
 #include "hc/control/controller.hpp"
+#include "hc/control/device_port.hpp"
 #include "hc/guides/guides.hpp"
 #include "hc/hal/haptic_device.hpp"
 #include "hc/rt/deadline_monitor.hpp"
@@ -228,6 +229,11 @@ struct CouplingConfig {
   /// (file comment; guides::GuideModel::create checks them: a bad guide fails
   /// create() with its message). Empty: none. Setup data.
   std::vector<guides::GuideConfig> guides;
+  /// The device port's passivity observer and controller (control/device_port.hpp;
+  /// file comment, the write phase). period_s is set from rate_hz; each joint's
+  /// torque_limit_nm from the device (HapticDevice::torqueLimitNm) where it
+  /// says, else as given here. Default: the observer only (kOff).
+  control::DevicePortConfig device_port;
 };
 
 /// One cycle as the fault log keeps it.
@@ -256,7 +262,17 @@ struct LoopStatus {
   /// energy in through the operator's ports: the control points', a guided
   /// point's through its guide (file comment) [J]
   double observer_j = 0.0;
-  double observer_min_j = 0.0;       ///< its minimum (the passivity observer)
+  double observer_min_j = 0.0;  ///< its minimum (the passivity observer)
+  /// the device port (CouplingState's fields of the same names)
+  double device_port_j = 0.0;
+  double device_port_min_j = 0.0;
+  double device_port_bound_j = 0.0;
+  double device_port_tank_j = 0.0;
+  double device_port_dissipated_j = 0.0;
+  double device_port_damping = 0.0;
+  std::uint64_t device_port_active = 0;
+  std::uint64_t device_port_saturated = 0;
+  std::uint64_t device_port_below_speed = 0;
   bool hand_guided = false;          ///< a guide is on the hand point
   double guide_w = 0.0;              ///< the hand guide's engagement [0, 1]
   double guide_force_n = 0.0;        ///< |F_op| linear of the hand guide [N]
@@ -305,6 +321,22 @@ struct CouplingState {
   double observer_min_j = 0.0;
   /// Σ the guides' tank_initial_j: part of the initial storage the observer is judged against [J]
   double guide_tanks_initial_j = 0.0;
+  /// the device port, beside the manikin's ports (control::DevicePortState,
+  /// since create() or the last resume): the energy the operator put in
+  /// through the device's joints, Σ −τᵀΔθ with each interval charged the
+  /// command held over it [J]; its minimum; the bound it is judged against
+  /// (passive while min >= bound) [J]; the controller's tank [J]; what its
+  /// damper dissipated [J]; the last damping [N·m·s/rad]; filter() calls that
+  /// added a damper, hit a limit, wanted to act below min_speed
+  double device_port_j = 0.0;
+  double device_port_min_j = 0.0;
+  double device_port_bound_j = 0.0;
+  double device_port_tank_j = 0.0;
+  double device_port_dissipated_j = 0.0;
+  double device_port_damping = 0.0;
+  std::uint64_t device_port_active = 0;
+  std::uint64_t device_port_saturated = 0;
+  std::uint64_t device_port_below_speed = 0;
   double tracking_error_m = 0.0;  ///< |hand target − manikin hand| [m]
   int contact_rows = 0;           ///< contact rows of the last world step
   /// the deepest penetration of the last world step's contacts, before its
@@ -426,6 +458,8 @@ class CouplingLoop {
   const DeadlineMonitorModel& monitorModel() const noexcept { return monitor_; }
   const DeadlineMonitorData& monitor() const noexcept { return *mdata_; }
   double periodS() const noexcept { return period_s_; }
+  /// The device port (observer and passivity controller; CouplingConfig::device_port).
+  const control::DevicePort& devicePort() const noexcept { return *port_; }
 
  private:
   CouplingLoop(const sim::Model* manikin, const sim::DynamicsModel* dyn,
@@ -433,6 +467,7 @@ class CouplingLoop {
                DeadlineMonitorModel monitor);
   Status finishSetup(std::int64_t period_ns);
   Expected<void> setupGuides();
+  Expected<void> setupDevicePort();
 
   // the phases
   void readDevice() noexcept;
@@ -444,6 +479,7 @@ class CouplingLoop {
   void writeDevice() noexcept;
 
   void fault(LoopFault f, std::uint64_t detail) noexcept;
+  void bookDevicePort() noexcept;
   void recordCycle() noexcept;
   void publishStatus() noexcept;
   std::int64_t now() const noexcept { return cfg_.clock.now(); }
@@ -497,6 +533,8 @@ class CouplingLoop {
   std::array<bool, kMaxControlPoints> guided_{};           ///< point i has a guide
   std::size_t hand_guide_ = guides::GuideModel::kNoPoint;  ///< the hand's guide index, if any
   std::int64_t start_ns_ = 0;                              ///< create's start: scene time 0
+  std::unique_ptr<control::DevicePort> port_;  ///< the device port (created in finishSetup)
+  bool port_reset_ = false;                    ///< a resume: reset the port at the next reading
 };
 
 }  // namespace hc::coupling

@@ -78,6 +78,10 @@ class CanExo final : public HapticDevice {
   void read(std::int64_t now_ns) noexcept override;
   const DeviceJointState& joint(std::size_t i) const noexcept override { return joints_[i]; }
   Status write(std::span<const double> torque_nm, std::int64_t now_ns) noexcept override;
+  /// DeviceJointConfig::torque_limit_nm of device joint i [N·m].
+  double torqueLimitNm(std::size_t i) const noexcept override {
+    return config_.joints[i].torque_limit_nm;
+  }
   void requestSafeState(std::int64_t now_ns) noexcept override;
   Status requestEnable(std::int64_t now_ns) noexcept override;
   void requestFaultReset() noexcept override;

@@ -174,6 +174,9 @@ struct JointState {
   double velocity_rad_s = 0.0;
   double torque_nm = 0.0;     ///< torque actual (0x6077) at the joint
   double commanded_nm = 0.0;  ///< what the last send() put in the RPDO
+  /// commanded_nm at the RPDO's resolution (per mille of the rated torque):
+  /// the torque the drive applies [N·m]
+  double sent_nm = 0.0;
   cia402::State state = cia402::State::kUnknown;
   canopen::NmtState nmt = canopen::NmtState::kUnknown;
   std::int64_t last_heartbeat_ns = 0;

@@ -37,8 +37,10 @@ struct DeviceJointState {
   double velocity_rad_s = 0.0;  ///< [rad/s]
   double torque_nm = 0.0;       ///< measured joint torque [N·m]
   double commanded_nm = 0.0;    ///< what the last write() sent, after limits [N·m]
-  bool valid = false;           ///< a reading has arrived since boot
-  bool fresh = false;           ///< the latest read() brought a new reading
+  /// commanded_nm at the bus's torque resolution: what the drive applies [N·m]
+  double sent_nm = 0.0;
+  bool valid = false;  ///< a reading has arrived since boot
+  bool fresh = false;  ///< the latest read() brought a new reading
   std::int64_t age_ns = std::numeric_limits<std::int64_t>::max();  ///< how old it is [ns]
   bool enabled = false;  ///< the drive reports operation enabled
 };
@@ -60,6 +62,9 @@ class HapticDevice {
   /// the safe state), then each bus's SYNC. kInvalidArgument for a wrong size or a
   /// non-finite value (the safe state is entered in this same call). RT-safe.
   virtual Status write(std::span<const double> torque_nm, std::int64_t now_ns) noexcept = 0;
+  /// Joint i's torque limit as the device applies it in write() [N·m]; 0: the
+  /// device does not say (the caller's configuration then). RT-safe.
+  virtual double torqueLimitNm(std::size_t /*i*/) const noexcept { return 0.0; }
   /// Simulated devices step their drives and physics here (after write, outside
   /// the loop's cycle); hardware does nothing. RT-safe.
   virtual void poll(std::int64_t /*now_ns*/) noexcept {}

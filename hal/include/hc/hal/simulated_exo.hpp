@@ -82,6 +82,7 @@ class SimulatedExo final : public HapticDevice {
   void read(std::int64_t now_ns) noexcept override;
   const DeviceJointState& joint(std::size_t i) const noexcept override { return exo_.joint(i); }
   Status write(std::span<const double> torque_nm, std::int64_t now_ns) noexcept override;
+  double torqueLimitNm(std::size_t i) const noexcept override { return exo_.torqueLimitNm(i); }
   /// Every bus's clock to now_ns, then its drives take what arrived and tick.
   void poll(std::int64_t now_ns) noexcept override;
   void requestSafeState(std::int64_t now_ns) noexcept override { exo_.requestSafeState(now_ns); }

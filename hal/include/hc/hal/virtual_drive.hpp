@@ -222,6 +222,9 @@ class VirtualDrive {
   /// The motor torque at the joint from now on [N·m] (0 unless operation enabled).
   double motorTorqueNm() const noexcept { return commandedTorqueNm(); }
   double operatorTorqueNm() const noexcept { return tau_op_; }
+  /// The motor's work on the joint since construction, Σ τ_motor·Δθ over the
+  /// physics steps [J] (ground truth for the energy a port observer books).
+  double motorWorkJ() const noexcept { return motor_work_j_; }
   /// θ_op at physics time t from power-on [s].
   double operatorTargetRad(double t_s) const noexcept;
   std::int64_t physicsTimeNs() const noexcept { return sim_ns_ - boot_ns_; }
@@ -384,6 +387,7 @@ class VirtualDrive {
   std::int64_t sim_ns_ = 0;  ///< physics integrated up to here [ns, the caller's clock]
   std::int64_t step_ns_ = 200'000;
   double pos_ = 0.0, vel_ = 0.0, tau_motor_ = 0.0, tau_op_ = 0.0;
+  double motor_work_j_ = 0.0;  ///< Σ τ_motor·Δθ [J]
 
   Counters counters_;
 };
