@@ -245,6 +245,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   lc.contact_budget_fraction = o.contact_budget_fraction;
   lc.clock = clock;
   lc.guides = scene->guides;
+  lc.device_port = scene->device_port;
   auto loop = coupling::CouplingLoop::create(m, *dyn, scene->controller, *q, *exo_model, *dev, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
   coupling::CouplingLoop& cl = **loop;
@@ -272,7 +273,7 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     bool origin_set = false;
     sim::Vec3 exo0 = sim::Vec3::Zero();
     struct Row {
-      double t, target[3], hand[3], qe[kMaxDrives], f[3];
+      double t, target[3], hand[3], qe[kMaxDrives], f[3], device_port_j, observer_j;
     };
     std::vector<Row> trace;  // the --csv trace: one row every 10 ms, reserved here
     std::int64_t t_start = 0;
@@ -331,6 +332,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
         row.f[k] = s.haptic_force_n[k];
       }
       for (std::size_t k = 0; k < x.joints; ++k) row.qe[k] = x.dev->joint(k).position_rad;
+      row.device_port_j = s.device_port_j;
+      row.observer_j = s.observer_j;
       x.trace.push_back(row);  // within the reserved capacity: no allocation
     }
   };
@@ -452,6 +455,20 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   res.refused_targets = cl.state().refused_targets;
   res.safe_cycles = mx.safe_cycles;
   res.budget_us = static_cast<double>(cl.monitorModel().cycleBudgetNs()) * 1e-3;
+  {
+    const coupling::CouplingState& st = cl.state();
+    const control::DevicePortConfig& pc = cl.devicePort().config();
+    res.device_port_controller = control::devicePassivityModeName(pc.controller);
+    res.device_port_delay_cycles = pc.delay_cycles;
+    res.device_port_final_j = st.device_port_j;
+    res.device_port_min_j = st.device_port_min_j;
+    res.device_port_bound_j = st.device_port_bound_j;
+    res.device_port_tank_j = st.device_port_tank_j;
+    res.device_port_dissipated_j = st.device_port_dissipated_j;
+    res.device_port_active = st.device_port_active;
+    res.device_port_saturated = st.device_port_saturated;
+    res.device_port_below_speed = st.device_port_below_speed;
+  }
   res.guides = scene->guides.size();
   res.guide_tanks_initial_j = cl.state().guide_tanks_initial_j;
   if (cl.state().hand_guided) {
@@ -469,12 +486,13 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   if (!o.csv_path.empty()) {
     std::string csv = "t_s,target_x,target_y,target_z,hand_x,hand_y,hand_z";
     for (std::size_t k = 0; k < joints; ++k) csv += ",q" + std::to_string(k + 1);
-    csv += ",f_x,f_y,f_z\n";
+    csv += ",f_x,f_y,f_z,device_port_j,observer_j\n";
     for (const Metrics::Row& r : mx.trace) {
       csv += app::strPrintf("%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f", r.t, r.target[0], r.target[1],
                             r.target[2], r.hand[0], r.hand[1], r.hand[2]);
       for (std::size_t k = 0; k < joints; ++k) csv += app::strPrintf(",%.4f", r.qe[k]);
-      csv += app::strPrintf(",%.3f,%.3f,%.3f\n", r.f[0], r.f[1], r.f[2]);
+      csv += app::strPrintf(",%.3f,%.3f,%.3f,%.5f,%.5f\n", r.f[0], r.f[1], r.f[2], r.device_port_j,
+                            r.observer_j);
     }
     if (auto w = app::writeFile(o.csv_path, csv); !w) return fail(w.error());
   }
@@ -537,11 +555,25 @@ bool goalMet(const CoupleResult& r, std::string* why) {
     return no(
         app::strPrintf("the controller gave back %.4f J through its ports", -r.external_min_j));
   }
+  // the device port: with its passivity controller on, the observer never below
+  // its bound (the criterion; no tolerance: the controller keeps a floor)
+  const bool port_controlled = r.device_port_controller != "off";
+  if (port_controlled && r.device_port_min_j < r.device_port_bound_j) {
+    return no(app::strPrintf(
+        "the device port's observer went below its bound with the %s controller on (min %.4f J, "
+        "bound %.4f J)",
+        r.device_port_controller.c_str(), r.device_port_min_j, r.device_port_bound_j));
+  }
   if (why) {
     *why = app::strPrintf(
         "coupled: p99 cycle %.1f us of a %.0f us budget, hand tracking p99 %.1f mm, passive "
         "(observer min %.4f J, bound %.4f J)",
         r.cycle_us.p99, r.budget_us, r.tracking_mm.p99, r.external_min_j, -storage - tol);
+    if (port_controlled) {
+      *why += app::strPrintf(", passive at the device (%s: min %.4f J, bound %.4f J)",
+                             r.device_port_controller.c_str(), r.device_port_min_j,
+                             r.device_port_bound_j);
+    }
   }
   return true;
 }
@@ -587,6 +619,17 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
         {"initial_storage", r.initial_storage_j},
         {"guide_tanks_initial", r.guide_tanks_initial_j},
         {"dissipated", r.dissipated_j}}},
+      {"device_port",
+       {{"controller", r.device_port_controller},
+        {"delay_cycles", r.device_port_delay_cycles},
+        {"energy_final_j", r.device_port_final_j},
+        {"energy_min_j", r.device_port_min_j},
+        {"bound_j", r.device_port_bound_j},
+        {"tank_j", r.device_port_tank_j},
+        {"dissipated_j", r.device_port_dissipated_j},
+        {"active", r.device_port_active},
+        {"saturated", r.device_port_saturated},
+        {"below_speed", r.device_port_below_speed}}},
       {"guides",
        {{"count", r.guides},
         {"hand_guided", r.hand_guided},
@@ -681,6 +724,14 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
         "energy through the control points: min %.4f J, final %.4f J (S(0) = %.4f J)\n",
         r.external_min_j, r.external_final_j, r.initial_storage_j);
   }
+  s += app::strPrintf(
+      "device port (%s, delay %u): min %.4f J (bound %.4f J), final %.4f J, dissipated %.4f J; "
+      "damper active %llu, saturated %llu, below speed %llu\n",
+      r.device_port_controller.c_str(), r.device_port_delay_cycles, r.device_port_min_j,
+      r.device_port_bound_j, r.device_port_final_j, r.device_port_dissipated_j,
+      static_cast<unsigned long long>(r.device_port_active),
+      static_cast<unsigned long long>(r.device_port_saturated),
+      static_cast<unsigned long long>(r.device_port_below_speed));
   s += app::strPrintf(
       "exoskeleton: %s, missed PDOs %llu\n",
       r.loop_safe ? ("SAFE STATE: " + r.loop_safe_reason).c_str() : "enabled throughout",

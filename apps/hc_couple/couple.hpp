@@ -121,6 +121,16 @@ struct CoupleResult {
   std::uint64_t guide_engaged_cycles = 0;
   Percentiles guide_hand_off_mm, guide_operator_off_mm, guide_force_n;
   double guide_tanks_initial_j = 0.0;  ///< Σ tank_initial_j: part of the observer's bound [J]
+  /// the device port (CouplingState's device_port_*): the controller's mode
+  /// (device_port.controller), delay_cycles, the observer's final and least
+  /// energy and its bound [J], the tank [J], what the damper dissipated [J],
+  /// and filter() calls that added a damper, hit a limit, wanted to act below
+  /// min_speed
+  std::string device_port_controller = "off";
+  std::uint32_t device_port_delay_cycles = 1;
+  double device_port_final_j = 0.0, device_port_min_j = 0.0, device_port_bound_j = 0.0;
+  double device_port_tank_j = 0.0, device_port_dissipated_j = 0.0;
+  std::uint64_t device_port_active = 0, device_port_saturated = 0, device_port_below_speed = 0;
 };
 
 Expected<CoupleResult> runCouple(const CoupleOptions& o);
@@ -129,7 +139,8 @@ std::string report(const CoupleOptions& o, const CoupleResult& r);
 /// Met: no exoskeleton safe state, no monitor request, p99 cycle within the
 /// budget, the manikin following (p99 tracking < 30 mm), the controller
 /// passive seen from its ports (observer >= −S(0) − 0.1 % of the energy that
-/// flowed, at least 1 mJ: the observer is a rectangle-rule sum).
+/// flowed, at least 1 mJ: the observer is a rectangle-rule sum); with the
+/// device port's passivity controller on, its observer never below its bound.
 bool goalMet(const CoupleResult& r, std::string* why = nullptr);
 /// The one-line status printed on stderr while the loop runs.
 std::string statusLine(const coupling::LoopStatus& s, double rate_hz);

@@ -239,6 +239,53 @@ TEST(CoupleSceneErrors, NameTheLineAndTheField) {
   EXPECT_TRUE(contains(f.error().message, "coupling scene file: cannot read")) << f.error().message;
 }
 
+// device_port: every key in its field, the defaults without it, and each
+// range and cross-field check named by line and field.
+TEST(CoupleScene, TheDevicePortSection) {
+  Expected<CoupleScene> s = loadCoupleSceneString(
+      kMinimal +
+          "device_port: {controller: tank, floor_j: 0.002, initial_j: 0.1, max_j: 0.5,\n"
+          "              max_damping: 20, min_speed_rad_s: 0.05, delay_cycles: 2}\n",
+      "c.yaml");
+  ASSERT_TRUE(s) << s.error().message;
+  const control::DevicePortConfig& c = s->device_port;
+  EXPECT_EQ(c.controller, control::DevicePassivityMode::kTank);
+  EXPECT_EQ(c.floor_j, 0.002);
+  EXPECT_EQ(c.initial_j, 0.1);
+  EXPECT_EQ(c.max_j, 0.5);
+  EXPECT_EQ(c.max_damping, 20.0);
+  EXPECT_EQ(c.min_speed_rad_s, 0.05);
+  EXPECT_EQ(c.delay_cycles, 2u);
+  Expected<CoupleScene> h =
+      loadCoupleSceneString(kMinimal + "device_port: {controller: hannaford_ryu}\n", "c.yaml");
+  ASSERT_TRUE(h) << h.error().message;
+  EXPECT_EQ(h->device_port.controller, control::DevicePassivityMode::kHannafordRyu);
+  Expected<CoupleScene> d = loadCoupleSceneString(kMinimal, "c.yaml");
+  ASSERT_TRUE(d) << d.error().message;
+  const control::DevicePortConfig def;
+  EXPECT_EQ(d->device_port.controller, control::DevicePassivityMode::kOff);
+  EXPECT_EQ(d->device_port.delay_cycles, def.delay_cycles);
+  EXPECT_EQ(d->device_port.floor_j, def.floor_j);
+}
+
+TEST(CoupleSceneErrors, TheDevicePortSectionNamesTheLineAndTheField) {
+  expectError(kMinimal + "device_port: {controller: passive}\n", 9, "device_port.controller",
+              "must be one of off, hannaford_ryu, tank, got 'passive'");
+  expectError(kMinimal + "device_port: {floor_j: -1}\n", 9, "device_port.floor_j",
+              "must be in [0, 10]");
+  expectError(kMinimal + "device_port: {max_damping: 0}\n", 9, "device_port.max_damping",
+              "must be in (0, 10000]");
+  expectError(kMinimal + "device_port: {min_speed_rad_s: 1000}\n", 9, "device_port.min_speed_rad_s",
+              "must be in [0, 100]");
+  expectError(kMinimal + "device_port: {delay_cycles: 5}\n", 9, "device_port.delay_cycles", "5");
+  expectError(kMinimal + "device_port: {delay_cycles: 1.5}\n", 9, "device_port.delay_cycles", "");
+  expectError(kMinimal + "device_port:\n  initial_j: 0.3\n  max_j: 0.1\n", 11, "device_port.max_j",
+              "max_j (0.1 J) must be >= initial_j (0.3 J)");
+  expectError(kMinimal + "device_port:\n  controller: tank\n  initial_j: 0.001\n", 11,
+              "device_port.initial_j", "tank: initial_j (0.001 J) must be above floor_j");
+  expectError(kMinimal + "device_port: {gain: 1}\n", 9, "device_port.gain", "unknown key 'gain'");
+}
+
 TEST(CoupleSceneErrors, SpringsFasterThanTheLoopAreNamed) {
   // λ = K / B = 600 / 0.3 = 2000 /s: fine at 4 kHz, diverging at 1 kHz
   std::string yaml = kMinimal;

@@ -250,6 +250,74 @@ TEST(HcCouple, CandumpLogOfARecording) {
     std::remove(f.c_str());
 }
 
+// The criterion: the device-port observer never goes below its bound
+// in hc-couple with the passivity controller on, on the shipped scenes (10 s,
+// the simulated clock). couple.yaml with Hannaford–Ryu; couple-drill.yaml,
+// whose guide pulls the operator with up to 70 N: without the controller the
+// device port gives out more than it took (the baseline: min < bound), with
+// the tank it stays at its bound; with Hannaford–Ryu there the damper is held
+// by the drives' torque limits and the verdict says so (the check bites).
+TEST(HcCouple, TheDevicePortIsPassiveWithItsControllerOn) {
+  auto withPort = [](const char* scene, const char* controller) {
+    std::ifstream in(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/" + scene);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_FALSE(text.empty()) << scene;
+    const std::string path = tmp((std::string(controller) + "-" + scene).c_str());
+    std::ofstream(path) << text << "\ndevice_port:\n  controller: " << controller << "\n";
+    return path;
+  };
+  auto run = [](const std::string& scene) {
+    CoupleOptions o;
+    o.duration_s = 10.0;
+    o.virtual_time = true;
+    o.quiet = true;
+    o.scene_path = scene;
+    auto r = runCouple(o);
+    EXPECT_TRUE(r) << r.error().message;
+    return r ? *r : CoupleResult{};
+  };
+  struct Case {
+    const char* scene;
+    const char* controller;
+  };
+  for (const Case c : {Case{"couple.yaml", "hannaford_ryu"}, Case{"couple.yaml", "tank"},
+                       Case{"couple-drill.yaml", "tank"}}) {
+    SCOPED_TRACE(std::string(c.scene) + " " + c.controller);
+    const CoupleResult r = run(withPort(c.scene, c.controller));
+    std::string why;
+    EXPECT_TRUE(goalMet(r, &why)) << why;
+    EXPECT_EQ(r.device_port_controller, c.controller);
+    EXPECT_GE(r.device_port_min_j, r.device_port_bound_j);
+    EXPECT_NE(why.find("passive at the device"), std::string::npos) << why;
+    std::printf(
+        "%s, %s: device port min %.4f J (bound %.4f J), final %.4f J, dissipated %.4f J, "
+        "active %llu, saturated %llu\n",
+        c.scene, c.controller, r.device_port_min_j, r.device_port_bound_j, r.device_port_final_j,
+        r.device_port_dissipated_j, static_cast<unsigned long long>(r.device_port_active),
+        static_cast<unsigned long long>(r.device_port_saturated));
+    const nlohmann::json j = toJson(CoupleOptions{}, r);
+    ASSERT_TRUE(j.contains("device_port"));
+    for (const char* k : {"controller", "delay_cycles", "energy_final_j", "energy_min_j", "bound_j",
+                          "tank_j", "dissipated_j", "active", "saturated", "below_speed"}) {
+      EXPECT_TRUE(j["device_port"].contains(k)) << k;
+    }
+    EXPECT_NE(report(CoupleOptions{}, r).find(std::string("device port (") + c.controller),
+              std::string::npos);
+  }
+  // the baseline: the drill without the controller is not passive at the device
+  const CoupleResult off =
+      run(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/couple-drill.yaml");
+  EXPECT_EQ(off.device_port_controller, "off");
+  EXPECT_LT(off.device_port_min_j, off.device_port_bound_j - 0.1);
+  std::printf("couple-drill.yaml, off: device port min %.4f J\n", off.device_port_min_j);
+  // ... and with Hannaford-Ryu the verdict names the device port
+  const CoupleResult hr = run(withPort("couple-drill.yaml", "hannaford_ryu"));
+  std::string why;
+  EXPECT_FALSE(goalMet(hr, &why));
+  EXPECT_NE(why.find("device port's observer went below its bound"), std::string::npos) << why;
+  EXPECT_GT(hr.device_port_saturated, 0u);
+}
+
 TEST(HcCouple, DeviceAndSceneFilesAndTheirErrors) {
   bool help = false;
   auto both = parseCommandLine({"--replay", "x.hcrec", "--device", "d.yaml"}, &help);

@@ -23,6 +23,49 @@ using y::Reader;
 
 const y::DocumentKind kCoupleDocument{"coupling scene", 6};
 
+// device_port: (control::DevicePortConfig; control/device_port.hpp's checks, by field)
+control::DevicePortConfig devicePort(const Reader& r, const At& at) {
+  using control::DevicePassivityMode;
+  const MapView m(r, at,
+                  {"controller", "floor_j", "initial_j", "max_j", "max_damping", "min_speed_rad_s",
+                   "delay_cycles"});
+  control::DevicePortConfig c;
+  if (auto a = m.get("controller")) {
+    c.controller =
+        y::choice<DevicePassivityMode>(r, *a,
+                                       {{"off", DevicePassivityMode::kOff},
+                                        {"hannaford_ryu", DevicePassivityMode::kHannafordRyu},
+                                        {"tank", DevicePassivityMode::kTank}});
+  }
+  if (auto a = m.get("floor_j")) c.floor_j = y::numberIn(r, *a, y::closed(0.0, 10.0));
+  std::optional<At> initial_at = m.get("initial_j");
+  if (initial_at) c.initial_j = y::numberIn(r, *initial_at, y::closed(0.0, 1000.0));
+  std::optional<At> max_at = m.get("max_j");
+  if (max_at) c.max_j = y::numberIn(r, *max_at, y::closed(0.0, 1000.0));
+  if (auto a = m.get("max_damping")) {
+    c.max_damping = y::numberIn(r, *a, y::Range{0.0, true, 1e4, false});
+  }
+  if (auto a = m.get("min_speed_rad_s"))
+    c.min_speed_rad_s = y::numberIn(r, *a, y::closed(0.0, 100.0));
+  if (auto a = m.get("delay_cycles")) {
+    c.delay_cycles = static_cast<std::uint32_t>(
+        y::integerIn(r, *a, 0, static_cast<std::int64_t>(control::kMaxDevicePortDelay)));
+  }
+  if (!(c.max_j >= c.initial_j)) {
+    r.fail(max_at       ? *max_at
+           : initial_at ? *initial_at
+                        : at,
+           "max_j (" + y::num(c.max_j) + " J) must be >= initial_j (" + y::num(c.initial_j) +
+               " J): the tank starts at initial_j and is capped at max_j");
+  }
+  if (c.controller == DevicePassivityMode::kTank && !(c.initial_j > c.floor_j)) {
+    r.fail(initial_at ? *initial_at : at, "tank: initial_j (" + y::num(c.initial_j) +
+                                              " J) must be above floor_j (" + y::num(c.floor_j) +
+                                              " J): the controller keeps the tank above the floor");
+  }
+  return c;
+}
+
 CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_dir,
                         const char* base_what) {
   if (!root.node.IsDefined() || root.node.IsNull()) {
@@ -30,7 +73,7 @@ CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_di
   }
   const MapView m(r, root,
                   {"name", "description", "model", "dynamics", "controller", "control_points",
-                   "hand", "initial", "coupling", "environment", "guides"});
+                   "hand", "initial", "coupling", "environment", "guides", "device_port"});
   CoupleScene s;
   s.source = r.source();
   if (auto a = m.get("name")) {
@@ -79,6 +122,7 @@ CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_di
           y::numberIn(r, *b, y::closed(kMinOperatorRateRadS, kMaxOperatorRateRadS));
     }
   }
+  if (auto a = m.get("device_port")) s.device_port = devicePort(r, *a);
   return s;
 }
 

@@ -5,8 +5,9 @@
 /// with their gains, which of them the operator's hand drives, the start posture
 /// by joint names, the controller's settings, and the loop's operator speed
 /// bounds and feedback gain, and the passive virtual guides between the operator's
-/// targets and the control points. Format: apps/hc_couple/SCENE.md; the schema it
-/// shares with hc-scenario's scenes is hc/app/scene_schema.hpp.
+/// targets and the control points, and the device port's passivity controller. Format:
+/// apps/hc_couple/SCENE.md; the schema it shares with hc-scenario's scenes is
+/// hc/app/scene_schema.hpp.
 ///
 /// Reading checks every key, type, range and name (errors name the file, the line
 /// and the field); what needs the model (frames, joints) is checked when it is
@@ -19,6 +20,7 @@
 
 #include "hc/app/scene_schema.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/control/device_port.hpp"
 #include "hc/guides/guide_config.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/dynamics.hpp"
@@ -46,6 +48,10 @@ struct CoupleScene {
   double feedback_gain = 1.0;             ///< share of the hand force fed back, [0, 1]
   double max_operator_speed_m_s = 2.0;    ///< [0.001, 100] m/s
   double max_operator_rate_rad_s = 20.0;  ///< [0.001, 1000] rad/s
+
+  /// device_port: the passivity observer and controller at the device's joints
+  /// (CouplingConfig::device_port; period and torque limits are the loop's)
+  control::DevicePortConfig device_port;
 
   /// Per control point, the line of its `stiffness` (checkCoupleSceneRate's errors).
   std::vector<int> stiffness_lines;
