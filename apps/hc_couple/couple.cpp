@@ -238,6 +238,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   lc.hand_point = scene->hand_point;
   lc.exo_hand_frame = device->hand_frame;
   lc.feedback_gain = *o.feedback_gain;
+  lc.feedback =
+      scene->feedback_wrench ? coupling::FeedbackMode::kWrench : coupling::FeedbackMode::kForce;
   lc.max_operator_speed_m_s = scene->max_operator_speed_m_s;
   lc.max_operator_rate_rad_s = scene->max_operator_rate_rad_s;
   lc.hard_limit_periods = o.hard_limit_periods;
@@ -268,6 +270,8 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     std::unique_ptr<LatencyHistogram> tracking = std::make_unique<LatencyHistogram>();
     std::unique_ptr<LatencyHistogram> force = std::make_unique<LatencyHistogram>();
     std::unique_ptr<LatencyHistogram> penetration = std::make_unique<LatencyHistogram>();
+    std::unique_ptr<LatencyHistogram> unrendered_f = std::make_unique<LatencyHistogram>();
+    std::unique_ptr<LatencyHistogram> unrendered_t = std::make_unique<LatencyHistogram>();
     int contact_rows_max = 0;
     double travel = 0.0;
     bool origin_set = false;
@@ -301,6 +305,10 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     // the hand the blend towards the guide's spring (loop.hpp)
     x.force->record(static_cast<std::int64_t>(s.haptic_force_n.norm() * 1e3));    // mN
     x.penetration->record(static_cast<std::int64_t>(s.max_penetration_m * 1e9));  // nm
+    if (!l.inSafeState()) {  // what the exo could not render of the wrench fed back
+      x.unrendered_f->record(static_cast<std::int64_t>(s.unrendered_force_n * 1e3));    // mN
+      x.unrendered_t->record(static_cast<std::int64_t>(s.unrendered_torque_nm * 1e3));  // mN·m
+    }
     x.contact_rows_max = std::max(x.contact_rows_max, s.contact_rows);
     if (s.hand_guided && !l.inSafeState()) {
       x.guide_w_max = std::max(x.guide_w_max, s.guide_w);
@@ -458,6 +466,10 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   {
     const coupling::CouplingState& st = cl.state();
     const control::DevicePortConfig& pc = cl.devicePort().config();
+    res.feedback = coupling::feedbackModeName(lc.feedback);
+    res.unrendered_force_n = pct(*mx.unrendered_f, 1e-3);
+    res.unrendered_torque_nm = pct(*mx.unrendered_t, 1e-3);
+    res.gain_hidden_j = st.gain_hidden_j;
     res.device_port_controller = control::devicePassivityModeName(pc.controller);
     res.device_port_delay_cycles = pc.delay_cycles;
     res.device_port_final_j = st.device_port_j;
@@ -619,6 +631,11 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
         {"initial_storage", r.initial_storage_j},
         {"guide_tanks_initial", r.guide_tanks_initial_j},
         {"dissipated", r.dissipated_j}}},
+      {"feedback",
+       {{"mode", r.feedback},
+        {"unrendered_force_n", p(r.unrendered_force_n)},
+        {"unrendered_torque_nm", p(r.unrendered_torque_nm)},
+        {"gain_hidden_j", r.gain_hidden_j}}},
       {"device_port",
        {{"controller", r.device_port_controller},
         {"delay_cycles", r.device_port_delay_cycles},
@@ -724,6 +741,11 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
         "energy through the control points: min %.4f J, final %.4f J (S(0) = %.4f J)\n",
         r.external_min_j, r.external_final_j, r.initial_storage_j);
   }
+  s += app::strPrintf(
+      "feedback: %s; what the exo cannot render (|W_n|): force p99 %.2f N (max %.2f), torque "
+      "p99 %.3f N·m (max %.3f); the gain's share of the operator's energy %.4f J\n",
+      r.feedback.c_str(), r.unrendered_force_n.p99, r.unrendered_force_n.max,
+      r.unrendered_torque_nm.p99, r.unrendered_torque_nm.max, r.gain_hidden_j);
   s += app::strPrintf(
       "device port (%s, delay %u): min %.4f J (bound %.4f J), final %.4f J, dissipated %.4f J; "
       "damper active %llu, saturated %llu, below speed %llu\n",

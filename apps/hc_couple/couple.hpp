@@ -126,6 +126,13 @@ struct CoupleResult {
   /// energy and its bound [J], the tank [J], what the damper dissipated [J],
   /// and filter() calls that added a damper, hit a limit, wanted to act below
   /// min_speed
+  /// the haptic port's feedback (force | wrench, the scene's coupling.feedback),
+  /// |W_n| of the wrench fed back, the part the exo cannot render (the force
+  /// [N] and torque [N·m] parts, each cycle that fed back), and the gain's
+  /// share of the operator's energy (CouplingState::gain_hidden_j) [J]
+  std::string feedback = "force";
+  Percentiles unrendered_force_n, unrendered_torque_nm;
+  double gain_hidden_j = 0.0;
   std::string device_port_controller = "off";
   std::uint32_t device_port_delay_cycles = 1;
   double device_port_final_j = 0.0, device_port_min_j = 0.0, device_port_bound_j = 0.0;

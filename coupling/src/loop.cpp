@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <utility>
 
+#include <Eigen/Cholesky>
+
 #include "hc/rt/clock.hpp"
 #include "hc/sim/lie.hpp"
 
@@ -55,6 +57,40 @@ const char* loopFaultName(LoopFault f) noexcept {
       return "guide_refused";
   }
   return "unknown";
+}
+
+const char* feedbackModeName(FeedbackMode m) noexcept {
+  switch (m) {
+    case FeedbackMode::kForce:
+      return "force";
+    case FeedbackMode::kWrench:
+      return "wrench";
+  }
+  return "unknown";
+}
+
+void mapWrenchToJoints(const sim::Jacobian& J, std::span<const int> columns, const sim::Vec6& W,
+                       double gain, std::span<double> torque_nm, sim::Vec6* unrendered,
+                       double lever_m) noexcept {
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0,
+                              static_cast<int>(kMaxDrives), static_cast<int>(kMaxDrives)>;
+  using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, static_cast<int>(kMaxDrives), 1>;
+  using SmallJ = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDrives)>;
+  const auto n = static_cast<Eigen::Index>(
+      std::min({columns.size(), torque_nm.size(), static_cast<std::size_t>(kMaxDrives)}));
+  SmallJ Jd(6, n);  // J's columns in device order
+  for (Eigen::Index i = 0; i < n; ++i) Jd.col(i) = J.col(columns[static_cast<std::size_t>(i)]);
+  const SmallVec b = Jd.transpose() * W;  // the generalized force of W on the device's joints
+  for (Eigen::Index i = 0; i < n; ++i) torque_nm[static_cast<std::size_t>(i)] = -gain * b[i];
+  if (unrendered == nullptr) return;
+  // W_r = M⁻¹ J x with Jᵀ W_r = Jᵀ W: (Jᵀ M⁻¹ J + λ²) x = Jᵀ W, M⁻¹ = diag(1, L²)
+  SmallJ MJ = Jd;
+  MJ.bottomRows<3>() *= lever_m * lever_m;
+  Small A = Jd.transpose() * MJ;
+  A.diagonal().array() += kFeedbackDamping;
+  const Eigen::LLT<Small> llt(A);
+  const SmallVec x = llt.solve(b);
+  *unrendered = W - MJ * x;
 }
 
 std::int64_t LoopClock::now() const noexcept { return now_fn ? now_fn(user) : monotonicNs(); }
@@ -146,6 +182,7 @@ Expected<DeadlineMonitorModel> loopMonitor(const CouplingConfig& c, std::int64_t
   auto in = [](double x, double lo, double hi) { return x >= lo && x <= hi; };  // NaN fails
   if (!in(c.rate_hz, 100.0, 10000.0)) return bad("rate_hz must be in [100, 10000] Hz");
   if (!in(c.feedback_gain, 0.0, 1.0)) return bad("feedback_gain must be in [0, 1]");
+  if (!in(c.feedback_lever_m, 1e-3, 10.0)) return bad("feedback_lever_m must be in [0.001, 10] m");
   if (!in(c.max_operator_speed_m_s, 1e-3, 100.0)) {
     return bad("max_operator_speed_m_s must be in [0.001, 100] m/s");
   }
@@ -542,6 +579,7 @@ void CouplingLoop::worldStep() noexcept {
   const Status s = control::controllerStep(*m_, *dyn_, *cm_, *cd_, q_, wake_ns_);
   if (!s.isOk()) fault(LoopFault::kWorldStepFailed, cd_->faults.bits());
   state_.force_n = cd_->wrench[hand_point_].head<3>();
+  state_.hand_wrench = cd_->wrench[hand_point_];
   state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
   state_.contact_rows = cd_->contact_rows;
   state_.max_penetration_m = cd_->max_penetration_m;
@@ -551,9 +589,11 @@ void CouplingLoop::worldStep() noexcept {
   // guide's operator port, in place of the controller's point port (which the
   // guide's mechanism drives, not the operator)
   const control::EnergyLedger& L = cd_->ledger;
+  const double observer_before = state_.observer_j;
   if (!gm_) {
     state_.observer_j = L.external.energy_j;
     state_.observer_min_j = L.external.min_energy_j;
+    observer_delta_j_ = state_.observer_j - observer_before;
     return;
   }
   if (hand_guide_ != guides::GuideModel::kNoPoint) {
@@ -566,28 +606,46 @@ void CouplingLoop::worldStep() noexcept {
   const double e = guides::operatorPortEnergy(*gm_, *gd_, L);
   state_.observer_j = e;
   state_.observer_min_j = std::min(state_.observer_min_j, e);
+  observer_delta_j_ = e - observer_before;
 }
 
 void CouplingLoop::hapticPort() noexcept {
   Command& c = state_.command;
   c.joints = joints_;
   // the hand spring pulls the manikin towards the target; its reaction, on the
-  // operator, is −f at the hand: τ = −g J_exoᵀ f. With a guide on the hand the
-  // operator holds the guide's spring, not the hand's: f blends towards F_op
-  // (the guide's spring pulling its mechanism towards the operator's target;
-  // its reaction pulls the operator back onto the guide) as the guide engages
-  state_.haptic_force_n = state_.force_n;
+  // operator, is −W at the hand: τ = −g J_exoᵀ W (W's linear part only in force
+  // mode). The target moves with the exo's hand by displacement (positions) and
+  // by the same rotation (orientations), so world-aligned wrenches and twists
+  // are the same on both sides, and Wᵀ J_exo θ̇ is the power the manikin's port
+  // books. With a guide on the hand the operator holds the guide's spring, not
+  // the hand's: W blends towards F_op (the guide's spring pulling its mechanism
+  // towards the operator's target; its reaction pulls the operator back onto
+  // the guide) as the guide engages
+  sim::Vec6 W = state_.hand_wrench;
   if (state_.hand_guided) {
     const double w = state_.guide_w;
-    state_.haptic_force_n = (1.0 - w) * state_.force_n + w * state_.guide_operator_wrench.head<3>();
+    W = (1.0 - w) * state_.hand_wrench + w * state_.guide_operator_wrench;
   }
-  const bool feed = world_ && anchored_ && !inSafeState();
-  for (std::size_t i = 0; i < joints_; ++i) {
-    c.torque_nm[i] =
-        feed ? -cfg_.feedback_gain *
-                   Je_.col(static_cast<Eigen::Index>(i)).head<3>().dot(state_.haptic_force_n)
-             : 0.0;
+  if (cfg_.feedback == FeedbackMode::kForce) W.tail<3>().setZero();
+  state_.haptic_wrench = W;
+  state_.haptic_force_n = W.head<3>();
+  fed_ = world_ && anchored_ && !inSafeState();
+  const std::span<double> tau(c.torque_nm.data(), joints_);
+  if (!fed_) {
+    for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
+    state_.unrendered_force_n = 0.0;
+    state_.unrendered_torque_nm = 0.0;
+    return;
   }
+  sim::Vec6 Wn = sim::Vec6::Zero();
+  mapWrenchToJoints(Je_, std::span<const int>(exo_index_.data(), joints_), W, cfg_.feedback_gain,
+                    tau, &Wn, cfg_.feedback_lever_m);
+  state_.unrendered_force_n = Wn.head<3>().norm();
+  state_.unrendered_torque_nm = Wn.tail<3>().norm();
+  state_.worst_unrendered_force_n =
+      std::max(state_.worst_unrendered_force_n, state_.unrendered_force_n);
+  state_.worst_unrendered_torque_nm =
+      std::max(state_.worst_unrendered_torque_nm, state_.unrendered_torque_nm);
 }
 
 void CouplingLoop::userHook() noexcept {
@@ -622,7 +680,12 @@ void CouplingLoop::writeDevice() noexcept {
     if (!device_.inSafeState()) device_.requestSafeState(now());
     ++state_.safe_cycles;
   }
-  if (inSafeState() || warmingUp()) {
+  const bool out = !(inSafeState() || warmingUp());
+  // the gain's share of what the manikin's ports booked: all of it when nothing went out
+  const double g = out && fed_ ? cfg_.feedback_gain : 0.0;
+  state_.gain_hidden_j += (1.0 - g) * observer_delta_j_;
+  observer_delta_j_ = 0.0;
+  if (!out) {
     // torque 0 goes out: the passivity controller adds nothing in the safe state
     port_->recordSent(tau);
   } else {
@@ -715,6 +778,9 @@ void CouplingLoop::publishStatus() noexcept {
   s.force_n = state_.force_n.norm();
   s.observer_j = state_.observer_j;
   s.observer_min_j = state_.observer_min_j;
+  s.unrendered_force_n = state_.unrendered_force_n;
+  s.unrendered_torque_nm = state_.unrendered_torque_nm;
+  s.gain_hidden_j = state_.gain_hidden_j;
   s.device_port_j = state_.device_port_j;
   s.device_port_min_j = state_.device_port_min_j;
   s.device_port_bound_j = state_.device_port_bound_j;

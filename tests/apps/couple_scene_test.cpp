@@ -268,6 +268,22 @@ TEST(CoupleScene, TheDevicePortSection) {
   EXPECT_EQ(d->device_port.floor_j, def.floor_j);
 }
 
+TEST(CoupleScene, TheFeedbackMode) {
+  Expected<CoupleScene> w =
+      loadCoupleSceneString(kMinimal + "coupling: {feedback: wrench}\n", "c.yaml");
+  ASSERT_TRUE(w) << w.error().message;
+  EXPECT_TRUE(w->feedback_wrench);
+  Expected<CoupleScene> f =
+      loadCoupleSceneString(kMinimal + "coupling: {feedback: force}\n", "c.yaml");
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_FALSE(f->feedback_wrench);
+  Expected<CoupleScene> d = loadCoupleSceneString(kMinimal, "c.yaml");
+  ASSERT_TRUE(d) << d.error().message;
+  EXPECT_FALSE(d->feedback_wrench) << "the default is the force, as before";
+  expectError(kMinimal + "coupling: {feedback: torque}\n", 9, "coupling.feedback",
+              "must be one of force, wrench, got 'torque'");
+}
+
 TEST(CoupleSceneErrors, TheDevicePortSectionNamesTheLineAndTheField) {
   expectError(kMinimal + "device_port: {controller: passive}\n", 9, "device_port.controller",
               "must be one of off, hannaford_ryu, tank, got 'passive'");

@@ -318,6 +318,53 @@ TEST(HcCouple, TheDevicePortIsPassiveWithItsControllerOn) {
   EXPECT_GT(hr.device_port_saturated, 0u);
 }
 
+// coupling.feedback: wrench feeds the hand spring's torque back too: the device
+// port then books what the manikin's ports book (12.16 J against 11.98 J over
+// 10 s of couple.yaml); with the force only (the default, the baseline) the
+// rotational spring's energy never reaches the device (8.80 J against 12.46 J).
+// The report gives what the exo cannot render and the gain's share.
+TEST(HcCouple, WrenchFeedbackBringsTheDevicePortToTheManikinsPorts) {
+  std::ifstream in(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/couple.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = text.find("  feedback_gain: 1.0");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at, "  feedback: wrench\n");
+  const std::string path = tmp("wrench-couple.yaml");
+  std::ofstream(path) << text;
+  CoupleOptions o;
+  o.duration_s = 10.0;
+  o.virtual_time = true;
+  o.quiet = true;
+  o.scene_path = path;
+  auto w = runCouple(o);
+  ASSERT_TRUE(w) << w.error().message;
+  o.scene_path.clear();
+  auto f = runCouple(o);
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(w->feedback, "wrench");
+  EXPECT_EQ(f->feedback, "force");
+  const double gap_w = std::fabs(w->device_port_final_j - w->external_final_j);
+  const double gap_f = std::fabs(f->device_port_final_j - f->external_final_j);
+  std::printf("wrench: device port %.4f J, manikin's ports %.4f J; force: %.4f J, %.4f J\n",
+              w->device_port_final_j, w->external_final_j, f->device_port_final_j,
+              f->external_final_j);
+  EXPECT_LT(gap_w, 0.03 * w->external_final_j);
+  EXPECT_GT(gap_f, 0.2 * f->external_final_j);
+  EXPECT_GT(w->unrendered_torque_nm.max, 0.0);
+  EXPECT_EQ(w->gain_hidden_j, 0.0);
+  const nlohmann::json j = toJson(o, *w);
+  ASSERT_TRUE(j.contains("feedback"));
+  for (const char* k : {"mode", "unrendered_force_n", "unrendered_torque_nm", "gain_hidden_j"}) {
+    EXPECT_TRUE(j["feedback"].contains(k)) << k;
+  }
+  EXPECT_NE(report(o, *w).find("feedback: wrench; what the exo cannot render"), std::string::npos);
+  // g = 0.5: the gain's share is booked
+  o.feedback_gain = 0.5;
+  auto h = runCouple(o);
+  ASSERT_TRUE(h) << h.error().message;
+  EXPECT_NEAR(h->gain_hidden_j, 0.5 * h->external_final_j, 1e-6 * h->external_final_j);
+}
+
 TEST(HcCouple, DeviceAndSceneFilesAndTheirErrors) {
   bool help = false;
   auto both = parseCommandLine({"--replay", "x.hcrec", "--device", "d.yaml"}, &help);

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -22,6 +23,7 @@
 #include "hc/hal/device_config.hpp"
 #include "hc/hal/simulated_exo.hpp"
 #include "hc/sim/kinematics.hpp"
+#include "hc/sim/lie.hpp"
 #include "hc/sim/model.hpp"
 #include "hc/sim/models.hpp"
 
@@ -133,7 +135,9 @@ struct Rig {
 
   explicit Rig(double max_operator_speed_m_s = 2.0, std::uint32_t warmup_cycles = 1,
                std::vector<guides::GuideConfig> guides = {},
-               const control::DevicePortConfig& device_port = {}) {
+               const control::DevicePortConfig& device_port = {},
+               FeedbackMode feedback = FeedbackMode::kForce, double feedback_gain = 1.0,
+               bool reverse_device_order = false) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -142,7 +146,12 @@ struct Rig {
     so.now = [this] { return t; };
     so.advance = [this](std::int64_t dt) { t += dt; };
     so.enable = true;
-    auto x = hal::SimulatedExo::create(simExo4(), so);
+    hal::DeviceConfig dc = simExo4();
+    if (reverse_device_order) {  // the device lists its joints unlike the model
+      std::reverse(dc.joints.begin(), dc.joints.end());
+      std::reverse(dc.simulation.begin(), dc.simulation.end());
+    }
+    auto x = hal::SimulatedExo::create(dc, so);
     if (!x) {
       ADD_FAILURE() << x.error().message;
       return;
@@ -164,6 +173,8 @@ struct Rig {
     lc.hook_user = &plan;
     lc.guides = std::move(guides);
     lc.device_port = device_port;
+    lc.feedback = feedback;
+    lc.feedback_gain = feedback_gain;
     auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, *sx, lc);
     if (!l) {
       ADD_FAILURE() << l.error().message;
@@ -537,13 +548,15 @@ TEST(CouplingLoop, ResumeRefusedWhileTheDriveIsInFault) {
 }
 
 // With the device port's passivity controller on too (and an active hook, so
-// its damper acts inside the guarded run), the cycle still allocates nothing.
+// its damper acts inside the guarded run) and the whole wrench fed back, the
+// cycle still allocates nothing.
 TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
   for (const bool controller : {false, true}) {
-    SCOPED_TRACE(controller ? "device port: hannaford_ryu" : "device port: off");
+    SCOPED_TRACE(controller ? "device port: hannaford_ryu, wrench" : "device port: off, force");
     control::DevicePortConfig dp;
     if (controller) dp.controller = control::DevicePassivityMode::kHannafordRyu;
-    Rig rig(2.0, 1, {}, dp);
+    // the second run also feeds the whole wrench back (the Ker(Jᵀ) split's solve)
+    Rig rig(2.0, 1, {}, dp, controller ? FeedbackMode::kWrench : FeedbackMode::kForce);
     ASSERT_TRUE(rig.loop);
     if (controller) rig.plan.push_along_motion = 2.0;
     rig.run(200);  // warm-up
@@ -1155,6 +1168,213 @@ TEST(GuidedLoop, CycleDoesNotAllocateWithGuides) {
   EXPECT_GT(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kGuideRefused)), 0u);
   EXPECT_GT(rig.loop->guideData()->steps - steps0, 2000u) << "the guides stepped in the run";
   EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+}
+
+}  // namespace
+}  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// The exo hand's Jacobian and a configuration of the shipped exo4 (4 revolute
+// joints: shoulder abduction, flexion, rotation, elbow), model order.
+struct Exo4 {
+  sim::Model m = sim::loadExo4().value();
+  std::unique_ptr<sim::Data> d = std::make_unique<sim::Data>(m);
+  std::size_t hand = *m.findFrame("exo_hand");
+  sim::Se3 pose(const sim::ConfigVector& q) {
+    sim::forwardKinematics(m, *d, q);
+    return sim::framePlacement(m, *d, hand);
+  }
+  sim::Jacobian jacobian(const sim::ConfigVector& q) {
+    sim::forwardKinematics(m, *d, q);
+    sim::Jacobian J = sim::Jacobian::Zero(6, m.nv);
+    sim::computeFrameJacobian(m, *d, hand, J);
+    return J;
+  }
+};
+constexpr std::array<int, 4> kIdentity{0, 1, 2, 3};
+
+// Virtual work: the torques τ = −Jᵀ W on the joints do, over a small joint
+// motion δθ, the work −τᵀδθ = Wᵀ (δp; δφ) that W does on the hand's motion,
+// with (δp; δφ) taken from the exo's forward kinematics by finite differences
+// (δφ = log(R(θ+δθ) R(θ)ᵀ): world-aligned). Checks the Jacobian's ordering
+// (linear, then angular) and its axes against the wrench's.
+TEST(FeedbackMapping, VirtualWorkAgainstFiniteDifferencesOfTheExoKinematics) {
+  Exo4 e;
+  ASSERT_EQ(e.m.nv, 4);
+  const double qs[3][4] = {{0.35, 0.5, 0.0, 1.0}, {0.1, -0.3, 0.6, 0.4}, {0.6, 0.9, -0.4, 1.4}};
+  const sim::Vec6 Ws[2] = {(sim::Vec6() << 3.0, -2.0, 5.0, 0.0, 0.0, 0.0).finished(),
+                           (sim::Vec6() << -1.0, 4.0, 2.0, 0.7, -0.3, 0.5).finished()};
+  for (const auto& qa : qs) {
+    sim::ConfigVector q(4);
+    for (int i = 0; i < 4; ++i) q[i] = qa[i];
+    const sim::Jacobian J = e.jacobian(q);
+    for (const sim::Vec6& W : Ws) {
+      std::array<double, 4> tau{};
+      mapWrenchToJoints(J, kIdentity, W, 1.0, tau, nullptr);
+      for (int k = 0; k < 4; ++k) {
+        const double h = 1e-6;
+        sim::ConfigVector qp = q, qm = q;
+        qp[k] += h;
+        qm[k] -= h;
+        const sim::Se3 xp = e.pose(qp), xm = e.pose(qm);
+        sim::Vec6 dx;
+        dx.head<3>() = (xp.p - xm.p) / (2 * h);
+        dx.tail<3>() = sim::logSo3(xp.R * xm.R.transpose()) / (2 * h);
+        const double work_hand = W.dot(dx);  // per unit δθ_k
+        EXPECT_NEAR(-tau[static_cast<std::size_t>(k)], work_hand,
+                    1e-6 * (1.0 + std::fabs(work_hand)))
+            << "joint " << k;
+      }
+    }
+  }
+}
+
+// A pure torque the exo can render: about the axis its joints turn the hand
+// about without moving it (J_lin z = 0, 4 joints for 3 positions: the arm's
+// swivel), [0; J_ang z] is in J's range: fed back whole, nothing missing. A
+// pure torque across it can only be rendered together with a force: the part
+// in Ker(Jᵀ) is reported, it does no work on any motion of the device (Jᵀ W_n
+// = 0), and what is fed back is the same as for W_r alone.
+TEST(FeedbackMapping, ARenderableTorqueIsFedBackAnotherIsReportedMissing) {
+  Exo4 e;
+  sim::ConfigVector q(4);
+  q << 0.35, 0.5, 0.2, 1.0;
+  const sim::Jacobian J = e.jacobian(q);
+  // z: the joint motion that keeps the hand where it is
+  const Eigen::Matrix<double, 3, 4> Jl = J.topRows<3>();
+  Eigen::FullPivLU<Eigen::Matrix<double, 3, 4>> lu(Jl);
+  ASSERT_EQ(lu.dimensionOfKernel(), 1);
+  const Eigen::Vector4d z = lu.kernel().col(0);
+  const sim::Vec3 a = (J.bottomRows<3>() * z).normalized();  // the renderable torque's axis
+  sim::Vec6 Wa = sim::Vec6::Zero();
+  Wa.tail<3>() = 2.0 * a;  // 2 N·m about it
+  std::array<double, 4> tau{};
+  sim::Vec6 Wn;
+  mapWrenchToJoints(J, kIdentity, Wa, 1.0, tau, &Wn);
+  const double missing_a = Wn.norm();
+  // zero up to the split's damping (λ² x, λ² = 1e-8 m²)
+  EXPECT_LT(missing_a, 1e-5 * Wa.norm()) << "a torque the exo can render was reported missing";
+  double tn = 0.0;
+  for (double t : tau) tn += t * t;
+  EXPECT_GT(std::sqrt(tn), 0.1) << "a renderable torque must reach the joints";
+  // across it: b ⟂ a
+  const sim::Vec3 b = a.unitOrthogonal();
+  sim::Vec6 Wb = sim::Vec6::Zero();
+  Wb.tail<3>() = 2.0 * b;
+  std::array<double, 4> tau_b{};
+  mapWrenchToJoints(J, kIdentity, Wb, 1.0, tau_b, &Wn);
+  std::printf(
+      "pure torque 2 N·m about the swivel axis: |W_n| %.2e; across it: |W_n| force %.3f N, "
+      "torque %.3f N·m\n",
+      missing_a, Wn.head<3>().norm(), Wn.tail<3>().norm());
+  EXPECT_GT(Wn.tail<3>().norm(), 0.2) << "a torque the exo cannot render must be reported";
+  // in Ker(Jᵀ) up to the split's damping (Jᵀ W_n = λ² x)
+  EXPECT_LT((J.transpose() * Wn).norm(), 1e-6 * Wb.norm()) << "W_n must be in Ker(J^T)";
+  std::array<double, 4> tau_r{};
+  mapWrenchToJoints(J, kIdentity, Wb - Wn, 1.0, tau_r, nullptr);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_NEAR(tau_r[i], tau_b[i], 1e-6) << i;
+  // a device that lists its joints in another order gets each joint's own torque
+  const std::array<int, 4> reversed{3, 2, 1, 0};
+  std::array<double, 4> tau_rev{};
+  mapWrenchToJoints(J, reversed, Wb, 1.0, tau_rev, nullptr);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(tau_rev[i], tau_b[3 - i]) << i;
+}
+
+// In the loop: the command is −g J_devᵀ W of the cycle's haptic wrench (the
+// Jacobian recomputed here from the device's reading, in device order), with
+// W's torque zero in force mode and not in wrench mode; and with the device's
+// joints listed in reverse the torques still go to the joints they belong to.
+TEST(FeedbackLoop, TheCommandIsTheWrenchMappedByTheExosJacobian) {
+  Exo4 e;
+  for (const bool reversed : {false, true}) {
+    for (const FeedbackMode mode : {FeedbackMode::kForce, FeedbackMode::kWrench}) {
+      SCOPED_TRACE(std::string(feedbackModeName(mode)) + (reversed ? ", reversed device" : ""));
+      Rig rig(2.0, 1, {}, {}, mode, 0.8, reversed);
+      ASSERT_TRUE(rig.loop);
+      double worst = 0.0, torque_seen = 0.0, tau_max = 0.0;
+      for (int k = 0; k < 1500; ++k) {
+        (void)rig.cycle();
+        if (k < 10) continue;
+        const CouplingState& st = rig.loop->state();
+        sim::ConfigVector q(4);
+        std::array<int, 4> col{};
+        for (std::size_t i = 0; i < 4; ++i) {
+          const std::size_t j = *e.m.findJoint(std::string(rig.sx->jointName(i)));
+          col[i] = e.m.idx_v[j];
+          q[e.m.idx_q[j]] = rig.sx->joint(i).position_rad;
+        }
+        const sim::Jacobian J = e.jacobian(q);
+        for (std::size_t i = 0; i < 4; ++i) {
+          const double expect = -0.8 * J.col(col[i]).dot(st.haptic_wrench);
+          worst = std::max(worst, std::fabs(st.command.torque_nm[i] - expect));
+          tau_max = std::max(tau_max, std::fabs(expect));
+        }
+        torque_seen = std::max(torque_seen, st.haptic_wrench.tail<3>().norm());
+      }
+      EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+      EXPECT_LT(worst, 1e-9 * (1.0 + tau_max));
+      EXPECT_GT(tau_max, 0.1);
+      if (mode == FeedbackMode::kForce) {
+        EXPECT_EQ(torque_seen, 0.0);
+      } else {
+        EXPECT_GT(torque_seen, 1e-3) << "the hand spring's torque must be fed back";
+      }
+      EXPECT_GT(
+          rig.loop->state().worst_unrendered_force_n + rig.loop->state().worst_unrendered_torque_nm,
+          0.0);
+    }
+  }
+}
+
+// With the whole wrench fed back, the device port books what the manikin's
+// port books, up to the two observers' sampling (2.4 % here: the device's
+// observer charges each interval the command held over it, two cycles after
+// the reading the manikin's rectangle rule used with the drives' velocity);
+// with the force only, the rotational spring's energy never reaches the
+// device (a residual ~10x larger). And the gain: with g, the device port gets
+// about g of it, gain_hidden_j books (1 − g) of every increment of the
+// observer (to rounding: no cycle here went out with torque 0 but the warm-up,
+// which booked nothing), so device port + gain term tracks the manikin-side
+// observer with the sampling residual of the share that was rendered (about g
+// times g = 1's); without the term (the baseline) it misses by (1 − g) of it.
+TEST(FeedbackLoop, TheGainsShareIsBookedBesideTheDevicePort) {
+  struct Run {
+    double dev, gain, obs;
+  };
+  auto run = [](FeedbackMode mode, double g) {
+    Rig rig(2.0, 1, {}, {}, mode, g);
+    EXPECT_TRUE(rig.loop);
+    if (!rig.loop) return Run{};
+    rig.run(5000);
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    const CouplingState& st = rig.loop->state();
+    std::printf(
+        "%s, g = %.1f: device port %.4f J, gain term %.4f J, observer %.4f J, "
+        "device + gain - observer %.2e J; worst |W_n| %.3f N, %.4f N·m\n",
+        feedbackModeName(mode), g, st.device_port_j, st.gain_hidden_j, st.observer_j,
+        st.device_port_j + st.gain_hidden_j - st.observer_j, st.worst_unrendered_force_n,
+        st.worst_unrendered_torque_nm);
+    return Run{st.device_port_j, st.gain_hidden_j, st.observer_j};
+  };
+  const Run w1 = run(FeedbackMode::kWrench, 1.0);
+  const Run w05 = run(FeedbackMode::kWrench, 0.5);
+  const Run f1 = run(FeedbackMode::kForce, 1.0);
+  ASSERT_GT(w1.obs, 0.1);
+  // the whole wrench: the device port is the manikin's port but for the sampling
+  EXPECT_LT(std::fabs(w1.gain), 1e-3 * w1.obs) << "g = 1: nothing hidden but the warm-up";
+  const double resid_w1 = std::fabs(w1.dev + w1.gain - w1.obs);
+  const double resid_f1 = std::fabs(f1.dev + f1.gain - f1.obs);
+  EXPECT_LT(resid_w1, 0.04 * w1.obs);
+  EXPECT_GT(resid_f1, 5.0 * resid_w1) << "force only: the spring's torque is not rendered";
+  // g = 0.5: device + gain term = observer, the baseline (no term) misses by half
+  EXPECT_NEAR(w05.gain, 0.5 * w05.obs, 1e-9 * w05.obs) << "the term's bookkeeping";
+  const double resid_w05 = std::fabs(w05.dev + w05.gain - w05.obs);
+  EXPECT_LT(resid_w05, 0.04 * w05.obs);
+  EXPECT_GT(resid_w05, 0.3 * resid_w1);
+  EXPECT_LT(resid_w05, 0.7 * resid_w1) << "the residual is the rendered share's sampling";
+  EXPECT_GT(std::fabs(w05.dev - w05.obs), 0.4 * w05.obs);
 }
 
 }  // namespace

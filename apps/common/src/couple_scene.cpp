@@ -111,8 +111,12 @@ CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_di
   if (auto a = m.get("environment")) scene::environment(r, *a, s.controller.contacts);
   if (auto a = m.get("guides")) s.guides = scene::guides(r, *a, names);
   if (auto a = m.get("coupling")) {
-    const MapView c(r, *a, {"feedback_gain", "max_operator_speed_m_s", "max_operator_rate_rad_s"});
+    const MapView c(
+        r, *a, {"feedback_gain", "feedback", "max_operator_speed_m_s", "max_operator_rate_rad_s"});
     if (auto b = c.get("feedback_gain")) s.feedback_gain = y::numberIn(r, *b, y::closed(0.0, 1.0));
+    if (auto b = c.get("feedback")) {
+      s.feedback_wrench = y::choice<bool>(r, *b, {{"force", false}, {"wrench", true}});
+    }
     if (auto b = c.get("max_operator_speed_m_s")) {
       s.max_operator_speed_m_s =
           y::numberIn(r, *b, y::closed(kMinOperatorSpeedMS, kMaxOperatorSpeedMS));

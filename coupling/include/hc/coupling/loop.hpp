@@ -16,11 +16,31 @@
 ///            (ControllerData::contact_phase_ns) and the loop reports it as its own
 ///            phase with its own budget, carved out of the world phase's (see below)
 ///   haptic   the haptic port: the hand spring's force reflected to the
-///            operator, τ = −g J_exoᵀ f (linear part); with a guide on the hand,
-///            the guide's pull (below)
+///            operator, τ = −g J_exoᵀ f (linear part; CouplingConfig::feedback
+///            kWrench: the whole wrench, τ = −g J_exoᵀ W), J_exo's columns in
+///            device order by name; with a guide on the hand, the guide's pull
+///            (below). What the exo cannot render of it (the part in Ker(J_exoᵀ),
+///            mapWrenchToJoints) is reported, and the gain's share of the
+///            operator's energy booked (CouplingState::gain_hidden_j)
 ///   hook     the user's noexcept hook, between "state computed" and "command
 ///            written": it sees the state and may change the command
-///   write    the safety gate, then HapticDevice::write (limits, RPDOs, SYNC per bus)
+///   write    the safety gate, the device port's passivity controller, then
+///            HapticDevice::write (limits, RPDOs, SYNC per bus)
+///
+/// The device port (control/device_port.hpp, CouplingConfig::device_port): after
+/// a read with every joint valid, the observer books the interval since the last
+/// one, E += −τ_heldᵀΔθ, τ_held the command the drives held over it (on the bus
+/// the command of delay_cycles = 1 before the last: the drives sample at the
+/// previous SYNC); checked against the simulated joints' own work
+/// (DevicePortLoop.TheObserverIsTheMotorsWorkWithTheBusDelay). In the write
+/// phase, after the hook and the gate: a zeroed command (safe state, warm-up) is
+/// recorded as sent and nothing is added to it; any other is clipped to the
+/// device's torque limits and filtered (the Hannaford–Ryu or tank damper at the
+/// joints' velocity, if configured). After the write the record is replaced by
+/// what the device applied (its rate limit, the RPDO's resolution:
+/// DeviceJointState::sent_nm). A resume starts the port again at the next
+/// reading. Its energy, minimum, bound, tank, dissipation and counters are in
+/// CouplingState and LoopStatus beside the manikin's passivity observer.
 ///
 /// Passive virtual guides (guides/guides.hpp): CouplingConfig::guides is set up
 /// in create() on the controller's points (their K and B_c, the loop's period) and
@@ -141,6 +161,33 @@ enum class LoopFault : std::uint8_t {
 };
 const char* loopFaultName(LoopFault f) noexcept;
 
+/// What the haptic port feeds back of the hand spring's wrench (CouplingConfig::feedback).
+enum class FeedbackMode : std::uint8_t {
+  kForce,   ///< its force only: τ = −g J_linᵀ f (the linear rows of J_exo)
+  kWrench,  ///< force and torque: τ = −g J_exoᵀ W
+};
+const char* feedbackModeName(FeedbackMode m) noexcept;
+
+/// The damping of the split in mapWrenchToJoints: Jᵀ M⁻¹ J + λ² I [m²].
+inline constexpr double kFeedbackDamping = 1e-8;
+
+/// The haptic port's mapping: τ_i = −g (Jᵀ W)_{c_i} for device joint i, whose
+/// column of J is columns[i] (J: the exo hand frame's 6 × nv Jacobian in sim's
+/// convention, [linear; angular], world-aligned axes at the frame's origin; W
+/// [N; N·m] in the same axes at the same point). With `unrendered`, also the
+/// part of W the device cannot render, W_n ∈ Ker(Jᵀ): a wrench the joints
+/// neither feel nor produce (with fewer than 6 joints the exo's structure takes
+/// it, along the directions it does not let the hand move). Ker(Jᵀ) is fixed
+/// by J, but the split W = W_r + W_n is not: it needs a metric on wrenches.
+/// W_r is the smallest wrench that gives the same joint torques, |W_r|² =
+/// |F|² + |T|²/L² (a torque counted as the force at the lever L = lever_m
+/// [m]): W_r = M⁻¹ J x, (Jᵀ M⁻¹ J + λ² I) x = Jᵀ W, M⁻¹ = diag(I, L² I), λ² =
+/// kFeedbackDamping (bounded near singularities). Jᵀ W_n = λ² x ≈ 0: W_n does
+/// no work on any motion of the device. RT-safe (no allocation; n ≤ kMaxDrives).
+void mapWrenchToJoints(const sim::Jacobian& J, std::span<const int> columns, const sim::Vec6& W,
+                       double gain, std::span<double> torque_nm, sim::Vec6* unrendered,
+                       double lever_m = 0.1) noexcept;
+
 /// The state a cycle computed, as the hook sees it (valid during the hook only).
 struct CycleView {
   std::uint64_t index = 0;  ///< cycles since create()
@@ -195,6 +242,11 @@ struct CouplingConfig {
   std::string hand_point = "r_hand";        ///< the manikin's control point the hand drives
   std::string exo_hand_frame = "exo_hand";  ///< the exoskeleton's frame at the operator's hand
   double feedback_gain = 1.0;               ///< share of the hand force fed back, [0, 1]
+  /// the hand spring's force only (as before) or its whole wrench (file comment)
+  FeedbackMode feedback = FeedbackMode::kForce;
+  /// The lever L [m] of the unrendered wrench's split (mapWrenchToJoints): a
+  /// torque T weighs as the force T/L. The hand's scale: 0.1 m. [0.001, 10].
+  double feedback_lever_m = 0.1;
   /// The fastest hand motion the loop accepts [m/s] and [rad/s]: faster is a
   /// sensor fault (a glitching encoder, a decoding error), not a person. Between
   /// two readings the hand may move v·(the longer of the time since the last
@@ -263,6 +315,10 @@ struct LoopStatus {
   /// point's through its guide (file comment) [J]
   double observer_j = 0.0;
   double observer_min_j = 0.0;  ///< its minimum (the passivity observer)
+  /// what the exo cannot render of the wrench fed back (CouplingState)
+  double unrendered_force_n = 0.0;
+  double unrendered_torque_nm = 0.0;
+  double gain_hidden_j = 0.0;  ///< CouplingState::gain_hidden_j [J]
   /// the device port (CouplingState's fields of the same names)
   double device_port_j = 0.0;
   double device_port_min_j = 0.0;
@@ -302,9 +358,34 @@ struct CouplingState {
   control::Target hand_target;            ///< the target given to the manikin's hand
   Command command;                        ///< what the write phase sent (after the gate)
   sim::Vec3 force_n = sim::Vec3::Zero();  ///< the hand spring's force on the manikin [N]
+  /// the hand spring's wrench on the manikin (cd.wrench of the hand) [N; N·m]
+  sim::Vec6 hand_wrench = sim::Vec6::Zero();
   /// f of the haptic port [N]: force_n, or with a guide on the hand the blend
   /// (1 − w) force_n + w F_op (file comment); the operator's hand gets −g f
   sim::Vec3 haptic_force_n = sim::Vec3::Zero();
+  /// W of the haptic port [N; N·m]: the hand spring's wrench (world-aligned, at
+  /// the hand), or with a guide the blend (1 − w) W_cp + w F_op; in force mode
+  /// its torque is 0 (not fed back). haptic_force_n is its linear part.
+  sim::Vec6 haptic_wrench = sim::Vec6::Zero();
+  /// |W_n| of haptic_wrench: the part in Ker(J_exoᵀ), which the exo cannot
+  /// render (mapWrenchToJoints), force [N] and torque [N·m], and their largest
+  /// since create(); 0 while nothing is fed back
+  double unrendered_force_n = 0.0;
+  double unrendered_torque_nm = 0.0;
+  double worst_unrendered_force_n = 0.0;
+  double worst_unrendered_torque_nm = 0.0;
+  /// The feedback gain's share of the operator's energy [J]: Σ (1 − g)·ΔE_k over
+  /// the cycles that fed back (g = 0 in the others: nothing went out), ΔE_k the
+  /// passivity observer's increment (observer_j: the energy in through the
+  /// operator's ports on the manikin's side). The manikin's ports booked ΔE_k;
+  /// the device got g of the wrench, so the operator put in (about) g ΔE_k:
+  /// the rest is energy the scaling hides from him (positive: the operator did
+  /// less work than the virtual side booked). So device_port_j + gain_hidden_j
+  /// tracks observer_j, up to the two observers' sampling (the device's is
+  /// charged each interval's held command two cycles later; the manikin's is the
+  /// rectangle rule with the drives' velocity) and what the device does not
+  /// render (force mode's torque, W_n, its torque limits, the passivity damper).
+  double gain_hidden_j = 0.0;
   /// the operator's target of the hand (from the exoskeleton, before its guide;
   /// hand_target without one): the speed check's reference
   control::Target operator_target;
@@ -535,6 +616,8 @@ class CouplingLoop {
   std::int64_t start_ns_ = 0;                              ///< create's start: scene time 0
   std::unique_ptr<control::DevicePort> port_;  ///< the device port (created in finishSetup)
   bool port_reset_ = false;                    ///< a resume: reset the port at the next reading
+  bool fed_ = false;                           ///< this cycle's haptic port fed the wrench back
+  double observer_delta_j_ = 0.0;  ///< this cycle's increment of the passivity observer [J]
 };
 
 }  // namespace hc::coupling

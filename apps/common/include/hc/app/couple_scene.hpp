@@ -45,7 +45,9 @@ struct CoupleScene {
   std::vector<guides::GuideConfig> guides;
 
   // coupling: (CouplingConfig's fields of the same names)
-  double feedback_gain = 1.0;             ///< share of the hand force fed back, [0, 1]
+  double feedback_gain = 1.0;  ///< share of the hand force fed back, [0, 1]
+  /// feedback: force (the hand spring's force only) or wrench (force and torque)
+  bool feedback_wrench = false;
   double max_operator_speed_m_s = 2.0;    ///< [0.001, 100] m/s
   double max_operator_rate_rad_s = 20.0;  ///< [0.001, 1000] rad/s
 
