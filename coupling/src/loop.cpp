@@ -331,6 +331,24 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   controller.dt_s = period_s;
   controller.max_target_jump_m = c.max_operator_speed_m_s * c.hard_limit_periods * period_s;
   controller.max_target_jump_rad = c.max_operator_rate_rad_s * c.hard_limit_periods * period_s;
+  const VirtualCouplingConfig& vc = c.virtual_coupling;
+  if (vc.enabled) {
+    auto finite_pos = [](double x) { return std::isfinite(x) && x > 0.0; };
+    auto finite_nonneg = [](double x) { return std::isfinite(x) && x >= 0.0; };
+    if (!finite_pos(vc.stiffness_n_m) || !finite_pos(vc.stiffness_nm_rad)) {
+      return bad("virtual_coupling: the stiffnesses must be finite and > 0");
+    }
+    if (!finite_nonneg(vc.damping_n_s_m) || !finite_nonneg(vc.damping_nm_s_rad)) {
+      return bad("virtual_coupling: the dampings must be finite and >= 0");
+    }
+    if (!c.guides.empty()) return bad("virtual_coupling: not together with guides");
+    const control::ControlPointConfig* hp = nullptr;
+    for (const control::ControlPointConfig& p : controller.points) {
+      if (p.name == c.hand_point) hp = &p;
+    }
+    if (hp == nullptr) return bad("the controller has no control point '" + c.hand_point + "'");
+    controller.wrench_ports.push_back({"virtual_coupling", hp->frame});
+  }
   auto cm = control::ControllerModel::create(manikin, controller);
   if (!cm) return fail(cm.error().withContext("coupling loop"));
   const auto hand = cm->findPoint(c.hand_point);
@@ -363,6 +381,9 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   }
   l->state_.operator_target = l->state_.hand_target;
   l->hand_origin_ = l->state_.hand_target.pose;
+  if (c.virtual_coupling.enabled) {
+    l->vc_port_ = *l->cm_->findWrenchPort("virtual_coupling");  // the hand keeps its start target
+  }
   l->state_.last_target_ns = t0;
   l->start_ns_ = t0;
   if (!c.guides.empty()) {
@@ -488,7 +509,13 @@ void CouplingLoop::operatorTargets() noexcept {
     state_.last_target_ns = wake_ns_;
     anchored_ = true;
   }
-  if (inSafeState()) return;  // the manikin holds its hand target until resumed
+  if (inSafeState()) {                    // the manikin holds its hand target until resumed
+    if (cfg_.virtual_coupling.enabled) {  // and the coupling lets go of it
+      state_.vc_wrench.setZero();
+      (void)control::setPortWrench(*cm_, *cd_, vc_port_, state_.vc_wrench, wake_ns_);
+    }
+    return;
+  }
   control::Target t;
   t.pose.p = hand_origin_.p + (state_.operator_hand.p - exo_origin_.p);
   t.pose.R = state_.operator_hand.R * exo_origin_.R.transpose() * hand_origin_.R;
@@ -522,6 +549,10 @@ void CouplingLoop::operatorTargets() noexcept {
     guidedTargets(t);
     return;
   }
+  if (cfg_.virtual_coupling.enabled) {
+    virtualCoupling(t);
+    return;
+  }
   if (const Status s = control::setTarget(*cm_, *cd_, hand_point_, t, wake_ns_); !s.isOk()) {
     ++state_.refused_targets;
     fault(LoopFault::kTargetRefused, cd_->faults.bits());
@@ -530,6 +561,48 @@ void CouplingLoop::operatorTargets() noexcept {
   state_.hand_target = t;
   state_.operator_target = t;
   state_.last_target_ns = wake_ns_;
+}
+
+void CouplingLoop::virtualCoupling(const control::Target& t) noexcept {
+  // the operator's side: the exo hand mapped into the manikin's world, as the
+  // hand target would be (accepted by the speed check above)
+  state_.hand_target = t;
+  state_.operator_target = t;
+  state_.last_target_ns = wake_ns_;
+  // the manikin's side: its hand now, and its velocity at the port (the last step's)
+  sim::forwardKinematics(*m_, cd_->kin, q_);
+  const sim::Se3 x = sim::framePlacement(*m_, cd_->kin, cm_->wrenchFrame(vc_port_));
+  const VirtualCouplingConfig& vc = cfg_.virtual_coupling;
+  sim::Vec6 e;
+  e.head<3>() = t.pose.p - x.p;
+  e.tail<3>() = sim::logSo3(t.pose.R * x.R.transpose());
+  const sim::Vec6 slip = t.twist - cd_->port_velocity[vc_port_];
+  sim::Vec6 k, b;
+  k << vc.stiffness_n_m, vc.stiffness_n_m, vc.stiffness_n_m, vc.stiffness_nm_rad,
+      vc.stiffness_nm_rad, vc.stiffness_nm_rad;
+  b << vc.damping_n_s_m, vc.damping_n_s_m, vc.damping_n_s_m, vc.damping_nm_s_rad,
+      vc.damping_nm_s_rad, vc.damping_nm_s_rad;
+  const sim::Vec6 W = k.cwiseProduct(e) + b.cwiseProduct(slip);
+  state_.vc_wrench = W;
+  state_.vc_stored_j = 0.5 * e.dot(k.cwiseProduct(e));
+  state_.vc_dissipated_j += slip.dot(b.cwiseProduct(slip)) * period_s_;
+  state_.tracking_error_m = e.head<3>().norm();
+  if (const Status s = control::setPortWrench(*cm_, *cd_, vc_port_, W, wake_ns_); !s.isOk()) {
+    ++state_.refused_targets;
+    fault(LoopFault::kTargetRefused, cd_->faults.bits());
+    return;
+  }
+  // the hand point: its spring at rest where the hand is, its damper towards the
+  // operator's velocity, B_c (v_d − v), implicit in eq. 10. Without it (a slack
+  // point) only the joints' damping holds the hand and the explicit coupling
+  // spring diverges in a few steps.
+  control::Target hold;
+  hold.pose = x;
+  hold.twist = t.twist;
+  if (const Status s = control::setTarget(*cm_, *cd_, hand_point_, hold, wake_ns_); !s.isOk()) {
+    ++state_.refused_targets;
+    fault(LoopFault::kTargetRefused, cd_->faults.bits());
+  }
 }
 
 void CouplingLoop::guidedTargets(const control::Target& hand) noexcept {
@@ -580,7 +653,13 @@ void CouplingLoop::worldStep() noexcept {
   if (!s.isOk()) fault(LoopFault::kWorldStepFailed, cd_->faults.bits());
   state_.force_n = cd_->wrench[hand_point_].head<3>();
   state_.hand_wrench = cd_->wrench[hand_point_];
-  state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
+  if (cfg_.virtual_coupling.enabled) {
+    // what pulls the manikin's hand: the coupling and the hand point's damper
+    state_.hand_wrench = state_.vc_wrench + cd_->wrench[hand_point_];
+    state_.force_n = state_.hand_wrench.head<3>();
+  } else {
+    state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
+  }
   state_.contact_rows = cd_->contact_rows;
   state_.max_penetration_m = cd_->max_penetration_m;
   state_.worst_penetration_m = std::max(state_.worst_penetration_m, cd_->max_penetration_m);

@@ -137,7 +137,7 @@ struct Rig {
                std::vector<guides::GuideConfig> guides = {},
                const control::DevicePortConfig& device_port = {},
                FeedbackMode feedback = FeedbackMode::kForce, double feedback_gain = 1.0,
-               bool reverse_device_order = false) {
+               bool reverse_device_order = false, const VirtualCouplingConfig& vc = {}) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -175,6 +175,7 @@ struct Rig {
     lc.device_port = device_port;
     lc.feedback = feedback;
     lc.feedback_gain = feedback_gain;
+    lc.virtual_coupling = vc;
     auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, *sx, lc);
     if (!l) {
       ADD_FAILURE() << l.error().message;
@@ -548,15 +549,19 @@ TEST(CouplingLoop, ResumeRefusedWhileTheDriveIsInFault) {
 }
 
 // With the device port's passivity controller on too (and an active hook, so
-// its damper acts inside the guarded run) and the whole wrench fed back, the
-// cycle still allocates nothing.
+// its damper acts inside the guarded run), the whole wrench fed back and the
+// virtual coupling on, the cycle still allocates nothing.
 TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
   for (const bool controller : {false, true}) {
-    SCOPED_TRACE(controller ? "device port: hannaford_ryu, wrench" : "device port: off, force");
+    SCOPED_TRACE(controller ? "hannaford_ryu, wrench, virtual coupling"
+                            : "device port: off, force");
     control::DevicePortConfig dp;
     if (controller) dp.controller = control::DevicePassivityMode::kHannafordRyu;
     // the second run also feeds the whole wrench back (the Ker(Jᵀ) split's solve)
-    Rig rig(2.0, 1, {}, dp, controller ? FeedbackMode::kWrench : FeedbackMode::kForce);
+    VirtualCouplingConfig vc;
+    vc.enabled = controller;  // and the virtual coupling
+    Rig rig(2.0, 1, {}, dp, controller ? FeedbackMode::kWrench : FeedbackMode::kForce, 1.0, false,
+            vc);
     ASSERT_TRUE(rig.loop);
     if (controller) rig.plan.push_along_motion = 2.0;
     rig.run(200);  // warm-up
@@ -566,6 +571,7 @@ TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
     rig.plan.stall_from = start + 2400;  // and a monitor hard limit
     rig.plan.stall_cycles = 1;
     rig.plan.stall_ns = 4 * kPeriod;
+    bool acted = false;
     for (int i = 0; i < 3000; ++i) {
       const test::AllocGuard g;
       (void)rig.loop->cycle(rig.t);
@@ -576,15 +582,14 @@ TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
       allocs += g.allocations();
       frees += g.frees();
       rig.t += kPeriod;
+      acted = acted || rig.loop->state().device_port_active > 0;  // counts restart on resume
     }
     EXPECT_EQ(allocs, 0u);
     EXPECT_EQ(frees, 0u);
     EXPECT_TRUE(
         rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kNonFiniteCommand)) > 0);
     EXPECT_TRUE(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kMonitor)) > 0);
-    if (controller) {
-      EXPECT_GT(rig.loop->state().device_port_active, 0u) << "the damper never acted";
-    }
+    EXPECT_TRUE(acted || !controller) << "the damper never acted";
   }
 }
 
@@ -1375,6 +1380,89 @@ TEST(FeedbackLoop, TheGainsShareIsBookedBesideTheDevicePort) {
   EXPECT_GT(resid_w05, 0.3 * resid_w1);
   EXPECT_LT(resid_w05, 0.7 * resid_w1) << "the residual is the rendered share's sampling";
   EXPECT_GT(std::fabs(w05.dev - w05.obs), 0.4 * w05.obs);
+}
+
+}  // namespace
+}  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// Virtual coupling (Colgate & Adams): a spring-damper between the operator's
+// hand and the manikin's, acting on both (the manikin through its wrench port,
+// the device by J_exoᵀ), the hand point's spring at rest on the manikin's
+// hand (only its damper towards the operator's velocity acts). The manikin's hand
+// follows the operator's (the baseline: the same coupling 300x softer leaves
+// it behind), the device port stays at or above −(the coupling's storage at
+// the start: 0), and so does the manikin-side observer, which now books the
+// coupling's port; its storage and dissipation are booked.
+TEST(VirtualCoupling, TheManikinFollowsAndTheDevicePortStaysPassive) {
+  double worst[2] = {0.0, 0.0};
+  for (const bool soft : {false, true}) {
+    SCOPED_TRACE(soft ? "soft coupling (baseline)" : "virtual coupling");
+    VirtualCouplingConfig vc;
+    vc.enabled = true;
+    if (soft) {
+      vc.stiffness_n_m = 1.0;
+      vc.stiffness_nm_rad = 0.01;
+      vc.damping_n_s_m = 0.1;
+      vc.damping_nm_s_rad = 0.001;
+    }
+    Rig rig(2.0, 1, {}, {}, FeedbackMode::kWrench, 1.0, false, vc);
+    ASSERT_TRUE(rig.loop);
+    double min_dev = 0.0;
+    for (int k = 0; k < 5000; ++k) {
+      (void)rig.cycle();
+      const CouplingState& st = rig.loop->state();
+      if (k > 1000) worst[soft] = std::max(worst[soft], st.tracking_error_m);
+      min_dev = std::min(min_dev, st.device_port_j);
+    }
+    const CouplingState& st = rig.loop->state();
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    std::printf(
+        "%s: worst tracking %.1f mm, device port %.4f J (min %.4f J), observer %.4f J "
+        "(min %.4f J), stored %.4f J, dissipated %.4f J\n",
+        soft ? "soft" : "coupled", worst[soft] * 1e3, st.device_port_j, min_dev, st.observer_j,
+        st.observer_min_j, st.vc_stored_j, st.vc_dissipated_j);
+    if (soft) continue;
+    EXPECT_GE(min_dev, 0.0) << "the device port gave out energy the coupling never stored";
+    EXPECT_GE(st.observer_min_j, 0.0);
+    EXPECT_GT(st.observer_j, 0.05) << "energy flowed through the coupling's port";
+    EXPECT_GT(st.vc_dissipated_j, 0.0);
+    EXPECT_GT(st.haptic_wrench.head<3>().norm() + st.haptic_wrench.tail<3>().norm(), 0.0);
+    // the safe state: the coupling lets go of the manikin's hand
+    const std::size_t port = *rig.loop->controllerModel().findWrenchPort("virtual_coupling");
+    EXPECT_GT(rig.loop->controller().port_wrench[port].norm(), 0.0);
+    rig.loop->requestSafeState(rig.t);
+    rig.run(3);
+    EXPECT_EQ(rig.loop->controller().port_wrench[port].norm(), 0.0);
+  }
+  EXPECT_LT(worst[0], 0.03) << "the manikin must follow the operator within 30 mm";
+  EXPECT_GT(worst[1], 3.0 * worst[0]) << "the baseline must not follow: the coupling drives it";
+}
+
+TEST(VirtualCoupling, SetupErrorsNameTheField) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  control::ControllerConfig cc;
+  cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
+  CouplingConfig c;
+  c.virtual_coupling.enabled = true;
+  c.virtual_coupling.stiffness_n_m = 0.0;
+  auto l =
+      CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("virtual_coupling: the stiffnesses"), std::string::npos)
+      << l.error().message;
+  c.virtual_coupling.stiffness_n_m = 300.0;
+  c.virtual_coupling.damping_nm_s_rad = -1.0;
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("virtual_coupling: the dampings"), std::string::npos)
+      << l.error().message;
+  c.virtual_coupling.damping_nm_s_rad = 0.3;
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  EXPECT_TRUE(l) << l.error().message;
 }
 
 }  // namespace

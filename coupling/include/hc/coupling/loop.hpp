@@ -8,7 +8,9 @@
 ///            target of the manikin's hand control point (by displacement from
 ///            where both started), checked against a maximum operator speed;
 ///            with guides (CouplingConfig::guides), the guides' step between the
-///            operator's targets and the control points (below)
+///            operator's targets and the control points (below); with the
+///            virtual coupling (VirtualCouplingConfig), its wrench on the
+///            manikin's hand port in place of the hand's target
 ///   world    the manikin's controller step (eq. 10, joint limits, contacts)
 ///   contact  the part of the world step that is its contact phase (collision
 ///            detection of the manikin's skin against the scene's environment and
@@ -237,6 +239,31 @@ class VirtualClock {
   std::int64_t t_;
 };
 
+/// Colgate & Adams's virtual coupling between the device and the manikin: a
+/// spring-damper between the operator's hand pose (the exo hand, mapped as the
+/// hand target is) and the manikin's hand, whose wrench W acts on both ends —
+/// on the manikin through a controller wrench port at the hand point's frame
+/// (named "virtual_coupling"), on the device as −g J_exoᵀ W (the haptic port,
+/// CouplingConfig::feedback).
+///   W = K e + B (v_d − v),  e = [p_d − p; log(R_d Rᵀ)] (world-aligned)
+/// K = diag(stiffness_n_m · I, stiffness_nm_rad · I), B likewise; v the
+/// port's velocity of the last step. The hand control point is not driven by
+/// the operator's target: each cycle its target is the manikin's hand itself
+/// (its spring at rest) moving at the operator's velocity, so its damper B_c
+/// (v_d − v) stays in eq. 10, implicit. A slack point (cleared target) leaves
+/// only the joints' damping under the explicit coupling spring, which diverged
+/// within a few steps on the shipped humanoid (VirtualCoupling test). The
+/// haptic port feeds back W plus that damper's wrench. The coupling's stored
+/// energy ½ eᵀ K e and what B dissipated, Σ (v_d − v)ᵀ B (v_d − v) T, are in
+/// CouplingState. Not with guides (create() refuses both).
+struct VirtualCouplingConfig {
+  bool enabled = false;
+  double stiffness_n_m = 300.0;   ///< K [N/m], > 0
+  double stiffness_nm_rad = 3.0;  ///< K_rot [N·m/rad], > 0
+  double damping_n_s_m = 20.0;    ///< B [N·s/m], >= 0
+  double damping_nm_s_rad = 0.3;  ///< B_rot [N·m·s/rad], >= 0
+};
+
 struct CouplingConfig {
   double rate_hz = 1000.0;                  ///< the cycle rate [Hz], 100..10000
   std::string hand_point = "r_hand";        ///< the manikin's control point the hand drives
@@ -281,6 +308,8 @@ struct CouplingConfig {
   /// (file comment; guides::GuideModel::create checks them: a bad guide fails
   /// create() with its message). Empty: none. Setup data.
   std::vector<guides::GuideConfig> guides;
+  /// Virtual coupling (VirtualCouplingConfig); off by default.
+  VirtualCouplingConfig virtual_coupling;
   /// The device port's passivity observer and controller (control/device_port.hpp;
   /// file comment, the write phase). period_s is set from rate_hz; each joint's
   /// torque_limit_nm from the device (HapticDevice::torqueLimitNm) where it
@@ -386,6 +415,11 @@ struct CouplingState {
   /// rectangle rule with the drives' velocity) and what the device does not
   /// render (force mode's torque, W_n, its torque limits, the passivity damper).
   double gain_hidden_j = 0.0;
+  /// the virtual coupling (VirtualCouplingConfig), if on: its wrench on the
+  /// manikin [N; N·m], its stored energy [J] and what its damper dissipated [J]
+  sim::Vec6 vc_wrench = sim::Vec6::Zero();
+  double vc_stored_j = 0.0;
+  double vc_dissipated_j = 0.0;
   /// the operator's target of the hand (from the exoskeleton, before its guide;
   /// hand_target without one): the speed check's reference
   control::Target operator_target;
@@ -554,6 +588,7 @@ class CouplingLoop {
   void readDevice() noexcept;
   void operatorTargets() noexcept;
   void guidedTargets(const control::Target& hand) noexcept;
+  void virtualCoupling(const control::Target& operator_target) noexcept;
   void worldStep() noexcept;
   void hapticPort() noexcept;
   void userHook() noexcept;
@@ -616,6 +651,7 @@ class CouplingLoop {
   std::int64_t start_ns_ = 0;                              ///< create's start: scene time 0
   std::unique_ptr<control::DevicePort> port_;  ///< the device port (created in finishSetup)
   bool port_reset_ = false;                    ///< a resume: reset the port at the next reading
+  std::size_t vc_port_ = 0;                    ///< the virtual coupling's wrench port
   bool fed_ = false;                           ///< this cycle's haptic port fed the wrench back
   double observer_delta_j_ = 0.0;  ///< this cycle's increment of the passivity observer [J]
 };
