@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <utility>
 
+#include <Eigen/Cholesky>
+
 #include "hc/rt/clock.hpp"
 #include "hc/sim/lie.hpp"
 
@@ -55,6 +57,40 @@ const char* loopFaultName(LoopFault f) noexcept {
       return "guide_refused";
   }
   return "unknown";
+}
+
+const char* feedbackModeName(FeedbackMode m) noexcept {
+  switch (m) {
+    case FeedbackMode::kForce:
+      return "force";
+    case FeedbackMode::kWrench:
+      return "wrench";
+  }
+  return "unknown";
+}
+
+void mapWrenchToJoints(const sim::Jacobian& J, std::span<const int> columns, const sim::Vec6& W,
+                       double gain, std::span<double> torque_nm, sim::Vec6* unrendered,
+                       double lever_m) noexcept {
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0,
+                              static_cast<int>(kMaxDrives), static_cast<int>(kMaxDrives)>;
+  using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, static_cast<int>(kMaxDrives), 1>;
+  using SmallJ = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, static_cast<int>(kMaxDrives)>;
+  const auto n = static_cast<Eigen::Index>(
+      std::min({columns.size(), torque_nm.size(), static_cast<std::size_t>(kMaxDrives)}));
+  SmallJ Jd(6, n);  // J's columns in device order
+  for (Eigen::Index i = 0; i < n; ++i) Jd.col(i) = J.col(columns[static_cast<std::size_t>(i)]);
+  const SmallVec b = Jd.transpose() * W;  // the generalized force of W on the device's joints
+  for (Eigen::Index i = 0; i < n; ++i) torque_nm[static_cast<std::size_t>(i)] = -gain * b[i];
+  if (unrendered == nullptr) return;
+  // W_r = M⁻¹ J x with Jᵀ W_r = Jᵀ W: (Jᵀ M⁻¹ J + λ²) x = Jᵀ W, M⁻¹ = diag(1, L²)
+  SmallJ MJ = Jd;
+  MJ.bottomRows<3>() *= lever_m * lever_m;
+  Small A = Jd.transpose() * MJ;
+  A.diagonal().array() += kFeedbackDamping;
+  const Eigen::LLT<Small> llt(A);
+  const SmallVec x = llt.solve(b);
+  *unrendered = W - MJ * x;
 }
 
 std::int64_t LoopClock::now() const noexcept { return now_fn ? now_fn(user) : monotonicNs(); }
@@ -146,6 +182,7 @@ Expected<DeadlineMonitorModel> loopMonitor(const CouplingConfig& c, std::int64_t
   auto in = [](double x, double lo, double hi) { return x >= lo && x <= hi; };  // NaN fails
   if (!in(c.rate_hz, 100.0, 10000.0)) return bad("rate_hz must be in [100, 10000] Hz");
   if (!in(c.feedback_gain, 0.0, 1.0)) return bad("feedback_gain must be in [0, 1]");
+  if (!in(c.feedback_lever_m, 1e-3, 10.0)) return bad("feedback_lever_m must be in [0.001, 10] m");
   if (!in(c.max_operator_speed_m_s, 1e-3, 100.0)) {
     return bad("max_operator_speed_m_s must be in [0.001, 100] m/s");
   }
@@ -211,6 +248,22 @@ Status CouplingLoop::finishSetup(std::int64_t period_ns) {
   return Status::ok();
 }
 
+Expected<void> CouplingLoop::setupDevicePort() {
+  // the device port: the loop's period, the device's torque limits where it says
+  control::DevicePortConfig pc = cfg_.device_port;
+  pc.period_s = period_s_;
+  for (std::size_t i = 0; i < joints_; ++i) {
+    const double lim = device_.torqueLimitNm(i);
+    if (lim > 0.0) pc.torque_limit_nm[i] = lim;
+  }
+  auto port = control::DevicePort::create(pc, joints_);
+  if (!port) return fail(port.error().withContext("coupling loop"));
+  port_ = std::make_unique<control::DevicePort>(std::move(*port));
+  cfg_.device_port = pc;
+  bookDevicePort();
+  return {};
+}
+
 Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::createDeviceLoop(hal::HapticDevice& device,
                                                                        const CouplingConfig& c) {
   if (c.hook == nullptr) {
@@ -230,6 +283,7 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::createDeviceLoop(hal::Hapt
   if (const Status s = l->finishSetup(period_ns); !s.isOk()) {
     return fail(StatusCode::kInvalidArgument, s.what());
   }
+  if (auto p = l->setupDevicePort(); !p) return fail(p.error());
   return l;
 }
 
@@ -277,6 +331,24 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   controller.dt_s = period_s;
   controller.max_target_jump_m = c.max_operator_speed_m_s * c.hard_limit_periods * period_s;
   controller.max_target_jump_rad = c.max_operator_rate_rad_s * c.hard_limit_periods * period_s;
+  const VirtualCouplingConfig& vc = c.virtual_coupling;
+  if (vc.enabled) {
+    auto finite_pos = [](double x) { return std::isfinite(x) && x > 0.0; };
+    auto finite_nonneg = [](double x) { return std::isfinite(x) && x >= 0.0; };
+    if (!finite_pos(vc.stiffness_n_m) || !finite_pos(vc.stiffness_nm_rad)) {
+      return bad("virtual_coupling: the stiffnesses must be finite and > 0");
+    }
+    if (!finite_nonneg(vc.damping_n_s_m) || !finite_nonneg(vc.damping_nm_s_rad)) {
+      return bad("virtual_coupling: the dampings must be finite and >= 0");
+    }
+    if (!c.guides.empty()) return bad("virtual_coupling: not together with guides");
+    const control::ControlPointConfig* hp = nullptr;
+    for (const control::ControlPointConfig& p : controller.points) {
+      if (p.name == c.hand_point) hp = &p;
+    }
+    if (hp == nullptr) return bad("the controller has no control point '" + c.hand_point + "'");
+    controller.wrench_ports.push_back({"virtual_coupling", hp->frame});
+  }
   auto cm = control::ControllerModel::create(manikin, controller);
   if (!cm) return fail(cm.error().withContext("coupling loop"));
   const auto hand = cm->findPoint(c.hand_point);
@@ -285,6 +357,7 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   std::unique_ptr<CouplingLoop> l(
       new CouplingLoop(&manikin, &dyn, &exo_model, device, c, std::move(*monitor)));
   if (const Status s = l->finishSetup(period_ns); !s.isOk()) return bad(s.what());
+  if (auto p = l->setupDevicePort(); !p) return fail(p.error());
   l->cm_ = std::make_unique<control::ControllerModel>(std::move(*cm));
   l->cd_ = std::make_unique<control::ControllerData>(manikin, dyn, *l->cm_);
   l->q_ = q0;
@@ -308,6 +381,9 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   }
   l->state_.operator_target = l->state_.hand_target;
   l->hand_origin_ = l->state_.hand_target.pose;
+  if (c.virtual_coupling.enabled) {
+    l->vc_port_ = *l->cm_->findWrenchPort("virtual_coupling");  // the hand keeps its start target
+  }
   l->state_.last_target_ns = t0;
   l->start_ns_ = t0;
   if (!c.guides.empty()) {
@@ -393,6 +469,23 @@ void CouplingLoop::readDevice() noexcept {
   if (device_.inSafeState()) {
     fault(LoopFault::kDeviceSafeState, static_cast<std::uint64_t>(device_.safeReason()));
   }
+  // the device port: the interval since the last full reading, charged the
+  // command held over it (delay_cycles on the bus); a resume starts it again
+  std::array<double, kMaxDrives> theta{};
+  bool valid = true;
+  for (std::size_t i = 0; i < joints_; ++i) {
+    const hal::DeviceJointState& j = device_.joint(i);
+    theta[i] = j.position_rad;
+    valid = valid && j.valid;
+  }
+  if (!valid) return;
+  const std::span<const double> th(theta.data(), joints_);
+  if (port_reset_) {
+    port_->reset(th);
+    port_reset_ = false;
+  } else {
+    (void)port_->observe(th);
+  }
 }
 
 void CouplingLoop::operatorTargets() noexcept {
@@ -416,7 +509,13 @@ void CouplingLoop::operatorTargets() noexcept {
     state_.last_target_ns = wake_ns_;
     anchored_ = true;
   }
-  if (inSafeState()) return;  // the manikin holds its hand target until resumed
+  if (inSafeState()) {                    // the manikin holds its hand target until resumed
+    if (cfg_.virtual_coupling.enabled) {  // and the coupling lets go of it
+      state_.vc_wrench.setZero();
+      (void)control::setPortWrench(*cm_, *cd_, vc_port_, state_.vc_wrench, wake_ns_);
+    }
+    return;
+  }
   control::Target t;
   t.pose.p = hand_origin_.p + (state_.operator_hand.p - exo_origin_.p);
   t.pose.R = state_.operator_hand.R * exo_origin_.R.transpose() * hand_origin_.R;
@@ -450,6 +549,10 @@ void CouplingLoop::operatorTargets() noexcept {
     guidedTargets(t);
     return;
   }
+  if (cfg_.virtual_coupling.enabled) {
+    virtualCoupling(t);
+    return;
+  }
   if (const Status s = control::setTarget(*cm_, *cd_, hand_point_, t, wake_ns_); !s.isOk()) {
     ++state_.refused_targets;
     fault(LoopFault::kTargetRefused, cd_->faults.bits());
@@ -458,6 +561,48 @@ void CouplingLoop::operatorTargets() noexcept {
   state_.hand_target = t;
   state_.operator_target = t;
   state_.last_target_ns = wake_ns_;
+}
+
+void CouplingLoop::virtualCoupling(const control::Target& t) noexcept {
+  // the operator's side: the exo hand mapped into the manikin's world, as the
+  // hand target would be (accepted by the speed check above)
+  state_.hand_target = t;
+  state_.operator_target = t;
+  state_.last_target_ns = wake_ns_;
+  // the manikin's side: its hand now, and its velocity at the port (the last step's)
+  sim::forwardKinematics(*m_, cd_->kin, q_);
+  const sim::Se3 x = sim::framePlacement(*m_, cd_->kin, cm_->wrenchFrame(vc_port_));
+  const VirtualCouplingConfig& vc = cfg_.virtual_coupling;
+  sim::Vec6 e;
+  e.head<3>() = t.pose.p - x.p;
+  e.tail<3>() = sim::logSo3(t.pose.R * x.R.transpose());
+  const sim::Vec6 slip = t.twist - cd_->port_velocity[vc_port_];
+  sim::Vec6 k, b;
+  k << vc.stiffness_n_m, vc.stiffness_n_m, vc.stiffness_n_m, vc.stiffness_nm_rad,
+      vc.stiffness_nm_rad, vc.stiffness_nm_rad;
+  b << vc.damping_n_s_m, vc.damping_n_s_m, vc.damping_n_s_m, vc.damping_nm_s_rad,
+      vc.damping_nm_s_rad, vc.damping_nm_s_rad;
+  const sim::Vec6 W = k.cwiseProduct(e) + b.cwiseProduct(slip);
+  state_.vc_wrench = W;
+  state_.vc_stored_j = 0.5 * e.dot(k.cwiseProduct(e));
+  state_.vc_dissipated_j += slip.dot(b.cwiseProduct(slip)) * period_s_;
+  state_.tracking_error_m = e.head<3>().norm();
+  if (const Status s = control::setPortWrench(*cm_, *cd_, vc_port_, W, wake_ns_); !s.isOk()) {
+    ++state_.refused_targets;
+    fault(LoopFault::kTargetRefused, cd_->faults.bits());
+    return;
+  }
+  // the hand point: its spring at rest where the hand is, its damper towards the
+  // operator's velocity, B_c (v_d − v), implicit in eq. 10. Without it (a slack
+  // point) only the joints' damping holds the hand and the explicit coupling
+  // spring diverges in a few steps.
+  control::Target hold;
+  hold.pose = x;
+  hold.twist = t.twist;
+  if (const Status s = control::setTarget(*cm_, *cd_, hand_point_, hold, wake_ns_); !s.isOk()) {
+    ++state_.refused_targets;
+    fault(LoopFault::kTargetRefused, cd_->faults.bits());
+  }
 }
 
 void CouplingLoop::guidedTargets(const control::Target& hand) noexcept {
@@ -507,7 +652,14 @@ void CouplingLoop::worldStep() noexcept {
   const Status s = control::controllerStep(*m_, *dyn_, *cm_, *cd_, q_, wake_ns_);
   if (!s.isOk()) fault(LoopFault::kWorldStepFailed, cd_->faults.bits());
   state_.force_n = cd_->wrench[hand_point_].head<3>();
-  state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
+  state_.hand_wrench = cd_->wrench[hand_point_];
+  if (cfg_.virtual_coupling.enabled) {
+    // what pulls the manikin's hand: the coupling and the hand point's damper
+    state_.hand_wrench = state_.vc_wrench + cd_->wrench[hand_point_];
+    state_.force_n = state_.hand_wrench.head<3>();
+  } else {
+    state_.tracking_error_m = cd_->error[hand_point_].head<3>().norm();
+  }
   state_.contact_rows = cd_->contact_rows;
   state_.max_penetration_m = cd_->max_penetration_m;
   state_.worst_penetration_m = std::max(state_.worst_penetration_m, cd_->max_penetration_m);
@@ -516,9 +668,11 @@ void CouplingLoop::worldStep() noexcept {
   // guide's operator port, in place of the controller's point port (which the
   // guide's mechanism drives, not the operator)
   const control::EnergyLedger& L = cd_->ledger;
+  const double observer_before = state_.observer_j;
   if (!gm_) {
     state_.observer_j = L.external.energy_j;
     state_.observer_min_j = L.external.min_energy_j;
+    observer_delta_j_ = state_.observer_j - observer_before;
     return;
   }
   if (hand_guide_ != guides::GuideModel::kNoPoint) {
@@ -531,28 +685,46 @@ void CouplingLoop::worldStep() noexcept {
   const double e = guides::operatorPortEnergy(*gm_, *gd_, L);
   state_.observer_j = e;
   state_.observer_min_j = std::min(state_.observer_min_j, e);
+  observer_delta_j_ = e - observer_before;
 }
 
 void CouplingLoop::hapticPort() noexcept {
   Command& c = state_.command;
   c.joints = joints_;
   // the hand spring pulls the manikin towards the target; its reaction, on the
-  // operator, is −f at the hand: τ = −g J_exoᵀ f. With a guide on the hand the
-  // operator holds the guide's spring, not the hand's: f blends towards F_op
-  // (the guide's spring pulling its mechanism towards the operator's target;
-  // its reaction pulls the operator back onto the guide) as the guide engages
-  state_.haptic_force_n = state_.force_n;
+  // operator, is −W at the hand: τ = −g J_exoᵀ W (W's linear part only in force
+  // mode). The target moves with the exo's hand by displacement (positions) and
+  // by the same rotation (orientations), so world-aligned wrenches and twists
+  // are the same on both sides, and Wᵀ J_exo θ̇ is the power the manikin's port
+  // books. With a guide on the hand the operator holds the guide's spring, not
+  // the hand's: W blends towards F_op (the guide's spring pulling its mechanism
+  // towards the operator's target; its reaction pulls the operator back onto
+  // the guide) as the guide engages
+  sim::Vec6 W = state_.hand_wrench;
   if (state_.hand_guided) {
     const double w = state_.guide_w;
-    state_.haptic_force_n = (1.0 - w) * state_.force_n + w * state_.guide_operator_wrench.head<3>();
+    W = (1.0 - w) * state_.hand_wrench + w * state_.guide_operator_wrench;
   }
-  const bool feed = world_ && anchored_ && !inSafeState();
-  for (std::size_t i = 0; i < joints_; ++i) {
-    c.torque_nm[i] =
-        feed ? -cfg_.feedback_gain *
-                   Je_.col(static_cast<Eigen::Index>(i)).head<3>().dot(state_.haptic_force_n)
-             : 0.0;
+  if (cfg_.feedback == FeedbackMode::kForce) W.tail<3>().setZero();
+  state_.haptic_wrench = W;
+  state_.haptic_force_n = W.head<3>();
+  fed_ = world_ && anchored_ && !inSafeState();
+  const std::span<double> tau(c.torque_nm.data(), joints_);
+  if (!fed_) {
+    for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
+    state_.unrendered_force_n = 0.0;
+    state_.unrendered_torque_nm = 0.0;
+    return;
   }
+  sim::Vec6 Wn = sim::Vec6::Zero();
+  mapWrenchToJoints(Je_, std::span<const int>(exo_index_.data(), joints_), W, cfg_.feedback_gain,
+                    tau, &Wn, cfg_.feedback_lever_m);
+  state_.unrendered_force_n = Wn.head<3>().norm();
+  state_.unrendered_torque_nm = Wn.tail<3>().norm();
+  state_.worst_unrendered_force_n =
+      std::max(state_.worst_unrendered_force_n, state_.unrendered_force_n);
+  state_.worst_unrendered_torque_nm =
+      std::max(state_.worst_unrendered_torque_nm, state_.unrendered_torque_nm);
 }
 
 void CouplingLoop::userHook() noexcept {
@@ -581,13 +753,53 @@ void CouplingLoop::writeDevice() noexcept {
     for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
   }
   // the gate: a fault seen in this cycle (or before) sends torque 0 + quick stop now
+  const std::span<double> tau(c.torque_nm.data(), joints_);
   if (inSafeState()) {
     for (std::size_t i = 0; i < joints_; ++i) c.torque_nm[i] = 0.0;
     if (!device_.inSafeState()) device_.requestSafeState(now());
     ++state_.safe_cycles;
   }
+  const bool out = !(inSafeState() || warmingUp());
+  // the gain's share of what the manikin's ports booked: all of it when nothing went out
+  const double g = out && fed_ ? cfg_.feedback_gain : 0.0;
+  state_.gain_hidden_j += (1.0 - g) * observer_delta_j_;
+  observer_delta_j_ = 0.0;
+  if (!out) {
+    // torque 0 goes out: the passivity controller adds nothing in the safe state
+    port_->recordSent(tau);
+  } else {
+    // within the drives' limits first (the device clamps anyway), then the
+    // passivity controller's damper at the joints' velocity, which keeps them
+    std::array<double, kMaxDrives> vel{};
+    const control::DevicePortConfig& pc = port_->config();
+    for (std::size_t i = 0; i < joints_; ++i) {
+      vel[i] = device_.joint(i).velocity_rad_s;
+      const double lim = pc.torque_limit_nm[i];
+      if (lim > 0.0) c.torque_nm[i] = std::clamp(c.torque_nm[i], -lim, lim);
+    }
+    (void)port_->filter(tau, std::span<const double>(vel.data(), joints_));
+  }
   const Status s = device_.write(std::span<const double>(c.torque_nm.data(), joints_), now());
   if (!s.isOk()) ++state_.send_errors;  // a bus that refuses frames goes bus-off: read next cycle
+  // the observer charges each interval what the drives applied (their rate limit,
+  // a drive not yet enabled, the bus's torque resolution): the device's sent_nm
+  std::array<double, kMaxDrives> applied{};
+  for (std::size_t i = 0; i < joints_; ++i) applied[i] = device_.joint(i).sent_nm;
+  port_->amendSent(std::span<const double>(applied.data(), joints_));
+  bookDevicePort();
+}
+
+void CouplingLoop::bookDevicePort() noexcept {
+  const control::DevicePortState& p = port_->state();
+  state_.device_port_j = p.energy_j;
+  state_.device_port_min_j = p.min_energy_j;
+  state_.device_port_bound_j = p.bound_j;
+  state_.device_port_tank_j = p.tank_j;
+  state_.device_port_dissipated_j = p.dissipated_j;
+  state_.device_port_damping = p.last_damping;
+  state_.device_port_active = p.active;
+  state_.device_port_saturated = p.saturated;
+  state_.device_port_below_speed = p.below_speed;
 }
 
 void CouplingLoop::fault(LoopFault f, std::uint64_t detail) noexcept {
@@ -645,6 +857,18 @@ void CouplingLoop::publishStatus() noexcept {
   s.force_n = state_.force_n.norm();
   s.observer_j = state_.observer_j;
   s.observer_min_j = state_.observer_min_j;
+  s.unrendered_force_n = state_.unrendered_force_n;
+  s.unrendered_torque_nm = state_.unrendered_torque_nm;
+  s.gain_hidden_j = state_.gain_hidden_j;
+  s.device_port_j = state_.device_port_j;
+  s.device_port_min_j = state_.device_port_min_j;
+  s.device_port_bound_j = state_.device_port_bound_j;
+  s.device_port_tank_j = state_.device_port_tank_j;
+  s.device_port_dissipated_j = state_.device_port_dissipated_j;
+  s.device_port_damping = state_.device_port_damping;
+  s.device_port_active = state_.device_port_active;
+  s.device_port_saturated = state_.device_port_saturated;
+  s.device_port_below_speed = state_.device_port_below_speed;
   s.hand_guided = state_.hand_guided;
   s.guide_w = state_.guide_w;
   s.guide_force_n = state_.guide_operator_wrench.head<3>().norm();
@@ -747,6 +971,7 @@ Status CouplingLoop::requestResume(std::int64_t now_ns) noexcept {
   state_.fault = LoopFault::kNone;
   state_.faults.clearAll();  // the counts keep the history
   anchored_ = false;         // the next fresh reading re-anchors the hand mapping
+  port_reset_ = true;        // and starts the device port again (torque 0 was held)
   return Status::ok();
 }
 

@@ -250,6 +250,121 @@ TEST(HcCouple, CandumpLogOfARecording) {
     std::remove(f.c_str());
 }
 
+// The criterion: the device-port observer never goes below its bound
+// in hc-couple with the passivity controller on, on the shipped scenes (10 s,
+// the simulated clock). couple.yaml with Hannaford–Ryu; couple-drill.yaml,
+// whose guide pulls the operator with up to 70 N: without the controller the
+// device port gives out more than it took (the baseline: min < bound), with
+// the tank it stays at its bound; with Hannaford–Ryu there the damper is held
+// by the drives' torque limits and the verdict says so (the check bites).
+TEST(HcCouple, TheDevicePortIsPassiveWithItsControllerOn) {
+  auto withPort = [](const char* scene, const char* controller) {
+    std::ifstream in(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/" + scene);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_FALSE(text.empty()) << scene;
+    const std::string path = tmp((std::string(controller) + "-" + scene).c_str());
+    std::ofstream(path) << text << "\ndevice_port:\n  controller: " << controller << "\n";
+    return path;
+  };
+  auto run = [](const std::string& scene) {
+    CoupleOptions o;
+    o.duration_s = 10.0;
+    o.virtual_time = true;
+    o.quiet = true;
+    o.scene_path = scene;
+    auto r = runCouple(o);
+    EXPECT_TRUE(r) << r.error().message;
+    return r ? *r : CoupleResult{};
+  };
+  struct Case {
+    const char* scene;
+    const char* controller;
+  };
+  for (const Case c : {Case{"couple.yaml", "hannaford_ryu"}, Case{"couple.yaml", "tank"},
+                       Case{"couple-drill.yaml", "tank"}}) {
+    SCOPED_TRACE(std::string(c.scene) + " " + c.controller);
+    const CoupleResult r = run(withPort(c.scene, c.controller));
+    std::string why;
+    EXPECT_TRUE(goalMet(r, &why)) << why;
+    EXPECT_EQ(r.device_port_controller, c.controller);
+    EXPECT_GE(r.device_port_min_j, r.device_port_bound_j);
+    EXPECT_NE(why.find("passive at the device"), std::string::npos) << why;
+    std::printf(
+        "%s, %s: device port min %.4f J (bound %.4f J), final %.4f J, dissipated %.4f J, "
+        "active %llu, saturated %llu\n",
+        c.scene, c.controller, r.device_port_min_j, r.device_port_bound_j, r.device_port_final_j,
+        r.device_port_dissipated_j, static_cast<unsigned long long>(r.device_port_active),
+        static_cast<unsigned long long>(r.device_port_saturated));
+    const nlohmann::json j = toJson(CoupleOptions{}, r);
+    ASSERT_TRUE(j.contains("device_port"));
+    for (const char* k : {"controller", "delay_cycles", "energy_final_j", "energy_min_j", "bound_j",
+                          "tank_j", "dissipated_j", "active", "saturated", "below_speed"}) {
+      EXPECT_TRUE(j["device_port"].contains(k)) << k;
+    }
+    EXPECT_NE(report(CoupleOptions{}, r).find(std::string("device port (") + c.controller),
+              std::string::npos);
+  }
+  // the baseline: the drill without the controller is not passive at the device
+  const CoupleResult off =
+      run(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/couple-drill.yaml");
+  EXPECT_EQ(off.device_port_controller, "off");
+  EXPECT_LT(off.device_port_min_j, off.device_port_bound_j - 0.1);
+  std::printf("couple-drill.yaml, off: device port min %.4f J\n", off.device_port_min_j);
+  // ... and with Hannaford-Ryu the verdict names the device port
+  const CoupleResult hr = run(withPort("couple-drill.yaml", "hannaford_ryu"));
+  std::string why;
+  EXPECT_FALSE(goalMet(hr, &why));
+  EXPECT_NE(why.find("device port's observer went below its bound"), std::string::npos) << why;
+  EXPECT_GT(hr.device_port_saturated, 0u);
+}
+
+// coupling.feedback: wrench feeds the hand spring's torque back too: the device
+// port then books what the manikin's ports book (12.16 J against 11.98 J over
+// 10 s of couple.yaml); with the force only (the default, the baseline) the
+// rotational spring's energy never reaches the device (8.80 J against 12.46 J).
+// The report gives what the exo cannot render and the gain's share.
+TEST(HcCouple, WrenchFeedbackBringsTheDevicePortToTheManikinsPorts) {
+  std::ifstream in(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/couple.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = text.find("  feedback_gain: 1.0");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at, "  feedback: wrench\n");
+  const std::string path = tmp("wrench-couple.yaml");
+  std::ofstream(path) << text;
+  CoupleOptions o;
+  o.duration_s = 10.0;
+  o.virtual_time = true;
+  o.quiet = true;
+  o.scene_path = path;
+  auto w = runCouple(o);
+  ASSERT_TRUE(w) << w.error().message;
+  o.scene_path.clear();
+  auto f = runCouple(o);
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(w->feedback, "wrench");
+  EXPECT_EQ(f->feedback, "force");
+  const double gap_w = std::fabs(w->device_port_final_j - w->external_final_j);
+  const double gap_f = std::fabs(f->device_port_final_j - f->external_final_j);
+  std::printf("wrench: device port %.4f J, manikin's ports %.4f J; force: %.4f J, %.4f J\n",
+              w->device_port_final_j, w->external_final_j, f->device_port_final_j,
+              f->external_final_j);
+  EXPECT_LT(gap_w, 0.03 * w->external_final_j);
+  EXPECT_GT(gap_f, 0.2 * f->external_final_j);
+  EXPECT_GT(w->unrendered_torque_nm.max, 0.0);
+  EXPECT_EQ(w->gain_hidden_j, 0.0);
+  const nlohmann::json j = toJson(o, *w);
+  ASSERT_TRUE(j.contains("feedback"));
+  for (const char* k : {"mode", "unrendered_force_n", "unrendered_torque_nm", "gain_hidden_j"}) {
+    EXPECT_TRUE(j["feedback"].contains(k)) << k;
+  }
+  EXPECT_NE(report(o, *w).find("feedback: wrench; what the exo cannot render"), std::string::npos);
+  // g = 0.5: the gain's share is booked
+  o.feedback_gain = 0.5;
+  auto h = runCouple(o);
+  ASSERT_TRUE(h) << h.error().message;
+  EXPECT_NEAR(h->gain_hidden_j, 0.5 * h->external_final_j, 1e-6 * h->external_final_j);
+}
+
 TEST(HcCouple, DeviceAndSceneFilesAndTheirErrors) {
   bool help = false;
   auto both = parseCommandLine({"--replay", "x.hcrec", "--device", "d.yaml"}, &help);

@@ -6,9 +6,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <ostream>
@@ -21,6 +23,7 @@
 #include "hc/hal/device_config.hpp"
 #include "hc/hal/simulated_exo.hpp"
 #include "hc/sim/kinematics.hpp"
+#include "hc/sim/lie.hpp"
 #include "hc/sim/model.hpp"
 #include "hc/sim/models.hpp"
 
@@ -62,9 +65,23 @@ struct HookPlan {
   std::uint64_t stall_from = ~0ULL, stall_cycles = 0;
   std::int64_t stall_ns = 0;
   std::uint64_t nan_at = ~0ULL;
+  /// an active hook: τ += c θ̇ on every joint, a negative damper [N·m·s/rad]
+  double push_along_motion = 0.0;
+  /// ± this on every joint, alternating each cycle [N·m] (a command that
+  /// changes fast, so the pairing of command and interval matters)
+  double dither_nm = 0.0;
 };
 void testHook(const CycleView& v, Command& c, void* user) noexcept {
   auto* p = static_cast<HookPlan*>(user);
+  if (p->dither_nm != 0.0 && !v.safe) {
+    for (std::size_t i = 0; i < c.joints; ++i)
+      c.torque_nm[i] += v.index % 2 ? p->dither_nm : -p->dither_nm;
+  }
+  if (p->push_along_motion != 0.0 && !v.safe) {
+    for (std::size_t i = 0; i < c.joints; ++i) {
+      c.torque_nm[i] += p->push_along_motion * v.device->joint(i).velocity_rad_s;
+    }
+  }
   if (v.index >= p->stall_from && v.index < p->stall_from + p->stall_cycles) {
     *p->clock += p->stall_ns;  // this phase took stall_ns
   }
@@ -117,7 +134,10 @@ struct Rig {
   std::vector<hal::CanFrame> sniffed;
 
   explicit Rig(double max_operator_speed_m_s = 2.0, std::uint32_t warmup_cycles = 1,
-               std::vector<guides::GuideConfig> guides = {}) {
+               std::vector<guides::GuideConfig> guides = {},
+               const control::DevicePortConfig& device_port = {},
+               FeedbackMode feedback = FeedbackMode::kForce, double feedback_gain = 1.0,
+               bool reverse_device_order = false, const VirtualCouplingConfig& vc = {}) {
     human = sim::loadHumanoid().value();
     exo_model = sim::loadExo4().value();
     dyn = std::make_unique<sim::DynamicsModel>(sim::DynamicsModel::create(human, {}).value());
@@ -126,7 +146,12 @@ struct Rig {
     so.now = [this] { return t; };
     so.advance = [this](std::int64_t dt) { t += dt; };
     so.enable = true;
-    auto x = hal::SimulatedExo::create(simExo4(), so);
+    hal::DeviceConfig dc = simExo4();
+    if (reverse_device_order) {  // the device lists its joints unlike the model
+      std::reverse(dc.joints.begin(), dc.joints.end());
+      std::reverse(dc.simulation.begin(), dc.simulation.end());
+    }
+    auto x = hal::SimulatedExo::create(dc, so);
     if (!x) {
       ADD_FAILURE() << x.error().message;
       return;
@@ -147,6 +172,10 @@ struct Rig {
     lc.hook = &testHook;
     lc.hook_user = &plan;
     lc.guides = std::move(guides);
+    lc.device_port = device_port;
+    lc.feedback = feedback;
+    lc.feedback_gain = feedback_gain;
+    lc.virtual_coupling = vc;
     auto l = CouplingLoop::create(human, *dyn, cc, q, exo_model, *sx, lc);
     if (!l) {
       ADD_FAILURE() << l.error().message;
@@ -519,32 +548,191 @@ TEST(CouplingLoop, ResumeRefusedWhileTheDriveIsInFault) {
   EXPECT_TRUE(rig.loop->inSafeState());
 }
 
+// With the device port's passivity controller on too (and an active hook, so
+// its damper acts inside the guarded run), the whole wrench fed back and the
+// virtual coupling on, the cycle still allocates nothing.
 TEST(CouplingLoop, CycleDoesNotAllocateFaultsIncluded) {
-  Rig rig;
-  ASSERT_TRUE(rig.loop);
-  rig.run(200);  // warm-up
-  std::uint64_t allocs = 0, frees = 0;
-  const std::uint64_t start = rig.frames.size();
-  rig.plan.nan_at = start + 1200;      // a fault inside the guarded run
-  rig.plan.stall_from = start + 2400;  // and a monitor hard limit
-  rig.plan.stall_cycles = 1;
-  rig.plan.stall_ns = 4 * kPeriod;
-  for (int i = 0; i < 3000; ++i) {
-    const test::AllocGuard g;
-    (void)rig.loop->cycle(rig.t);
-    rig.sx->poll(rig.t);
-    if (i == 1800) (void)rig.loop->requestResume(rig.t);
-    if (i == 2000) rig.loop->requestSafeState(rig.t);
-    if (i == 2200) (void)rig.loop->requestResume(rig.t);
-    allocs += g.allocations();
-    frees += g.frees();
-    rig.t += kPeriod;
+  for (const bool controller : {false, true}) {
+    SCOPED_TRACE(controller ? "hannaford_ryu, wrench, virtual coupling"
+                            : "device port: off, force");
+    control::DevicePortConfig dp;
+    if (controller) dp.controller = control::DevicePassivityMode::kHannafordRyu;
+    // the second run also feeds the whole wrench back (the Ker(Jᵀ) split's solve)
+    VirtualCouplingConfig vc;
+    vc.enabled = controller;  // and the virtual coupling
+    Rig rig(2.0, 1, {}, dp, controller ? FeedbackMode::kWrench : FeedbackMode::kForce, 1.0, false,
+            vc);
+    ASSERT_TRUE(rig.loop);
+    if (controller) rig.plan.push_along_motion = 2.0;
+    rig.run(200);  // warm-up
+    std::uint64_t allocs = 0, frees = 0;
+    const std::uint64_t start = rig.frames.size();
+    rig.plan.nan_at = start + 1200;      // a fault inside the guarded run
+    rig.plan.stall_from = start + 2400;  // and a monitor hard limit
+    rig.plan.stall_cycles = 1;
+    rig.plan.stall_ns = 4 * kPeriod;
+    bool acted = false;
+    for (int i = 0; i < 3000; ++i) {
+      const test::AllocGuard g;
+      (void)rig.loop->cycle(rig.t);
+      rig.sx->poll(rig.t);
+      if (i == 1800) (void)rig.loop->requestResume(rig.t);
+      if (i == 2000) rig.loop->requestSafeState(rig.t);
+      if (i == 2200) (void)rig.loop->requestResume(rig.t);
+      allocs += g.allocations();
+      frees += g.frees();
+      rig.t += kPeriod;
+      acted = acted || rig.loop->state().device_port_active > 0;  // counts restart on resume
+    }
+    EXPECT_EQ(allocs, 0u);
+    EXPECT_EQ(frees, 0u);
+    EXPECT_TRUE(
+        rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kNonFiniteCommand)) > 0);
+    EXPECT_TRUE(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kMonitor)) > 0);
+    EXPECT_TRUE(acted || !controller) << "the damper never acted";
   }
-  EXPECT_EQ(allocs, 0u);
-  EXPECT_EQ(frees, 0u);
-  EXPECT_TRUE(
-      rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kNonFiniteCommand)) > 0);
-  EXPECT_TRUE(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kMonitor)) > 0);
+}
+
+// The device port's observer against the simulated joints' own physics: the
+// loop's device-port energy is the operator's work into the virtual side,
+// −Σ_joints (the motor's work on its joint, VirtualDrive::motorWorkJ). The
+// observer pairs each interval the loop reads with the command held over it:
+// on the bus that is the command of delay_cycles = 1 cycle before the last
+// (the drives sample at the previous SYNC). Checked per interval (the motor's
+// work read after each poll, i.e. at each SYNC: the interval the loop observes
+// in cycle k is [SYNC k−2, SYNC k−1]) and in total. A dither of ±0.5 N·m
+// alternating each cycle on top of the coupling makes the command change fast:
+// the baseline, delay_cycles = 0, charges each interval the neighbouring
+// command and misses by far more. The run ends in the safe state (torque 0,
+// observed until no command is in flight), so the totals cover the same motion.
+TEST(DevicePortLoop, TheObserverIsTheMotorsWorkWithTheBusDelay) {
+  double rms[2] = {0.0, 0.0}, total_err[2] = {0.0, 0.0}, work[2] = {0.0, 0.0};
+  double mean_work[2] = {0.0, 0.0};
+  for (const std::uint32_t delay : {1u, 0u}) {
+    control::DevicePortConfig dp;
+    dp.delay_cycles = delay;
+    Rig rig(2.0, 1, {}, dp);
+    ASSERT_TRUE(rig.loop);
+    rig.plan.dither_nm = 0.5;
+    std::vector<double> e, w;  // after each cycle (and its poll)
+    auto motorWork = [&] {
+      double sum = 0.0;
+      for (std::size_t i = 0; i < 4; ++i) sum += rig.sx->drive(i).motorWorkJ();
+      return sum;
+    };
+    for (int k = 0; k < 4000; ++k) {
+      (void)rig.cycle();
+      e.push_back(rig.loop->state().device_port_j);
+      w.push_back(motorWork());
+    }
+    ASSERT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    double sq = 0.0, gross = 0.0;
+    std::size_t n = 0;
+    for (std::size_t k = 100; k < e.size(); ++k) {
+      const double de = e[k] - e[k - 1];
+      const double truth = -(w[k - 1] - w[k - 2]);
+      sq += (de - truth) * (de - truth);
+      gross += std::fabs(truth);
+      ++n;
+    }
+    rms[delay] = std::sqrt(sq / static_cast<double>(n));
+    mean_work[delay] = gross / static_cast<double>(n);
+    rig.loop->requestSafeState(rig.t);
+    rig.run(20);
+    work[delay] = motorWork();
+    total_err[delay] = std::fabs(rig.loop->state().device_port_j + work[delay]);
+    std::printf(
+        "delay_cycles %u: device port %.6f J, -motor work %.6f J, |total error| %.3e J; per "
+        "interval: rms error %.3e J, mean |work| %.3e J\n",
+        delay, rig.loop->state().device_port_j, -work[delay], total_err[delay], rms[delay],
+        gross / static_cast<double>(n));
+    EXPECT_GT(std::fabs(work[delay]), 0.05) << "the run must move energy through the device";
+  }
+  EXPECT_NEAR(work[0], work[1], 1e-9) << "the observer only watches: the same motion";
+  // what is left with the right pairing is the position encoders' resolution,
+  // δθ = 2π / (4096 counts · gear 100) = 1.5e-5 rad: per interval |τ|·δθ ≈
+  // 1e-5 J at the torques here (1.4 % of an interval's work); in total it
+  // telescopes but for the command's changes, Σ Δτ·e_k, a random walk of
+  // 1 N·m · 7e-6 rad over √4000 steps ≈ 5e-4 J
+  EXPECT_LT(rms[1], 0.03 * mean_work[1]);
+  EXPECT_LT(total_err[1], 1e-3 * std::fabs(work[1]));
+  EXPECT_GT(rms[0], 20.0 * rms[1]);
+  EXPECT_GT(total_err[0], 5.0 * total_err[1]);
+}
+
+// An active hook (τ += c θ̇, a negative damper at the device) makes the
+// coupling put energy into the operator: with the controller off the
+// device-port observer goes well below its bound; with Hannaford–Ryu's
+// controller it stays at the bound less a small margin. The margin: the
+// controller keeps its forecast above floor_j = 1 mJ, but the forecast takes
+// the commands in flight at the current velocity and the drives' rate limit
+// and torque quantization change what is applied; the observer (the truth)
+// then misses by the forecast's error of a cycle or two, which is well under
+// the floor here. 2 mJ is the margin asserted (measured figure in the output).
+TEST(DevicePortLoop, TheControllerKeepsAnActiveHookPassiveAtTheDevice) {
+  double min_e[2] = {0.0, 0.0};
+  for (const bool on : {false, true}) {
+    control::DevicePortConfig dp;
+    dp.controller =
+        on ? control::DevicePassivityMode::kHannafordRyu : control::DevicePassivityMode::kOff;
+    Rig rig(2.0, 1, {}, dp);
+    ASSERT_TRUE(rig.loop);
+    rig.plan.push_along_motion = 2.0;  // [N·m·s/rad]
+    double worst = 0.0;
+    for (int k = 0; k < 4000; ++k) {
+      (void)rig.cycle();
+      worst =
+          std::min(worst, rig.loop->state().device_port_j - rig.loop->state().device_port_bound_j);
+    }
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    const CouplingState& st = rig.loop->state();
+    min_e[on] = st.device_port_min_j;
+    EXPECT_DOUBLE_EQ(worst, st.device_port_min_j - st.device_port_bound_j);
+    std::printf(
+        "controller %s: device port %.4f J, min %.4f J (bound %.4f), dissipated %.4f J, "
+        "active %llu, saturated %llu, below speed %llu\n",
+        on ? "hannaford_ryu" : "off", st.device_port_j, st.device_port_min_j,
+        st.device_port_bound_j, st.device_port_dissipated_j,
+        static_cast<unsigned long long>(st.device_port_active),
+        static_cast<unsigned long long>(st.device_port_saturated),
+        static_cast<unsigned long long>(st.device_port_below_speed));
+    if (on) {
+      EXPECT_GE(st.device_port_min_j, st.device_port_bound_j - 2e-3);
+      EXPECT_GT(st.device_port_active, 0u);
+      EXPECT_GT(st.device_port_dissipated_j, 0.0);
+    } else {
+      EXPECT_EQ(st.device_port_active, 0u);
+      EXPECT_DOUBLE_EQ(st.device_port_dissipated_j, 0.0);
+    }
+  }
+  EXPECT_LT(min_e[0], -0.1) << "the baseline must not be passive, or the test proves nothing";
+}
+
+// In the safe state the controller adds nothing: the frames carry torque 0
+// while the operator still moves the joints (the damper would act on that
+// motion if filter() ran there).
+TEST(DevicePortLoop, TheSafeStateSendsZeroWithTheControllerOn) {
+  control::DevicePortConfig dp;
+  dp.controller = control::DevicePassivityMode::kHannafordRyu;
+  Rig rig(2.0, 1, {}, dp);
+  ASSERT_TRUE(rig.loop);
+  rig.plan.push_along_motion = 2.0;
+  rig.drainSniffer();
+  rig.run(500);
+  const std::uint64_t active = rig.loop->state().device_port_active;
+  EXPECT_GT(active, 0u);
+  rig.loop->requestSafeState(rig.t);
+  const std::size_t from = rig.frames.size();
+  rig.run(200);
+  for (std::size_t i = from; i < rig.frames.size(); ++i) {
+    ASSERT_FALSE(rig.frames[i].anyTorque()) << "torque in the safe state, cycle " << i;
+  }
+  EXPECT_EQ(rig.loop->state().device_port_active, active) << "filter() ran in the safe state";
+  // a resume starts the port again at the joints' positions
+  ASSERT_TRUE(rig.loop->requestResume(rig.t).isOk());
+  rig.run(300);
+  EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+  EXPECT_GE(rig.loop->state().device_port_min_j, rig.loop->state().device_port_bound_j - 2e-3);
 }
 
 TEST(CouplingLoop, SetupErrorsNameTheField) {
@@ -985,6 +1173,296 @@ TEST(GuidedLoop, CycleDoesNotAllocateWithGuides) {
   EXPECT_GT(rig.loop->state().faults.count(static_cast<std::size_t>(LoopFault::kGuideRefused)), 0u);
   EXPECT_GT(rig.loop->guideData()->steps - steps0, 2000u) << "the guides stepped in the run";
   EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+}
+
+}  // namespace
+}  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// The exo hand's Jacobian and a configuration of the shipped exo4 (4 revolute
+// joints: shoulder abduction, flexion, rotation, elbow), model order.
+struct Exo4 {
+  sim::Model m = sim::loadExo4().value();
+  std::unique_ptr<sim::Data> d = std::make_unique<sim::Data>(m);
+  std::size_t hand = *m.findFrame("exo_hand");
+  sim::Se3 pose(const sim::ConfigVector& q) {
+    sim::forwardKinematics(m, *d, q);
+    return sim::framePlacement(m, *d, hand);
+  }
+  sim::Jacobian jacobian(const sim::ConfigVector& q) {
+    sim::forwardKinematics(m, *d, q);
+    sim::Jacobian J = sim::Jacobian::Zero(6, m.nv);
+    sim::computeFrameJacobian(m, *d, hand, J);
+    return J;
+  }
+};
+constexpr std::array<int, 4> kIdentity{0, 1, 2, 3};
+
+// Virtual work: the torques τ = −Jᵀ W on the joints do, over a small joint
+// motion δθ, the work −τᵀδθ = Wᵀ (δp; δφ) that W does on the hand's motion,
+// with (δp; δφ) taken from the exo's forward kinematics by finite differences
+// (δφ = log(R(θ+δθ) R(θ)ᵀ): world-aligned). Checks the Jacobian's ordering
+// (linear, then angular) and its axes against the wrench's.
+TEST(FeedbackMapping, VirtualWorkAgainstFiniteDifferencesOfTheExoKinematics) {
+  Exo4 e;
+  ASSERT_EQ(e.m.nv, 4);
+  const double qs[3][4] = {{0.35, 0.5, 0.0, 1.0}, {0.1, -0.3, 0.6, 0.4}, {0.6, 0.9, -0.4, 1.4}};
+  const sim::Vec6 Ws[2] = {(sim::Vec6() << 3.0, -2.0, 5.0, 0.0, 0.0, 0.0).finished(),
+                           (sim::Vec6() << -1.0, 4.0, 2.0, 0.7, -0.3, 0.5).finished()};
+  for (const auto& qa : qs) {
+    sim::ConfigVector q(4);
+    for (int i = 0; i < 4; ++i) q[i] = qa[i];
+    const sim::Jacobian J = e.jacobian(q);
+    for (const sim::Vec6& W : Ws) {
+      std::array<double, 4> tau{};
+      mapWrenchToJoints(J, kIdentity, W, 1.0, tau, nullptr);
+      for (int k = 0; k < 4; ++k) {
+        const double h = 1e-6;
+        sim::ConfigVector qp = q, qm = q;
+        qp[k] += h;
+        qm[k] -= h;
+        const sim::Se3 xp = e.pose(qp), xm = e.pose(qm);
+        sim::Vec6 dx;
+        dx.head<3>() = (xp.p - xm.p) / (2 * h);
+        dx.tail<3>() = sim::logSo3(xp.R * xm.R.transpose()) / (2 * h);
+        const double work_hand = W.dot(dx);  // per unit δθ_k
+        EXPECT_NEAR(-tau[static_cast<std::size_t>(k)], work_hand,
+                    1e-6 * (1.0 + std::fabs(work_hand)))
+            << "joint " << k;
+      }
+    }
+  }
+}
+
+// A pure torque the exo can render: about the axis its joints turn the hand
+// about without moving it (J_lin z = 0, 4 joints for 3 positions: the arm's
+// swivel), [0; J_ang z] is in J's range: fed back whole, nothing missing. A
+// pure torque across it can only be rendered together with a force: the part
+// in Ker(Jᵀ) is reported, it does no work on any motion of the device (Jᵀ W_n
+// = 0), and what is fed back is the same as for W_r alone.
+TEST(FeedbackMapping, ARenderableTorqueIsFedBackAnotherIsReportedMissing) {
+  Exo4 e;
+  sim::ConfigVector q(4);
+  q << 0.35, 0.5, 0.2, 1.0;
+  const sim::Jacobian J = e.jacobian(q);
+  // z: the joint motion that keeps the hand where it is
+  const Eigen::Matrix<double, 3, 4> Jl = J.topRows<3>();
+  Eigen::FullPivLU<Eigen::Matrix<double, 3, 4>> lu(Jl);
+  ASSERT_EQ(lu.dimensionOfKernel(), 1);
+  const Eigen::Vector4d z = lu.kernel().col(0);
+  const sim::Vec3 a = (J.bottomRows<3>() * z).normalized();  // the renderable torque's axis
+  sim::Vec6 Wa = sim::Vec6::Zero();
+  Wa.tail<3>() = 2.0 * a;  // 2 N·m about it
+  std::array<double, 4> tau{};
+  sim::Vec6 Wn;
+  mapWrenchToJoints(J, kIdentity, Wa, 1.0, tau, &Wn);
+  const double missing_a = Wn.norm();
+  // zero up to the split's damping (λ² x, λ² = 1e-8 m²)
+  EXPECT_LT(missing_a, 1e-5 * Wa.norm()) << "a torque the exo can render was reported missing";
+  double tn = 0.0;
+  for (double t : tau) tn += t * t;
+  EXPECT_GT(std::sqrt(tn), 0.1) << "a renderable torque must reach the joints";
+  // across it: b ⟂ a
+  const sim::Vec3 b = a.unitOrthogonal();
+  sim::Vec6 Wb = sim::Vec6::Zero();
+  Wb.tail<3>() = 2.0 * b;
+  std::array<double, 4> tau_b{};
+  mapWrenchToJoints(J, kIdentity, Wb, 1.0, tau_b, &Wn);
+  std::printf(
+      "pure torque 2 N·m about the swivel axis: |W_n| %.2e; across it: |W_n| force %.3f N, "
+      "torque %.3f N·m\n",
+      missing_a, Wn.head<3>().norm(), Wn.tail<3>().norm());
+  EXPECT_GT(Wn.tail<3>().norm(), 0.2) << "a torque the exo cannot render must be reported";
+  // in Ker(Jᵀ) up to the split's damping (Jᵀ W_n = λ² x)
+  EXPECT_LT((J.transpose() * Wn).norm(), 1e-6 * Wb.norm()) << "W_n must be in Ker(J^T)";
+  std::array<double, 4> tau_r{};
+  mapWrenchToJoints(J, kIdentity, Wb - Wn, 1.0, tau_r, nullptr);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_NEAR(tau_r[i], tau_b[i], 1e-6) << i;
+  // a device that lists its joints in another order gets each joint's own torque
+  const std::array<int, 4> reversed{3, 2, 1, 0};
+  std::array<double, 4> tau_rev{};
+  mapWrenchToJoints(J, reversed, Wb, 1.0, tau_rev, nullptr);
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(tau_rev[i], tau_b[3 - i]) << i;
+}
+
+// In the loop: the command is −g J_devᵀ W of the cycle's haptic wrench (the
+// Jacobian recomputed here from the device's reading, in device order), with
+// W's torque zero in force mode and not in wrench mode; and with the device's
+// joints listed in reverse the torques still go to the joints they belong to.
+TEST(FeedbackLoop, TheCommandIsTheWrenchMappedByTheExosJacobian) {
+  Exo4 e;
+  for (const bool reversed : {false, true}) {
+    for (const FeedbackMode mode : {FeedbackMode::kForce, FeedbackMode::kWrench}) {
+      SCOPED_TRACE(std::string(feedbackModeName(mode)) + (reversed ? ", reversed device" : ""));
+      Rig rig(2.0, 1, {}, {}, mode, 0.8, reversed);
+      ASSERT_TRUE(rig.loop);
+      double worst = 0.0, torque_seen = 0.0, tau_max = 0.0;
+      for (int k = 0; k < 1500; ++k) {
+        (void)rig.cycle();
+        if (k < 10) continue;
+        const CouplingState& st = rig.loop->state();
+        sim::ConfigVector q(4);
+        std::array<int, 4> col{};
+        for (std::size_t i = 0; i < 4; ++i) {
+          const std::size_t j = *e.m.findJoint(std::string(rig.sx->jointName(i)));
+          col[i] = e.m.idx_v[j];
+          q[e.m.idx_q[j]] = rig.sx->joint(i).position_rad;
+        }
+        const sim::Jacobian J = e.jacobian(q);
+        for (std::size_t i = 0; i < 4; ++i) {
+          const double expect = -0.8 * J.col(col[i]).dot(st.haptic_wrench);
+          worst = std::max(worst, std::fabs(st.command.torque_nm[i] - expect));
+          tau_max = std::max(tau_max, std::fabs(expect));
+        }
+        torque_seen = std::max(torque_seen, st.haptic_wrench.tail<3>().norm());
+      }
+      EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+      EXPECT_LT(worst, 1e-9 * (1.0 + tau_max));
+      EXPECT_GT(tau_max, 0.1);
+      if (mode == FeedbackMode::kForce) {
+        EXPECT_EQ(torque_seen, 0.0);
+      } else {
+        EXPECT_GT(torque_seen, 1e-3) << "the hand spring's torque must be fed back";
+      }
+      EXPECT_GT(
+          rig.loop->state().worst_unrendered_force_n + rig.loop->state().worst_unrendered_torque_nm,
+          0.0);
+    }
+  }
+}
+
+// With the whole wrench fed back, the device port books what the manikin's
+// port books, up to the two observers' sampling (2.4 % here: the device's
+// observer charges each interval the command held over it, two cycles after
+// the reading the manikin's rectangle rule used with the drives' velocity);
+// with the force only, the rotational spring's energy never reaches the
+// device (a residual ~10x larger). And the gain: with g, the device port gets
+// about g of it, gain_hidden_j books (1 − g) of every increment of the
+// observer (to rounding: no cycle here went out with torque 0 but the warm-up,
+// which booked nothing), so device port + gain term tracks the manikin-side
+// observer with the sampling residual of the share that was rendered (about g
+// times g = 1's); without the term (the baseline) it misses by (1 − g) of it.
+TEST(FeedbackLoop, TheGainsShareIsBookedBesideTheDevicePort) {
+  struct Run {
+    double dev, gain, obs;
+  };
+  auto run = [](FeedbackMode mode, double g) {
+    Rig rig(2.0, 1, {}, {}, mode, g);
+    EXPECT_TRUE(rig.loop);
+    if (!rig.loop) return Run{};
+    rig.run(5000);
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    const CouplingState& st = rig.loop->state();
+    std::printf(
+        "%s, g = %.1f: device port %.4f J, gain term %.4f J, observer %.4f J, "
+        "device + gain - observer %.2e J; worst |W_n| %.3f N, %.4f N·m\n",
+        feedbackModeName(mode), g, st.device_port_j, st.gain_hidden_j, st.observer_j,
+        st.device_port_j + st.gain_hidden_j - st.observer_j, st.worst_unrendered_force_n,
+        st.worst_unrendered_torque_nm);
+    return Run{st.device_port_j, st.gain_hidden_j, st.observer_j};
+  };
+  const Run w1 = run(FeedbackMode::kWrench, 1.0);
+  const Run w05 = run(FeedbackMode::kWrench, 0.5);
+  const Run f1 = run(FeedbackMode::kForce, 1.0);
+  ASSERT_GT(w1.obs, 0.1);
+  // the whole wrench: the device port is the manikin's port but for the sampling
+  EXPECT_LT(std::fabs(w1.gain), 1e-3 * w1.obs) << "g = 1: nothing hidden but the warm-up";
+  const double resid_w1 = std::fabs(w1.dev + w1.gain - w1.obs);
+  const double resid_f1 = std::fabs(f1.dev + f1.gain - f1.obs);
+  EXPECT_LT(resid_w1, 0.04 * w1.obs);
+  EXPECT_GT(resid_f1, 5.0 * resid_w1) << "force only: the spring's torque is not rendered";
+  // g = 0.5: device + gain term = observer, the baseline (no term) misses by half
+  EXPECT_NEAR(w05.gain, 0.5 * w05.obs, 1e-9 * w05.obs) << "the term's bookkeeping";
+  const double resid_w05 = std::fabs(w05.dev + w05.gain - w05.obs);
+  EXPECT_LT(resid_w05, 0.04 * w05.obs);
+  EXPECT_GT(resid_w05, 0.3 * resid_w1);
+  EXPECT_LT(resid_w05, 0.7 * resid_w1) << "the residual is the rendered share's sampling";
+  EXPECT_GT(std::fabs(w05.dev - w05.obs), 0.4 * w05.obs);
+}
+
+}  // namespace
+}  // namespace hc::coupling
+
+namespace hc::coupling {
+namespace {
+
+// Virtual coupling (Colgate & Adams): a spring-damper between the operator's
+// hand and the manikin's, acting on both (the manikin through its wrench port,
+// the device by J_exoᵀ), the hand point's spring at rest on the manikin's
+// hand (only its damper towards the operator's velocity acts). The manikin's hand
+// follows the operator's (the baseline: the same coupling 300x softer leaves
+// it behind), the device port stays at or above −(the coupling's storage at
+// the start: 0), and so does the manikin-side observer, which now books the
+// coupling's port; its storage and dissipation are booked.
+TEST(VirtualCoupling, TheManikinFollowsAndTheDevicePortStaysPassive) {
+  double worst[2] = {0.0, 0.0};
+  for (const bool soft : {false, true}) {
+    SCOPED_TRACE(soft ? "soft coupling (baseline)" : "virtual coupling");
+    VirtualCouplingConfig vc;
+    vc.enabled = true;
+    if (soft) {
+      vc.stiffness_n_m = 1.0;
+      vc.stiffness_nm_rad = 0.01;
+      vc.damping_n_s_m = 0.1;
+      vc.damping_nm_s_rad = 0.001;
+    }
+    Rig rig(2.0, 1, {}, {}, FeedbackMode::kWrench, 1.0, false, vc);
+    ASSERT_TRUE(rig.loop);
+    double min_dev = 0.0;
+    for (int k = 0; k < 5000; ++k) {
+      (void)rig.cycle();
+      const CouplingState& st = rig.loop->state();
+      if (k > 1000) worst[soft] = std::max(worst[soft], st.tracking_error_m);
+      min_dev = std::min(min_dev, st.device_port_j);
+    }
+    const CouplingState& st = rig.loop->state();
+    EXPECT_FALSE(rig.loop->inSafeState()) << rig.loop->describeSafeState();
+    std::printf(
+        "%s: worst tracking %.1f mm, device port %.4f J (min %.4f J), observer %.4f J "
+        "(min %.4f J), stored %.4f J, dissipated %.4f J\n",
+        soft ? "soft" : "coupled", worst[soft] * 1e3, st.device_port_j, min_dev, st.observer_j,
+        st.observer_min_j, st.vc_stored_j, st.vc_dissipated_j);
+    if (soft) continue;
+    EXPECT_GE(min_dev, 0.0) << "the device port gave out energy the coupling never stored";
+    EXPECT_GE(st.observer_min_j, 0.0);
+    EXPECT_GT(st.observer_j, 0.05) << "energy flowed through the coupling's port";
+    EXPECT_GT(st.vc_dissipated_j, 0.0);
+    EXPECT_GT(st.haptic_wrench.head<3>().norm() + st.haptic_wrench.tail<3>().norm(), 0.0);
+    // the safe state: the coupling lets go of the manikin's hand
+    const std::size_t port = *rig.loop->controllerModel().findWrenchPort("virtual_coupling");
+    EXPECT_GT(rig.loop->controller().port_wrench[port].norm(), 0.0);
+    rig.loop->requestSafeState(rig.t);
+    rig.run(3);
+    EXPECT_EQ(rig.loop->controller().port_wrench[port].norm(), 0.0);
+  }
+  EXPECT_LT(worst[0], 0.03) << "the manikin must follow the operator within 30 mm";
+  EXPECT_GT(worst[1], 3.0 * worst[0]) << "the baseline must not follow: the coupling drives it";
+}
+
+TEST(VirtualCoupling, SetupErrorsNameTheField) {
+  Rig rig;
+  ASSERT_TRUE(rig.loop);
+  control::ControllerConfig cc;
+  cc.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 600, 30, 10, 1));
+  CouplingConfig c;
+  c.virtual_coupling.enabled = true;
+  c.virtual_coupling.stiffness_n_m = 0.0;
+  auto l =
+      CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("virtual_coupling: the stiffnesses"), std::string::npos)
+      << l.error().message;
+  c.virtual_coupling.stiffness_n_m = 300.0;
+  c.virtual_coupling.damping_nm_s_rad = -1.0;
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  ASSERT_FALSE(l);
+  EXPECT_NE(l.error().message.find("virtual_coupling: the dampings"), std::string::npos)
+      << l.error().message;
+  c.virtual_coupling.damping_nm_s_rad = 0.3;
+  l = CouplingLoop::create(rig.human, *rig.dyn, cc, rig.human.neutral(), rig.exo_model, *rig.sx, c);
+  EXPECT_TRUE(l) << l.error().message;
 }
 
 }  // namespace

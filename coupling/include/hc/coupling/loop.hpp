@@ -8,7 +8,9 @@
 ///            target of the manikin's hand control point (by displacement from
 ///            where both started), checked against a maximum operator speed;
 ///            with guides (CouplingConfig::guides), the guides' step between the
-///            operator's targets and the control points (below)
+///            operator's targets and the control points (below); with the
+///            virtual coupling (VirtualCouplingConfig), its wrench on the
+///            manikin's hand port in place of the hand's target
 ///   world    the manikin's controller step (eq. 10, joint limits, contacts)
 ///   contact  the part of the world step that is its contact phase (collision
 ///            detection of the manikin's skin against the scene's environment and
@@ -16,11 +18,31 @@
 ///            (ControllerData::contact_phase_ns) and the loop reports it as its own
 ///            phase with its own budget, carved out of the world phase's (see below)
 ///   haptic   the haptic port: the hand spring's force reflected to the
-///            operator, τ = −g J_exoᵀ f (linear part); with a guide on the hand,
-///            the guide's pull (below)
+///            operator, τ = −g J_exoᵀ f (linear part; CouplingConfig::feedback
+///            kWrench: the whole wrench, τ = −g J_exoᵀ W), J_exo's columns in
+///            device order by name; with a guide on the hand, the guide's pull
+///            (below). What the exo cannot render of it (the part in Ker(J_exoᵀ),
+///            mapWrenchToJoints) is reported, and the gain's share of the
+///            operator's energy booked (CouplingState::gain_hidden_j)
 ///   hook     the user's noexcept hook, between "state computed" and "command
 ///            written": it sees the state and may change the command
-///   write    the safety gate, then HapticDevice::write (limits, RPDOs, SYNC per bus)
+///   write    the safety gate, the device port's passivity controller, then
+///            HapticDevice::write (limits, RPDOs, SYNC per bus)
+///
+/// The device port (control/device_port.hpp, CouplingConfig::device_port): after
+/// a read with every joint valid, the observer books the interval since the last
+/// one, E += −τ_heldᵀΔθ, τ_held the command the drives held over it (on the bus
+/// the command of delay_cycles = 1 before the last: the drives sample at the
+/// previous SYNC); checked against the simulated joints' own work
+/// (DevicePortLoop.TheObserverIsTheMotorsWorkWithTheBusDelay). In the write
+/// phase, after the hook and the gate: a zeroed command (safe state, warm-up) is
+/// recorded as sent and nothing is added to it; any other is clipped to the
+/// device's torque limits and filtered (the Hannaford–Ryu or tank damper at the
+/// joints' velocity, if configured). After the write the record is replaced by
+/// what the device applied (its rate limit, the RPDO's resolution:
+/// DeviceJointState::sent_nm). A resume starts the port again at the next
+/// reading. Its energy, minimum, bound, tank, dissipation and counters are in
+/// CouplingState and LoopStatus beside the manikin's passivity observer.
 ///
 /// Passive virtual guides (guides/guides.hpp): CouplingConfig::guides is set up
 /// in create() on the controller's points (their K and B_c, the loop's period) and
@@ -96,6 +118,7 @@
 #include <vector>
 
 #include "hc/control/controller.hpp"
+#include "hc/control/device_port.hpp"
 #include "hc/guides/guides.hpp"
 #include "hc/hal/haptic_device.hpp"
 #include "hc/rt/deadline_monitor.hpp"
@@ -139,6 +162,33 @@ enum class LoopFault : std::uint8_t {
   kGuideRefused = 9,      ///< guides::step refused its inputs (its message says which)
 };
 const char* loopFaultName(LoopFault f) noexcept;
+
+/// What the haptic port feeds back of the hand spring's wrench (CouplingConfig::feedback).
+enum class FeedbackMode : std::uint8_t {
+  kForce,   ///< its force only: τ = −g J_linᵀ f (the linear rows of J_exo)
+  kWrench,  ///< force and torque: τ = −g J_exoᵀ W
+};
+const char* feedbackModeName(FeedbackMode m) noexcept;
+
+/// The damping of the split in mapWrenchToJoints: Jᵀ M⁻¹ J + λ² I [m²].
+inline constexpr double kFeedbackDamping = 1e-8;
+
+/// The haptic port's mapping: τ_i = −g (Jᵀ W)_{c_i} for device joint i, whose
+/// column of J is columns[i] (J: the exo hand frame's 6 × nv Jacobian in sim's
+/// convention, [linear; angular], world-aligned axes at the frame's origin; W
+/// [N; N·m] in the same axes at the same point). With `unrendered`, also the
+/// part of W the device cannot render, W_n ∈ Ker(Jᵀ): a wrench the joints
+/// neither feel nor produce (with fewer than 6 joints the exo's structure takes
+/// it, along the directions it does not let the hand move). Ker(Jᵀ) is fixed
+/// by J, but the split W = W_r + W_n is not: it needs a metric on wrenches.
+/// W_r is the smallest wrench that gives the same joint torques, |W_r|² =
+/// |F|² + |T|²/L² (a torque counted as the force at the lever L = lever_m
+/// [m]): W_r = M⁻¹ J x, (Jᵀ M⁻¹ J + λ² I) x = Jᵀ W, M⁻¹ = diag(I, L² I), λ² =
+/// kFeedbackDamping (bounded near singularities). Jᵀ W_n = λ² x ≈ 0: W_n does
+/// no work on any motion of the device. RT-safe (no allocation; n ≤ kMaxDrives).
+void mapWrenchToJoints(const sim::Jacobian& J, std::span<const int> columns, const sim::Vec6& W,
+                       double gain, std::span<double> torque_nm, sim::Vec6* unrendered,
+                       double lever_m = 0.1) noexcept;
 
 /// The state a cycle computed, as the hook sees it (valid during the hook only).
 struct CycleView {
@@ -189,11 +239,41 @@ class VirtualClock {
   std::int64_t t_;
 };
 
+/// Colgate & Adams's virtual coupling between the device and the manikin: a
+/// spring-damper between the operator's hand pose (the exo hand, mapped as the
+/// hand target is) and the manikin's hand, whose wrench W acts on both ends —
+/// on the manikin through a controller wrench port at the hand point's frame
+/// (named "virtual_coupling"), on the device as −g J_exoᵀ W (the haptic port,
+/// CouplingConfig::feedback).
+///   W = K e + B (v_d − v),  e = [p_d − p; log(R_d Rᵀ)] (world-aligned)
+/// K = diag(stiffness_n_m · I, stiffness_nm_rad · I), B likewise; v the
+/// port's velocity of the last step. The hand control point is not driven by
+/// the operator's target: each cycle its target is the manikin's hand itself
+/// (its spring at rest) moving at the operator's velocity, so its damper B_c
+/// (v_d − v) stays in eq. 10, implicit. A slack point (cleared target) leaves
+/// only the joints' damping under the explicit coupling spring, which diverged
+/// within a few steps on the shipped humanoid (VirtualCoupling test). The
+/// haptic port feeds back W plus that damper's wrench. The coupling's stored
+/// energy ½ eᵀ K e and what B dissipated, Σ (v_d − v)ᵀ B (v_d − v) T, are in
+/// CouplingState. Not with guides (create() refuses both).
+struct VirtualCouplingConfig {
+  bool enabled = false;
+  double stiffness_n_m = 300.0;   ///< K [N/m], > 0
+  double stiffness_nm_rad = 3.0;  ///< K_rot [N·m/rad], > 0
+  double damping_n_s_m = 20.0;    ///< B [N·s/m], >= 0
+  double damping_nm_s_rad = 0.3;  ///< B_rot [N·m·s/rad], >= 0
+};
+
 struct CouplingConfig {
   double rate_hz = 1000.0;                  ///< the cycle rate [Hz], 100..10000
   std::string hand_point = "r_hand";        ///< the manikin's control point the hand drives
   std::string exo_hand_frame = "exo_hand";  ///< the exoskeleton's frame at the operator's hand
   double feedback_gain = 1.0;               ///< share of the hand force fed back, [0, 1]
+  /// the hand spring's force only (as before) or its whole wrench (file comment)
+  FeedbackMode feedback = FeedbackMode::kForce;
+  /// The lever L [m] of the unrendered wrench's split (mapWrenchToJoints): a
+  /// torque T weighs as the force T/L. The hand's scale: 0.1 m. [0.001, 10].
+  double feedback_lever_m = 0.1;
   /// The fastest hand motion the loop accepts [m/s] and [rad/s]: faster is a
   /// sensor fault (a glitching encoder, a decoding error), not a person. Between
   /// two readings the hand may move v·(the longer of the time since the last
@@ -228,6 +308,13 @@ struct CouplingConfig {
   /// (file comment; guides::GuideModel::create checks them: a bad guide fails
   /// create() with its message). Empty: none. Setup data.
   std::vector<guides::GuideConfig> guides;
+  /// Virtual coupling (VirtualCouplingConfig); off by default.
+  VirtualCouplingConfig virtual_coupling;
+  /// The device port's passivity observer and controller (control/device_port.hpp;
+  /// file comment, the write phase). period_s is set from rate_hz; each joint's
+  /// torque_limit_nm from the device (HapticDevice::torqueLimitNm) where it
+  /// says, else as given here. Default: the observer only (kOff).
+  control::DevicePortConfig device_port;
 };
 
 /// One cycle as the fault log keeps it.
@@ -256,7 +343,21 @@ struct LoopStatus {
   /// energy in through the operator's ports: the control points', a guided
   /// point's through its guide (file comment) [J]
   double observer_j = 0.0;
-  double observer_min_j = 0.0;       ///< its minimum (the passivity observer)
+  double observer_min_j = 0.0;  ///< its minimum (the passivity observer)
+  /// what the exo cannot render of the wrench fed back (CouplingState)
+  double unrendered_force_n = 0.0;
+  double unrendered_torque_nm = 0.0;
+  double gain_hidden_j = 0.0;  ///< CouplingState::gain_hidden_j [J]
+  /// the device port (CouplingState's fields of the same names)
+  double device_port_j = 0.0;
+  double device_port_min_j = 0.0;
+  double device_port_bound_j = 0.0;
+  double device_port_tank_j = 0.0;
+  double device_port_dissipated_j = 0.0;
+  double device_port_damping = 0.0;
+  std::uint64_t device_port_active = 0;
+  std::uint64_t device_port_saturated = 0;
+  std::uint64_t device_port_below_speed = 0;
   bool hand_guided = false;          ///< a guide is on the hand point
   double guide_w = 0.0;              ///< the hand guide's engagement [0, 1]
   double guide_force_n = 0.0;        ///< |F_op| linear of the hand guide [N]
@@ -286,9 +387,39 @@ struct CouplingState {
   control::Target hand_target;            ///< the target given to the manikin's hand
   Command command;                        ///< what the write phase sent (after the gate)
   sim::Vec3 force_n = sim::Vec3::Zero();  ///< the hand spring's force on the manikin [N]
+  /// the hand spring's wrench on the manikin (cd.wrench of the hand) [N; N·m]
+  sim::Vec6 hand_wrench = sim::Vec6::Zero();
   /// f of the haptic port [N]: force_n, or with a guide on the hand the blend
   /// (1 − w) force_n + w F_op (file comment); the operator's hand gets −g f
   sim::Vec3 haptic_force_n = sim::Vec3::Zero();
+  /// W of the haptic port [N; N·m]: the hand spring's wrench (world-aligned, at
+  /// the hand), or with a guide the blend (1 − w) W_cp + w F_op; in force mode
+  /// its torque is 0 (not fed back). haptic_force_n is its linear part.
+  sim::Vec6 haptic_wrench = sim::Vec6::Zero();
+  /// |W_n| of haptic_wrench: the part in Ker(J_exoᵀ), which the exo cannot
+  /// render (mapWrenchToJoints), force [N] and torque [N·m], and their largest
+  /// since create(); 0 while nothing is fed back
+  double unrendered_force_n = 0.0;
+  double unrendered_torque_nm = 0.0;
+  double worst_unrendered_force_n = 0.0;
+  double worst_unrendered_torque_nm = 0.0;
+  /// The feedback gain's share of the operator's energy [J]: Σ (1 − g)·ΔE_k over
+  /// the cycles that fed back (g = 0 in the others: nothing went out), ΔE_k the
+  /// passivity observer's increment (observer_j: the energy in through the
+  /// operator's ports on the manikin's side). The manikin's ports booked ΔE_k;
+  /// the device got g of the wrench, so the operator put in (about) g ΔE_k:
+  /// the rest is energy the scaling hides from him (positive: the operator did
+  /// less work than the virtual side booked). So device_port_j + gain_hidden_j
+  /// tracks observer_j, up to the two observers' sampling (the device's is
+  /// charged each interval's held command two cycles later; the manikin's is the
+  /// rectangle rule with the drives' velocity) and what the device does not
+  /// render (force mode's torque, W_n, its torque limits, the passivity damper).
+  double gain_hidden_j = 0.0;
+  /// the virtual coupling (VirtualCouplingConfig), if on: its wrench on the
+  /// manikin [N; N·m], its stored energy [J] and what its damper dissipated [J]
+  sim::Vec6 vc_wrench = sim::Vec6::Zero();
+  double vc_stored_j = 0.0;
+  double vc_dissipated_j = 0.0;
   /// the operator's target of the hand (from the exoskeleton, before its guide;
   /// hand_target without one): the speed check's reference
   control::Target operator_target;
@@ -305,6 +436,22 @@ struct CouplingState {
   double observer_min_j = 0.0;
   /// Σ the guides' tank_initial_j: part of the initial storage the observer is judged against [J]
   double guide_tanks_initial_j = 0.0;
+  /// the device port, beside the manikin's ports (control::DevicePortState,
+  /// since create() or the last resume): the energy the operator put in
+  /// through the device's joints, Σ −τᵀΔθ with each interval charged the
+  /// command held over it [J]; its minimum; the bound it is judged against
+  /// (passive while min >= bound) [J]; the controller's tank [J]; what its
+  /// damper dissipated [J]; the last damping [N·m·s/rad]; filter() calls that
+  /// added a damper, hit a limit, wanted to act below min_speed
+  double device_port_j = 0.0;
+  double device_port_min_j = 0.0;
+  double device_port_bound_j = 0.0;
+  double device_port_tank_j = 0.0;
+  double device_port_dissipated_j = 0.0;
+  double device_port_damping = 0.0;
+  std::uint64_t device_port_active = 0;
+  std::uint64_t device_port_saturated = 0;
+  std::uint64_t device_port_below_speed = 0;
   double tracking_error_m = 0.0;  ///< |hand target − manikin hand| [m]
   int contact_rows = 0;           ///< contact rows of the last world step
   /// the deepest penetration of the last world step's contacts, before its
@@ -426,6 +573,8 @@ class CouplingLoop {
   const DeadlineMonitorModel& monitorModel() const noexcept { return monitor_; }
   const DeadlineMonitorData& monitor() const noexcept { return *mdata_; }
   double periodS() const noexcept { return period_s_; }
+  /// The device port (observer and passivity controller; CouplingConfig::device_port).
+  const control::DevicePort& devicePort() const noexcept { return *port_; }
 
  private:
   CouplingLoop(const sim::Model* manikin, const sim::DynamicsModel* dyn,
@@ -433,17 +582,20 @@ class CouplingLoop {
                DeadlineMonitorModel monitor);
   Status finishSetup(std::int64_t period_ns);
   Expected<void> setupGuides();
+  Expected<void> setupDevicePort();
 
   // the phases
   void readDevice() noexcept;
   void operatorTargets() noexcept;
   void guidedTargets(const control::Target& hand) noexcept;
+  void virtualCoupling(const control::Target& operator_target) noexcept;
   void worldStep() noexcept;
   void hapticPort() noexcept;
   void userHook() noexcept;
   void writeDevice() noexcept;
 
   void fault(LoopFault f, std::uint64_t detail) noexcept;
+  void bookDevicePort() noexcept;
   void recordCycle() noexcept;
   void publishStatus() noexcept;
   std::int64_t now() const noexcept { return cfg_.clock.now(); }
@@ -497,6 +649,11 @@ class CouplingLoop {
   std::array<bool, kMaxControlPoints> guided_{};           ///< point i has a guide
   std::size_t hand_guide_ = guides::GuideModel::kNoPoint;  ///< the hand's guide index, if any
   std::int64_t start_ns_ = 0;                              ///< create's start: scene time 0
+  std::unique_ptr<control::DevicePort> port_;  ///< the device port (created in finishSetup)
+  bool port_reset_ = false;                    ///< a resume: reset the port at the next reading
+  std::size_t vc_port_ = 0;                    ///< the virtual coupling's wrench port
+  bool fed_ = false;                           ///< this cycle's haptic port fed the wrench back
+  double observer_delta_j_ = 0.0;  ///< this cycle's increment of the passivity observer [J]
 };
 
 }  // namespace hc::coupling
