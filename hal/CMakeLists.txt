@@ -7,3 +7,5 @@ hc_add_module(hal
 foreach(part transport bus_load canopen driver exo)
   include(${CMAKE_CURRENT_SOURCE_DIR}/parts/${part}.cmake OPTIONAL)
 endforeach()
+# the Cyclone DDS bridge (hc::dds), a separate target: skipped when Cyclone DDS is absent
+add_subdirectory(dds)
