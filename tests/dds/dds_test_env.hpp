@@ -17,8 +17,9 @@ namespace hc::dds::test {
 /// Sets CYCLONEDDS_URI once per process; returns the process's domain id (1..200).
 inline std::uint32_t loopbackDomain() {
   static const std::uint32_t domain = [] {
-    const std::string tag = "hc_dds_test_" + std::to_string(getpid()) + "_" +
-                            std::to_string(std::chrono::steady_clock::now().time_since_epoch().count());
+    const std::string tag =
+        "hc_dds_test_" + std::to_string(getpid()) + "_" +
+        std::to_string(std::chrono::steady_clock::now().time_since_epoch().count());
     const std::string xml =
         "<CycloneDDS xmlns=\"https://cdds.io/config\"><Domain Id=\"any\">"
         "<General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
@@ -26,7 +27,9 @@ inline std::uint32_t loopbackDomain() {
         "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
         "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>"
         "<Peers><Peer Address=\"127.0.0.1\"/></Peers>"
-        "<Tag>" + tag + "</Tag></Discovery>"
+        "<Tag>" +
+        tag +
+        "</Tag></Discovery>"
         "</Domain></CycloneDDS>";
     setenv("CYCLONEDDS_URI", xml.c_str(), 1);
     return static_cast<std::uint32_t>(1 + getpid() % 200);

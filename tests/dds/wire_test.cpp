@@ -106,7 +106,8 @@ TEST(DdsWire, JointStateBytesFromTheBridgeMatchAHandEncoder) {
   hc::dds::StateSample s;
   s.stamp_ns = 1'700'000'123LL * 1'000'000'000 + 456'789'012;
   s.has_manikin = true;
-  const double pos[3] = {0.5, -1.25, 3.0e-7}, vel[3] = {1.0, 2.0, -3.5}, eff[3] = {10.0, 0.0, -7.75};
+  const double pos[3] = {0.5, -1.25, 3.0e-7}, vel[3] = {1.0, 2.0, -3.5},
+               eff[3] = {10.0, 0.0, -7.75};
   for (int i = 0; i < 3; ++i) {
     s.manikin.position[static_cast<std::size_t>(i)] = pos[i];
     s.manikin.velocity[static_cast<std::size_t>(i)] = vel[i];

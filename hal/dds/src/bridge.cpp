@@ -68,8 +68,8 @@ dds_qos_t* makeQos(const QosConfig& q) {
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, q.reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT,
                        DDS_MSECS(100));
-  dds_qset_durability(qos, q.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL
-                                             : DDS_DURABILITY_VOLATILE);
+  dds_qset_durability(qos,
+                      q.transient_local ? DDS_DURABILITY_TRANSIENT_LOCAL : DDS_DURABILITY_VOLATILE);
   dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, q.depth);
   return qos;
 }
@@ -157,7 +157,8 @@ std::string Bridge::Impl::setup(Bridge& b) {
       return ddsError("dds_create_reader", r);
     }
     dds_set_status_mask(r, DDS_DATA_AVAILABLE_STATUS);
-    if (dds_return_t rc = dds_waitset_attach(waitset, r, static_cast<dds_attach_t>(i + 1)); rc < 0) {
+    if (dds_return_t rc = dds_waitset_attach(waitset, r, static_cast<dds_attach_t>(i + 1));
+        rc < 0) {
       dds_delete_qos(tq);
       return ddsError("dds_waitset_attach", rc);
     }
@@ -165,7 +166,8 @@ std::string Bridge::Impl::setup(Bridge& b) {
   }
   dds_delete_qos(tq);
 
-  for (const std::string& n : c.manikin_joints) manikin_names.push_back(const_cast<char*>(n.c_str()));
+  for (const std::string& n : c.manikin_joints)
+    manikin_names.push_back(const_cast<char*>(n.c_str()));
   for (const std::string& n : c.exo_joints) exo_names.push_back(const_cast<char*>(n.c_str()));
   live.points = static_cast<std::uint32_t>(c.points.size());
   fresh.assign(c.points.size(), false);
@@ -191,8 +193,8 @@ void Bridge::Impl::writeState(Bridge& b) {
     m.name._maximum = m.name._length = n;
     m.name._buffer = names.data();
     m.name._release = false;
-    for (auto [seq, arr] : {std::pair{&m.position, &v.position}, std::pair{&m.velocity, &v.velocity},
-                            std::pair{&m.effort, &v.effort}}) {
+    for (auto [seq, arr] : {std::pair{&m.position, &v.position},
+                            std::pair{&m.velocity, &v.velocity}, std::pair{&m.effort, &v.effort}}) {
       seq->_maximum = seq->_length = n;
       seq->_buffer = arr->data();
       seq->_release = false;

@@ -44,12 +44,12 @@
 /// raised is inherited all the same (lowering it back needs CAP_SYS_NICE).
 /// create() returns once the participant, topics, readers and writers exist.
 
+#include <pthread.h>
 #include <array>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
-#include <pthread.h>
 #include <string>
 #include <vector>
 
@@ -61,10 +61,11 @@ namespace hc::dds {
 
 inline constexpr std::size_t kMaxJoints = 32;  ///< joints per JointState (manikin or exo)
 inline constexpr std::size_t kMaxPoints = 16;  ///< control points with a target topic
-inline constexpr std::size_t kFrameIdLen = 32; ///< frame_id bytes kept in a TargetSample (NUL incl.)
-inline constexpr std::size_t kReasonLen = 64;  ///< safe-state reason bytes (NUL included)
-inline constexpr std::size_t kStateRing = 64;  ///< state samples buffered cycle -> bridge
-inline constexpr std::size_t kTargetRing = 64; ///< targets buffered bridge -> cycle
+inline constexpr std::size_t kFrameIdLen =
+    32;  ///< frame_id bytes kept in a TargetSample (NUL incl.)
+inline constexpr std::size_t kReasonLen = 64;   ///< safe-state reason bytes (NUL included)
+inline constexpr std::size_t kStateRing = 64;   ///< state samples buffered cycle -> bridge
+inline constexpr std::size_t kTargetRing = 64;  ///< targets buffered bridge -> cycle
 
 /// The target refusal classes counted in telemetry (LoopTelemetry's refused_* fields,
 /// in this order). The validator (coupling/) maps its refusals onto these.
@@ -89,16 +90,16 @@ struct JointValues {
 
 /// The loop's health (published as haptic_coupling/msg/LoopTelemetry).
 struct Telemetry {
-  std::uint64_t cycles = 0;        ///< cycles run since start
-  std::int64_t cycle_p50_ns = 0;   ///< [ns] cycle compute time, median
-  std::int64_t cycle_p99_ns = 0;   ///< [ns] 99th percentile
-  std::int64_t cycle_max_ns = 0;   ///< [ns] maximum
-  std::uint64_t overruns = 0;      ///< deadline overruns since start
-  double energy_manikin_j = 0.0;   ///< [J] manikin port's passivity observer
-  double energy_device_j = 0.0;    ///< [J] device port's passivity observer
-  double energy_guides_j = 0.0;    ///< [J] virtual guides' port
-  std::uint32_t fault_bits = 0;    ///< the loop's fault bits
-  bool safe_state = false;         ///< the loop is in its safe state
+  std::uint64_t cycles = 0;                    ///< cycles run since start
+  std::int64_t cycle_p50_ns = 0;               ///< [ns] cycle compute time, median
+  std::int64_t cycle_p99_ns = 0;               ///< [ns] 99th percentile
+  std::int64_t cycle_max_ns = 0;               ///< [ns] maximum
+  std::uint64_t overruns = 0;                  ///< deadline overruns since start
+  double energy_manikin_j = 0.0;               ///< [J] manikin port's passivity observer
+  double energy_device_j = 0.0;                ///< [J] device port's passivity observer
+  double energy_guides_j = 0.0;                ///< [J] virtual guides' port
+  std::uint32_t fault_bits = 0;                ///< the loop's fault bits
+  bool safe_state = false;                     ///< the loop is in its safe state
   std::array<char, kReasonLen> safe_reason{};  ///< NUL-terminated, why (empty while running)
   std::array<std::uint64_t, kRefusalClasses> refused{};  ///< per Refusal class
   std::uint64_t target_timeouts = 0;  ///< fresh -> stale transitions (TargetLiveness::timeouts)
@@ -123,32 +124,32 @@ struct StateSample {
 
 /// A target as received, decoded but not validated (the caller validates).
 struct TargetSample {
-  std::uint32_t point = 0;           ///< index into BridgeConfig::points
-  std::int64_t stamp_ns = 0;         ///< header stamp [ns] (sec * 1e9 + nanosec, as sent)
-  std::int64_t received_ns = 0;      ///< CLOCK_MONOTONIC [ns] when the bridge took it
-  std::array<double, 3> position{};  ///< [m]
-  std::array<double, 4> orientation{};  ///< quaternion x, y, z, w, as sent (not normalised)
+  std::uint32_t point = 0;                   ///< index into BridgeConfig::points
+  std::int64_t stamp_ns = 0;                 ///< header stamp [ns] (sec * 1e9 + nanosec, as sent)
+  std::int64_t received_ns = 0;              ///< CLOCK_MONOTONIC [ns] when the bridge took it
+  std::array<double, 3> position{};          ///< [m]
+  std::array<double, 4> orientation{};       ///< quaternion x, y, z, w, as sent (not normalised)
   std::array<char, kFrameIdLen> frame_id{};  ///< header.frame_id, NUL-terminated, truncated
 };
 
 /// Per point: when its last sample arrived and whether its publisher went silent.
 struct TargetLiveness {
-  std::uint32_t points = 0;  ///< number of configured points
+  std::uint32_t points = 0;                                 ///< number of configured points
   std::array<std::int64_t, kMaxPoints> last_received_ns{};  ///< CLOCK_MONOTONIC [ns], 0 = never
   std::array<std::uint64_t, kMaxPoints> received{};         ///< samples taken per point
   /// bit i: point i has had no sample for target_timeout_ns (or never had one).
   std::uint32_t stale_mask = 0;
-  std::uint64_t timeouts = 0;  ///< fresh -> stale transitions, all points
-  std::int64_t checked_ns = 0; ///< CLOCK_MONOTONIC [ns] of this evaluation
+  std::uint64_t timeouts = 0;   ///< fresh -> stale transitions, all points
+  std::int64_t checked_ns = 0;  ///< CLOCK_MONOTONIC [ns] of this evaluation
 };
 
 /// The bridge's counters (relaxed atomics, readable from any thread).
 struct BridgeStats {
-  std::uint64_t state_published = 0;  ///< StateSamples written (all their topics)
-  std::uint64_t state_dropped = 0;    ///< publishState calls refused: ring full
-  std::uint64_t write_errors = 0;     ///< dds_write calls that failed
-  std::uint64_t targets_received = 0; ///< valid PoseStamped samples taken
-  std::uint64_t targets_dropped = 0;  ///< targets lost: ring to the cycle full
+  std::uint64_t state_published = 0;   ///< StateSamples written (all their topics)
+  std::uint64_t state_dropped = 0;     ///< publishState calls refused: ring full
+  std::uint64_t write_errors = 0;      ///< dds_write calls that failed
+  std::uint64_t targets_received = 0;  ///< valid PoseStamped samples taken
+  std::uint64_t targets_dropped = 0;   ///< targets lost: ring to the cycle full
 };
 
 struct QosConfig {
@@ -162,18 +163,19 @@ struct BridgeConfig {
   /// Topic namespace, ROS 2 style without leading/trailing '/' (e.g. "hc" or
   /// "lab/rig1"); empty: no namespace. Characters: [A-Za-z0-9_/].
   std::string ns = "hc";
-  std::vector<std::string> points;          ///< control points: one target topic each
-  std::vector<std::string> manikin_joints;  ///< JointState names, by index
-  std::vector<std::string> exo_joints;      ///< JointState names, by index
-  std::string joint_frame;                  ///< header.frame_id of the JointStates
-  std::string wrench_frame = "hand";        ///< header.frame_id of the WrenchStamped
-  std::string telemetry_frame;              ///< header.frame_id of the telemetry
-  QosConfig state_qos{};                    ///< the four output topics
-  QosConfig target_qos{false, false, 10};   ///< the target topics (see the file comment)
+  std::vector<std::string> points;               ///< control points: one target topic each
+  std::vector<std::string> manikin_joints;       ///< JointState names, by index
+  std::vector<std::string> exo_joints;           ///< JointState names, by index
+  std::string joint_frame;                       ///< header.frame_id of the JointStates
+  std::string wrench_frame = "hand";             ///< header.frame_id of the WrenchStamped
+  std::string telemetry_frame;                   ///< header.frame_id of the telemetry
+  QosConfig state_qos{};                         ///< the four output topics
+  QosConfig target_qos{false, false, 10};        ///< the target topics (see the file comment)
   std::int64_t target_timeout_ns = 200'000'000;  ///< [ns] silence before a point is stale; 0: never
-  std::int64_t poll_period_ns = 200'000;  ///< [ns] bridge thread's longest sleep (state latency bound)
-  std::vector<int> cpus;                  ///< bridge (and DDS) threads' CPUs; empty: all
-  std::size_t stack_bytes = 256 * 1024;   ///< bridge thread stack [bytes]
+  std::int64_t poll_period_ns =
+      200'000;            ///< [ns] bridge thread's longest sleep (state latency bound)
+  std::vector<int> cpus;  ///< bridge (and DDS) threads' CPUs; empty: all
+  std::size_t stack_bytes = 256 * 1024;  ///< bridge thread stack [bytes]
 };
 
 class Bridge {
