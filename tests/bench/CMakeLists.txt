@@ -60,3 +60,13 @@ if(TARGET hc::guides)
   set_target_properties(hc_guides_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   add_test(NAME bench.guides_smoke COMMAND hc_guides_bench --benchmark_min_time=0.01)
 endif()
+
+# hal/dds: the bridge's cycle-side calls, publish -> receive latency on loopback, and
+# a synthetic 1 kHz cycle with the bridge publishing vs without (ratio counters)
+if(TARGET hc::dds)
+  add_executable(hc_dds_bench dds_bench.cpp)
+  target_link_libraries(hc_dds_bench PRIVATE hc::dds hc_dds_types benchmark::benchmark hc_warnings)
+  set_target_properties(hc_dds_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  # smoke: the cycle-side calls only (2000 cycles at 1 kHz, about 2 s)
+  add_test(NAME bench.dds_smoke COMMAND hc_dds_bench --benchmark_filter=BM_CycleSideCalls)
+endif()
