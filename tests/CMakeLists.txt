@@ -112,6 +112,7 @@ add_subdirectory(toolchain)
 # hal/dds: the Cyclone DDS bridge (loopback-only, isolated per process: dds/dds_test_env.hpp)
 if(TARGET hc::dds)
   hc_add_test(hc_dds_tests SOURCES dds/wire_test.cpp dds/bridge_test.cpp dds/threads_test.cpp
+              dds/tsan_suppressions.cpp
               DEPS hc::dds hc_dds_types)
 endif()
 

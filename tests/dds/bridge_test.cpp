@@ -83,6 +83,10 @@ TEST(DdsBridge, TopicNamesFollowRos2sMapping) {
   EXPECT_EQ((*b)->pointIndex("hand_l"), 1);
   EXPECT_EQ((*b)->pointIndex("foot"), -1);
   EXPECT_STREQ((*b)->pointName(0), "hand_r");
+  EXPECT_EQ(hc::dds::topicName("", "telemetry"), "rt/telemetry");
+  EXPECT_TRUE(hc::dds::validNamespace(""));
+  EXPECT_FALSE(hc::dds::validNamespace("a//b"));
+  EXPECT_FALSE(hc::dds::validNamespace("a/"));
   EXPECT_EQ((*b)->pointName(2), nullptr);
 }
 

@@ -37,7 +37,7 @@ std::int64_t monotonicNs() noexcept {
 
 namespace {
 
-bool validName(const std::string& s, bool allow_slash) {
+bool validName(const std::string& s, bool allow_slash) noexcept {
   if (s.empty()) return false;
   for (char c : s) {
     const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
@@ -47,10 +47,6 @@ bool validName(const std::string& s, bool allow_slash) {
   if (allow_slash && (s.front() == '/' || s.back() == '/' || s.find("//") != std::string::npos))
     return false;
   return true;
-}
-
-std::string topicName(const std::string& ns, const std::string& rest) {
-  return ns.empty() ? "rt/" + rest : "rt/" + ns + "/" + rest;
 }
 
 void toRosTime(std::int64_t ns, builtin_interfaces_msg_dds__Time_& t) noexcept {
@@ -79,6 +75,12 @@ std::string ddsError(const char* what, dds_return_t rc) {
 }
 
 }  // namespace
+
+std::string topicName(const std::string& ns, const std::string& relative) {
+  return ns.empty() ? "rt/" + relative : "rt/" + ns + "/" + relative;
+}
+
+bool validNamespace(const std::string& ns) noexcept { return ns.empty() || validName(ns, true); }
 
 struct Bridge::Impl {
   // setup handshake with create()
@@ -337,7 +339,7 @@ Expected<std::unique_ptr<Bridge>> Bridge::create(const BridgeConfig& cfg) {
     return fail(StatusCode::kInvalidArgument, "hc::dds::Bridge: " + m);
   };
   if (cfg.domain_id > 232) return bad("domain_id " + std::to_string(cfg.domain_id) + " > 232");
-  if (!cfg.ns.empty() && !validName(cfg.ns, true))
+  if (!validNamespace(cfg.ns))
     return bad("namespace '" + cfg.ns + "': use [A-Za-z0-9_] separated by single '/'");
   if (cfg.points.size() > kMaxPoints)
     return bad(std::to_string(cfg.points.size()) + " points > kMaxPoints " +

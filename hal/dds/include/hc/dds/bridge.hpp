@@ -43,6 +43,12 @@
 /// affinity) never run with the loop's SCHED_FIFO or CPU. A nice value the caller
 /// raised is inherited all the same (lowering it back needs CAP_SYS_NICE).
 /// create() returns once the participant, topics, readers and writers exist.
+///
+/// Tools and tests that talk DDS directly (e.g. an echo / publish tool) use the
+/// generated C types: link the CMake target hc_dds_types and include
+/// "sensor_msgs/msg/JointState.h", "geometry_msgs/msg/PoseStamped.h",
+/// "geometry_msgs/msg/WrenchStamped.h", "haptic_coupling/msg/LoopTelemetry.h"
+/// (descriptors `<pkg>_msg_dds__<Msg>__desc`), with the topic names of topicName().
 
 #include <pthread.h>
 #include <array>
@@ -238,6 +244,12 @@ class Bridge {
   friend struct Impl;
   static void* threadMain(void* self) noexcept;
 };
+
+/// The DDS topic name of a ROS 2 topic relative to the namespace: topicName("hc",
+/// "manikin/joint_states") = "rt/hc/manikin/joint_states"; an empty ns: "rt/<relative>".
+std::string topicName(const std::string& ns, const std::string& relative);
+/// Whether ns is a valid namespace for BridgeConfig::ns (empty is valid).
+bool validNamespace(const std::string& ns) noexcept;
 
 /// CLOCK_REALTIME now [ns] (ROS stamps); RT-safe (vDSO).
 std::int64_t wallClockNs() noexcept;
