@@ -332,6 +332,117 @@ TEST(DdsBridge, BadConfigurationsAreRefusedWithAMessage) {
   EXPECT_TRUE(ok);
 }
 
+dds_qos_t* ros2Qos(bool reliable) {  // ROS 2's default profile, or its sensor-data one
+  dds_qos_t* q = dds_create_qos();
+  dds_qset_reliability(q, reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT,
+                       DDS_MSECS(100));
+  dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, reliable ? 10 : 5);
+  return q;
+}
+
+// The default QoS against ROS 2's: a default-profile reader gets the state, and the
+// target readers match both a default-profile (reliable) and a sensor-data
+// (best-effort) publisher. Baseline: a RELIABLE reader, ROS 2's default for a
+// subscription, would not match the sensor-data publisher (incompatible QoS seen).
+TEST(DdsBridge, DefaultQosInteroperatesWithRos2Profiles) {
+  auto cfg = baseConfig("default_qos");
+  cfg.state_qos = hc::dds::QosConfig{};
+  cfg.target_qos = hc::dds::BridgeConfig{}.target_qos;
+  ASSERT_FALSE(cfg.target_qos.reliable);
+  auto b = hc::dds::Bridge::create(cfg);
+  ASSERT_TRUE(b) << b.error().message;
+  Peer peer(cfg.domain_id);
+  auto endpoint = [&](const std::string& name, bool reliable, bool writer) {
+    const dds_entity_t t = dds_create_topic(peer.pp, &geometry_msgs_msg_dds__PoseStamped__desc,
+                                            name.c_str(), nullptr, nullptr);
+    dds_qos_t* q = ros2Qos(reliable);
+    const dds_entity_t e = writer ? dds_create_writer(peer.pp, t, q, nullptr)
+                                  : dds_create_reader(peer.pp, t, q, nullptr);
+    dds_delete_qos(q);
+    return e;
+  };
+  const dds_entity_t w_default = endpoint((*b)->topicTarget(0), true, true);
+  const dds_entity_t w_sensor = endpoint((*b)->topicTarget(1), false, true);
+  const dds_entity_t r_reliable = endpoint((*b)->topicTarget(1), true, false);  // baseline
+  const dds_entity_t t_js = dds_create_topic(peer.pp, &sensor_msgs_msg_dds__JointState__desc,
+                                             (*b)->topicManikin().c_str(), nullptr, nullptr);
+  dds_qos_t* q = ros2Qos(true);
+  const dds_entity_t r_state = dds_create_reader(peer.pp, t_js, q, nullptr);
+  dds_delete_qos(q);
+  for (dds_entity_t e : {w_default, w_sensor, r_reliable, r_state}) ASSERT_GT(e, 0);
+
+  // VOLATILE everywhere: keep sending until each side has seen something
+  bool got_point[2] = {false, false}, got_state = false;
+  hc::dds::StateSample s;
+  s.has_manikin = true;
+  s.manikin.position[2] = 0.75;
+  const bool all = waitFor([&] {
+    writePose(w_default, 1, 1.0);
+    writePose(w_sensor, 2, 2.0);
+    (void)(*b)->publishState(s);
+    hc::dds::TargetSample t;
+    while ((*b)->pollTarget(t)) {
+      if (t.point < 2) got_point[t.point] = true;
+      EXPECT_EQ(t.position[0], t.point == 0 ? 1.0 : 2.0);
+    }
+    void* samples[4] = {};
+    dds_sample_info_t infos[4];
+    const dds_return_t n = dds_take(r_state, samples, infos, 4, 4);
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;
+      const auto* m = static_cast<const sensor_msgs_msg_dds__JointState_*>(samples[i]);
+      got_state = m->name._length == 3 && m->position._buffer[2] == 0.75;
+    }
+    if (n > 0) dds_return_loan(r_state, samples, n);
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return got_point[0] && got_point[1] && got_state;
+  });
+  EXPECT_TRUE(all) << got_point[0] << got_point[1] << got_state;
+  dds_requested_incompatible_qos_status_t inc{};
+  EXPECT_TRUE(waitFor([&] {
+    dds_get_requested_incompatible_qos_status(r_reliable, &inc);
+    return inc.total_count > 0;
+  }));
+  EXPECT_EQ(inc.last_policy_id, DDS_RELIABILITY_QOS_POLICY_ID);
+}
+
+// cyclone_config reaches Cyclone: a malformed one is refused with Cyclone's verdict,
+// a valid one (loopback, a tag of its own) gives a working bridge, and a domain the
+// process already has is refused with the reason.
+TEST(DdsBridge, AnExplicitCycloneConfigIsUsed) {
+  auto cfg = baseConfig("explicit_config");
+  cfg.domain_id = (loopbackDomain() + 1) % 233;  // a domain no other test here creates
+  cfg.cyclone_config = "<CycloneDDS><Domain><General><NoSuchElement>1</NoSuchElement>";
+  auto bad = hc::dds::Bridge::create(cfg);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("dds_create_domain"), std::string::npos)
+      << bad.error().message;
+
+  cfg.cyclone_config =
+      "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/>"
+      "</Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery>"
+      "<ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>100"
+      "</MaxAutoParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers>"
+      "<Tag>hc_dds_explicit_" +
+      std::to_string(getpid()) + "</Tag></Discovery></Domain></CycloneDDS>";
+  auto b = hc::dds::Bridge::create(cfg);
+  ASSERT_TRUE(b) << b.error().message;
+  auto again = hc::dds::Bridge::create(cfg);  // the domain exists now
+  ASSERT_FALSE(again);
+  EXPECT_NE(again.error().message.find("already exists"), std::string::npos)
+      << again.error().message;
+
+  Peer peer(cfg.domain_id);  // joins the bridge's domain (same process)
+  const dds_entity_t w =
+      peer.writer(&geometry_msgs_msg_dds__PoseStamped__desc, (*b)->topicTarget(0));
+  ASSERT_GT(w, 0);
+  writePose(w, 3, 1.0);
+  hc::dds::TargetSample t;
+  ASSERT_TRUE(waitFor([&] { return (*b)->pollTarget(t); }));
+  EXPECT_EQ(t.position[0], 1.0);
+}
+
 // The cycle-side calls allocate nothing, while the bridge thread takes targets and
 // writes states (dds_write allocates, on its own thread: the guard is per thread).
 TEST(DdsBridge, CycleSideCallsDoNotAllocateWhileTheBridgeWorks) {

@@ -89,6 +89,7 @@ struct Bridge::Impl {
   bool done = false;
   std::string error;
 
+  dds_entity_t domain = 0;  // only with cfg.cyclone_config
   dds_entity_t participant = 0;
   dds_entity_t waitset = 0;
   dds_entity_t wake = 0;  // guard condition: the destructor's stop request
@@ -109,6 +110,13 @@ struct Bridge::Impl {
 
 std::string Bridge::Impl::setup(Bridge& b) {
   const BridgeConfig& c = b.cfg_;
+  if (!c.cyclone_config.empty()) {
+    domain = dds_create_domain(c.domain_id, c.cyclone_config.c_str());
+    if (domain == DDS_RETCODE_PRECONDITION_NOT_MET)
+      return "hc::dds::Bridge: dds_create_domain: domain " + std::to_string(c.domain_id) +
+             " already exists in this process: give cyclone_config to its first participant";
+    if (domain < 0) return ddsError("dds_create_domain (cyclone_config)", domain);
+  }
   participant = dds_create_participant(c.domain_id, nullptr, nullptr);
   if (participant < 0) return ddsError("dds_create_participant", participant);
 
@@ -179,6 +187,8 @@ std::string Bridge::Impl::setup(Bridge& b) {
 void Bridge::Impl::teardown() noexcept {
   if (participant > 0) dds_delete(participant);  // deletes every child entity
   participant = 0;
+  if (domain > 0) dds_delete(domain);
+  domain = 0;
 }
 
 void Bridge::Impl::writeState(Bridge& b) {

@@ -166,6 +166,11 @@ struct QosConfig {
 
 struct BridgeConfig {
   std::uint32_t domain_id = 0;  ///< DDS domain (ROS_DOMAIN_ID)
+  /// Cyclone DDS configuration (XML, or a file URI) for the domain, created by the
+  /// bridge thread with dds_create_domain; empty: CYCLONEDDS_URI or Cyclone's
+  /// defaults. Refused if the process already has this domain (another
+  /// participant): give the configuration to the first one.
+  std::string cyclone_config;
   /// Topic namespace, ROS 2 style without leading/trailing '/' (e.g. "hc" or
   /// "lab/rig1"); empty: no namespace. Characters: [A-Za-z0-9_/].
   std::string ns = "hc";
