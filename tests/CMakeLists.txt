@@ -74,6 +74,9 @@ endif()
 if(TARGET hc::coupling)
   hc_add_test(hc_coupling_tests SOURCES coupling/loop_test.cpp coupling/recording_test.cpp
               DEPS hc::coupling)
+  # the gate between network targets and the cycle (pure library code, no DDS)
+  hc_add_test(hc_coupling_target_gate_tests SOURCES coupling/target_gate_test.cpp
+              DEPS hc::coupling)
   # the loop on a coupling scene with an environment: the shipped couple-table.yaml,
   # read from the source tree (the scene reader is hc-couple's, in apps/common)
   if(TARGET hc_app_scene)
