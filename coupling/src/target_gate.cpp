@@ -154,6 +154,14 @@ std::uint16_t TargetGate::indexOf(std::string_view name) const noexcept {
   return kUnknownPoint;
 }
 
+std::int64_t TargetGate::credit(const PointState& st, const Limits& l,
+                                std::int64_t now_ns) noexcept {
+  if (!st.credit_started) return l.bucket_ns;  // a fresh bucket is full
+  std::int64_t since_ns = 0;
+  if (!diff(now_ns, st.refill_ns, since_ns) || since_ns < 0) since_ns = 0;  // clock went back
+  return std::min(l.bucket_ns, st.credit_ns + std::min(since_ns, l.bucket_ns));
+}
+
 TargetVerdict TargetGate::classify(const TargetSample& s, std::int64_t now_ns,
                                    sim::Quat& q) noexcept {
   const std::size_t i = s.point;
@@ -186,7 +194,7 @@ TargetVerdict TargetGate::classify(const TargetSample& s, std::int64_t now_ns,
     return TargetVerdict::kRefusedWorkspace;
 
   if (has_last) {
-    // both stamps lie within [now − max_age, now + skew]: no overflow
+    // s.stamp_ns > st.stamp_ns, both within max_age / skew of gate times: no overflow
     const double dt_s = static_cast<double>(s.stamp_ns - st.stamp_ns) * 1e-9;
     const double dist_m = (p - st.target.pose.p).norm();
     // the rotation angle of q_last⁻¹ q, by atan2 (acos loses digits near 0)
@@ -196,13 +204,7 @@ TargetVerdict TargetGate::classify(const TargetSample& s, std::int64_t now_ns,
       return TargetVerdict::kRefusedJump;
   }
 
-  if (st.credit_started) {
-    std::int64_t since_ns = 0;
-    if (!diff(now_ns, st.refill_ns, since_ns) || since_ns < 0) since_ns = 0;
-    const std::int64_t credit =
-        std::min(l.bucket_ns, st.credit_ns + std::min(since_ns, l.bucket_ns));
-    if (credit < l.token_period_ns) return TargetVerdict::kRefusedRate;
-  }
+  if (credit(st, l, now_ns) < l.token_period_ns) return TargetVerdict::kRefusedRate;
   return TargetVerdict::kAccepted;
 }
 
@@ -227,14 +229,8 @@ TargetCheck TargetGate::check(const TargetSample& s, std::int64_t now_ns) noexce
   // accepted: the only place a point's state changes
   PointState& st = state_[s.point];
   const Limits& l = limits_[s.point];
-  if (st.credit_started) {
-    std::int64_t since_ns = 0;
-    if (!diff(now_ns, st.refill_ns, since_ns) || since_ns < 0) since_ns = 0;
-    st.credit_ns = std::min(l.bucket_ns, st.credit_ns + std::min(since_ns, l.bucket_ns));
-  } else {
-    st.credit_ns = l.bucket_ns;  // a fresh bucket is full
-    st.credit_started = true;
-  }
+  st.credit_ns = credit(st, l, now_ns);
+  st.credit_started = true;
   st.credit_ns -= l.token_period_ns;
   st.refill_ns = now_ns;
 

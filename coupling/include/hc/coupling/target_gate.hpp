@@ -217,6 +217,8 @@ class TargetGate {
   TargetGate() = default;
   TargetVerdict classify(const TargetSample& s, std::int64_t now_ns, sim::Quat& q) noexcept;
   void count(std::size_t point, TargetVerdict v) noexcept;
+  /// The point's bucket at now_ns, refilled and capped, without changing it [ns].
+  static std::int64_t credit(const PointState& st, const Limits& l, std::int64_t now_ns) noexcept;
 
   std::size_t n_ = 0;
   std::array<std::array<char, kNameLen>, kMaxControlPoints> names_{};
