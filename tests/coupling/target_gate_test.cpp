@@ -457,7 +457,7 @@ TEST(TargetGate, ConfigErrorsNameTheField) {
       {"targets.points[1].name: 'hand' is also points[0]",
        [](TargetGateConfig& c) { c.points[1].name = "hand"; }},
       {"targets.points[0].name:",
-       [](TargetGateConfig& c) { c.points[0].name = std::string(64, 'a'); }},
+       [](TargetGateConfig& c) { c.points[0].name = std::string(65, 'a'); }},
       {"targets.points[1].workspace_max_m.y:",
        [](TargetGateConfig& c) { c.points[1].workspace_max_m.y() = -0.5; }},
       {"targets.points[0].workspace_min_m.z:",
@@ -482,13 +482,14 @@ TEST(TargetGate, ConfigErrorsNameTheField) {
     EXPECT_NE(g.error().message.find(k.field), std::string::npos)
         << "expected '" << k.field << "' in: " << g.error().message;
   }
-  // a 63-byte name is the longest that fits
+  // a 64-byte name (the scenes' longest control point name) is the longest that fits
   TargetGateConfig c = config();
-  c.points[0].name = std::string(63, 'a');
+  c.points[0].name = std::string(64, 'a');
   auto g = TargetGate::create(c);
   ASSERT_TRUE(g.hasValue());
-  EXPECT_EQ(g->indexOf(std::string(63, 'a')), 0);
-  EXPECT_EQ(g->indexOf(std::string(64, 'a')), kUnknownPoint);
+  EXPECT_EQ(g->indexOf(std::string(64, 'a')), 0);
+  EXPECT_EQ(g->indexOf(std::string(63, 'a')), kUnknownPoint);
+  EXPECT_EQ(g->indexOf(std::string(65, 'a')), kUnknownPoint);
 }
 
 }  // namespace

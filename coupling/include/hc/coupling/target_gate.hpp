@@ -71,7 +71,7 @@ enum class TargetFallback : std::uint8_t {
 
 /// Limits of one control point's targets.
 struct TargetPointLimits {
-  std::string name;  ///< the control point's name (unique, non-empty)
+  std::string name;  ///< the control point's name (unique, 1 to 64 bytes)
   /// workspace box in the world frame: min <= p <= max per axis [m]
   sim::Vec3 workspace_min_m = sim::Vec3::Constant(-1.0);
   sim::Vec3 workspace_max_m = sim::Vec3::Constant(1.0);
@@ -193,7 +193,8 @@ class TargetGate {
   void snapshot(TargetGateSnapshot& out) const noexcept;
 
  private:
-  static constexpr std::size_t kNameLen = 64;  ///< bytes per name, NUL included
+  /// bytes per name, NUL included: 64 characters, as the scenes' control point names
+  static constexpr std::size_t kNameLen = 65;
 
   struct Limits {
     sim::Vec3 lo = sim::Vec3::Zero(), hi = sim::Vec3::Zero();  // [m]
