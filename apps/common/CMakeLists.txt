@@ -21,11 +21,15 @@ target_link_libraries(hc_app_yaml PUBLIC hc_app_common ${HC_YAML_CPP_TARGET} PRI
 add_library(hc_app_device STATIC src/device_file.cpp src/device_open.cpp)
 target_link_libraries(hc_app_device PUBLIC hc_app_yaml hc::hal PRIVATE hc_warnings)
 # hc_app_scene: what scenes and coupling scenes share (manikin, controller, control
-# points, guides; hc/app/scene_schema.hpp) and the coupling scene (hc/app/couple_scene.hpp).
+# points, guides; hc/app/scene_schema.hpp) and the coupling scene (hc/app/couple_scene.hpp,
+# its targets: section hc/app/targets_section.hpp).
 if(TARGET hc::control AND TARGET hc::guides)
   add_library(hc_app_scene STATIC src/scene_schema.cpp src/couple_scene.cpp)
   target_link_libraries(hc_app_scene PUBLIC hc_app_yaml hc::control hc::guides hc::sim
                                      PRIVATE hc_warnings)
+  # the coupling scene's `targets:` section: coupling::TargetGate's limits
+  target_sources(hc_app_scene PRIVATE src/targets_section.cpp)
+  target_link_libraries(hc_app_scene PUBLIC hc::coupling)
 endif()
 
 # hc_app_loop: reporting the coupling loop alike in its programs (hc/app/loop_report.hpp:

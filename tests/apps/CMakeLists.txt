@@ -95,6 +95,8 @@ endif()
 # The coupling scene (apps/hc_couple/SCENE.md): the shipped one is hc-couple's set-up.
 if(TARGET hc_app_scene)
   hc_add_test(hc_couple_scene_tests SOURCES couple_scene_test.cpp DEPS hc_app_scene)
+  # its targets: section (coupling::TargetGate's limits)
+  target_sources(hc_couple_scene_tests PRIVATE targets_section_test.cpp)
   target_compile_definitions(hc_couple_scene_tests PRIVATE
     HC_COUPLE_SCENES_DIR="${PROJECT_SOURCE_DIR}/apps/hc_couple/scenes")
 endif()

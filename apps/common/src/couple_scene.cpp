@@ -8,6 +8,7 @@
 #include <string>
 #include <utility>
 
+#include "hc/app/targets_section.hpp"
 #include "hc/app/yaml.hpp"
 #include "hc/control/joint_values.hpp"
 
@@ -30,7 +31,7 @@ CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_di
   }
   const MapView m(r, root,
                   {"name", "description", "model", "dynamics", "controller", "control_points",
-                   "hand", "initial", "coupling", "environment", "guides"});
+                   "hand", "initial", "coupling", "environment", "guides", "targets"});
   CoupleScene s;
   s.source = r.source();
   if (auto a = m.get("name")) {
@@ -67,6 +68,7 @@ CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_di
   if (auto a = m.get("initial")) s.initial_q = scene::jointValues(r, *a);
   if (auto a = m.get("environment")) scene::environment(r, *a, s.controller.contacts);
   if (auto a = m.get("guides")) s.guides = scene::guides(r, *a, names);
+  if (auto a = m.get("targets")) s.targets = scene::targets(r, *a, names);
   if (auto a = m.get("coupling")) {
     const MapView c(r, *a, {"feedback_gain", "max_operator_speed_m_s", "max_operator_rate_rad_s"});
     if (auto b = c.get("feedback_gain")) s.feedback_gain = y::numberIn(r, *b, y::closed(0.0, 1.0));

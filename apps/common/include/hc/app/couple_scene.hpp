@@ -5,20 +5,23 @@
 /// with their gains, which of them the operator's hand drives, the start posture
 /// by joint names, the controller's settings, and the loop's operator speed
 /// bounds and feedback gain, and the passive virtual guides between the operator's
-/// targets and the control points. Format: apps/hc_couple/SCENE.md; the schema it
-/// shares with hc-scenario's scenes is hc/app/scene_schema.hpp.
+/// targets and the control points, and the limits of targets from the network. Format:
+/// apps/hc_couple/SCENE.md; the schema it shares with hc-scenario's scenes is
+/// hc/app/scene_schema.hpp.
 ///
 /// Reading checks every key, type, range and name (errors name the file, the line
 /// and the field); what needs the model (frames, joints) is checked when it is
 /// applied: ControllerModel::create, coupleStartConfiguration; what needs the
 /// device (its rate) by checkCoupleSceneRate. Setup only.
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "hc/app/scene_schema.hpp"
 #include "hc/control/controller.hpp"
+#include "hc/coupling/target_gate.hpp"
 #include "hc/guides/guide_config.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/dynamics.hpp"
@@ -46,6 +49,10 @@ struct CoupleScene {
   double feedback_gain = 1.0;             ///< share of the hand force fed back, [0, 1]
   double max_operator_speed_m_s = 2.0;    ///< [0.001, 100] m/s
   double max_operator_rate_rad_s = 20.0;  ///< [0.001, 1000] rad/s
+
+  /// targets: the limits of network targets (coupling::TargetGate), for the points
+  /// that take them; none without the section (hc/app/targets_section.hpp)
+  std::optional<coupling::TargetGateConfig> targets;
 
   /// Per control point, the line of its `stiffness` (checkCoupleSceneRate's errors).
   std::vector<int> stiffness_lines;
