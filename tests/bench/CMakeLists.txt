@@ -60,3 +60,12 @@ if(TARGET hc::guides)
   set_target_properties(hc_guides_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   add_test(NAME bench.guides_smoke COMMAND hc_guides_bench --benchmark_min_time=0.01)
 endif()
+
+# coupling/: the target gate's check() and poll()
+if(TARGET hc::coupling)
+  add_executable(hc_target_gate_bench target_gate_bench.cpp)
+  target_link_libraries(hc_target_gate_bench PRIVATE hc::coupling benchmark::benchmark hc_warnings)
+  set_target_properties(hc_target_gate_bench PROPERTIES
+                        RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+  add_test(NAME bench.target_gate_smoke COMMAND hc_target_gate_bench --benchmark_min_time=0.01)
+endif()
