@@ -5,7 +5,8 @@
 /// with their gains, which of them the operator's hand drives, the start posture
 /// by joint names, the controller's settings, and the loop's operator speed
 /// bounds and feedback gain, and the passive virtual guides between the operator's
-/// targets and the control points, and the device port's passivity controller. Format:
+/// targets and the control points, the device port's passivity controller, and
+/// the limits of targets from the network. Format:
 /// apps/hc_couple/SCENE.md; the schema it shares with hc-scenario's scenes is
 /// hc/app/scene_schema.hpp.
 ///
@@ -14,6 +15,7 @@
 /// applied: ControllerModel::create, coupleStartConfiguration; what needs the
 /// device (its rate) by checkCoupleSceneRate. Setup only.
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -21,6 +23,7 @@
 #include "hc/app/scene_schema.hpp"
 #include "hc/control/controller.hpp"
 #include "hc/control/device_port.hpp"
+#include "hc/coupling/target_gate.hpp"
 #include "hc/guides/guide_config.hpp"
 #include "hc/rt/expected.hpp"
 #include "hc/sim/dynamics.hpp"
@@ -54,6 +57,9 @@ struct CoupleScene {
   /// device_port: the passivity observer and controller at the device's joints
   /// (CouplingConfig::device_port; period and torque limits are the loop's)
   control::DevicePortConfig device_port;
+  /// targets: the limits of network targets (coupling::TargetGate), for the points
+  /// that take them; none without the section (hc/app/targets_section.hpp)
+  std::optional<coupling::TargetGateConfig> targets;
 
   /// Per control point, the line of its `stiffness` (checkCoupleSceneRate's errors).
   std::vector<int> stiffness_lines;
