@@ -262,6 +262,15 @@ TEST(HcCouple, TheDevicePortIsPassiveWithItsControllerOn) {
     std::ifstream in(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/" + scene);
     std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     EXPECT_FALSE(text.empty()) << scene;
+    // the shipped scene's own device_port section (a tank) is replaced by the case's
+    if (const auto at = text.find("\ndevice_port:"); at != std::string::npos) {
+      auto end = at + 1;
+      do {
+        end = text.find('\n', end);
+        end = end == std::string::npos ? text.size() : end + 1;
+      } while (end < text.size() && (text[end] == ' ' || text[end] == '#'));
+      text.erase(at + 1, end - at - 1);
+    }
     const std::string path = tmp((std::string(controller) + "-" + scene).c_str());
     std::ofstream(path) << text << "\ndevice_port:\n  controller: " << controller << "\n";
     return path;
@@ -305,8 +314,7 @@ TEST(HcCouple, TheDevicePortIsPassiveWithItsControllerOn) {
               std::string::npos);
   }
   // the baseline: the drill without the controller is not passive at the device
-  const CoupleResult off =
-      run(std::string(HC_SOURCE_DIR) + "/apps/hc_couple/scenes/couple-drill.yaml");
+  const CoupleResult off = run(withPort("couple-drill.yaml", "off"));
   EXPECT_EQ(off.device_port_controller, "off");
   EXPECT_LT(off.device_port_min_j, off.device_port_bound_j - 0.1);
   std::printf("couple-drill.yaml, off: device port min %.4f J\n", off.device_port_min_j);

@@ -67,3 +67,7 @@ guides:
     engage_at_s: 0.0                           # s: engaged from the start, the hand on the line
     ramp_s: 0.5                                # s
     tank: {initial_j: 0.5, max_j: 2.0}         # J
+
+# the passivity controller at the device (SCENE.md, device_port): a tank of 50 mJ
+device_port:
+  controller: tank

@@ -48,3 +48,7 @@ coupling:
   feedback_gain: 1.0            # the whole hand force back to the operator
   max_operator_speed_m_s: 2.0   # faster is a sensor fault, not a person
   max_operator_rate_rad_s: 20.0
+
+# the passivity controller at the device (SCENE.md, device_port): a tank of 50 mJ
+device_port:
+  controller: tank
