@@ -72,10 +72,10 @@ CoupleScene coupleScene(const Reader& r, const At& root, const fs::path& base_di
   if (!root.node.IsDefined() || root.node.IsNull()) {
     r.fail(root, "the coupling scene is empty (it needs at least model, control_points and hand)");
   }
-  const MapView m(r, root,
-                  {"name", "description", "model", "dynamics", "controller", "control_points",
-                   "hand", "initial", "coupling", "environment", "guides", "device_port",
-                   "targets"});
+  const MapView m(
+      r, root,
+      {"name", "description", "model", "dynamics", "controller", "control_points", "hand",
+       "initial", "coupling", "environment", "guides", "device_port", "targets"});
   CoupleScene s;
   s.source = r.source();
   if (auto a = m.get("name")) {
