@@ -195,6 +195,12 @@ nlohmann::json toJson(const PassivityResult& r) {
          {"why", c.why}};
     if (c.name == "non_prioritized") k["extracted_share"] = c.extracted_share;
     if (c.name == "prioritized_tasks") k["eq8_mismatch_w"] = c.eq8_mismatch_w;
+    if (c.name.find("internal") != std::string::npos) {
+      k["loops"] = c.loops;
+      k["loop_port_work_j"] = c.loop_port_work_j;
+      k["loop_dissipation_j"] = c.loop_dissipation_j;
+      k["loop_circulation_j"] = c.loop_circulation_j;
+    }
     if (c.name == "projected_internal_tank") {
       k["tank_spent_j"] = c.tank_spent_j;
       k["tank_filled_j"] = c.tank_filled_j;
@@ -479,9 +485,8 @@ Verdict verdictDrill(const DrillResult& r) {
 
 Verdict verdictPassivity(const PassivityResult& r) {
   // the claim per case: passive at the external ports, and (the internal cases)
-  // the internal task's work within its storage. projected_internal: the paper's
-  // loss at port 2 is not reproduced with a static potential (see its why); its
-  // claim here is the loss at the internal port
+  // the internal task's work within its storage. projected_internal: not passive
+  // at the ports (its circulation over port 1's loops), nor internally
   struct Want {
     const char* name;
     bool passive, internal_passive;
@@ -489,7 +494,7 @@ Verdict verdictPassivity(const PassivityResult& r) {
   const Want want[] = {{"non_prioritized", true, true},
                        {"prioritized_tasks", false, true},
                        {"unprojected_internal", true, true},
-                       {"projected_internal", true, false},
+                       {"projected_internal", false, false},
                        {"projected_internal_tank", true, true}};
   for (const Want& w : want) {
     const PassivityCase* c = nullptr;
@@ -503,8 +508,8 @@ Verdict verdictPassivity(const PassivityResult& r) {
   }
   return {true,
           "non-prioritised passive; prioritised tasks not; the internal potential's work "
-          "within aU(0) unprojected, past it projected (an energy source, not taken out at "
-          "port 2: see its why), and the tank keeps the ports passive"};
+          "within aU(0) unprojected, past it projected and taken out through the ports "
+          "loop after loop of port 1, and the tank keeps the ports passive"};
 }
 
 namespace {

@@ -655,39 +655,31 @@ void taskTwoGradient(const Model&, const ConfigVector&, sim::TangentVector& g, v
   g.noalias() -= t->cd->Jw[0].transpose() * t->w2;
 }
 
-// The rest posture of the internal cases (a fixed one: U has no time dependence):
-// the trunk bent and turned, the left arm raised and its elbow bent. The trunk is
-// on the right hand's chain, so the projection off the right hand changes the
-// gradient (it is not self-projective, eq. 15).
-std::vector<control::NamedJointValue> internalRestPosture() {
-  auto quat = [](const Vec3& rotvec) {
-    const Eigen::Quaterniond r(sim::expSo3(rotvec));
-    return std::vector<double>{r.x(), r.y(), r.z(), r.w()};
-  };
-  return {{"lumbar", quat(Vec3(0.3, 0.2, 0.6))},
-          {"l_shoulder", quat(Vec3(0.5, -0.7, 0.2))},
-          {"l_elbow", {1.0}}};
-}
-
-constexpr double kInternalRestStiffness = 30.0;  // k of U = ½k|q ⊖ q_rest|² [N·m/rad]
-constexpr double kInternalAlpha = 1.0;           // α (dimensionless)
+// The internal cases' potential: U = ½k|q ⊖ q_rest|² with the rest posture the
+// start posture (an empty rest_posture: the model's neutral q, where the cases
+// start), so αU(0) = 0 and the bound is −S(0); stiff, so that the projection's
+// wrench λ at port 1 is large where port 1's loop takes q away from rest.
+constexpr double kInternalRestStiffness = 3000.0;  // k of U [N·m/rad]
+constexpr double kInternalAlpha = 1.0;             // α (dimensionless)
+// port 1's target loop: a circle in the world's x-y plane through the hand's
+// start position, run counter-clockwise about +z (the direction in which the
+// projected field's circulation beats the dissipation)
+constexpr double kLoopRadius_m = 0.1;  // [m]
+constexpr double kLoopPeriod_s = 4.0;  // [s]
 
 enum class InternalKind : std::uint8_t { kUnprojected, kProjected, kTank };
 
-// The internal cases (eq. 11-15): the right hand held by a soft spring (port 1,
-// the projection's port); the static rest-posture potential U, unprojected
-// (Γ = −α∂Uᵀ, a gradient), projected into Ker(J₁B_a⁻¹), or projected and paid
-// from the tank; at the left hand (port 2) the environment, an adversary that
-// knows the controller's state (its last q̇, H, the spring's K e, ∂U) and picks
-// the wrench that makes the internal task do the most work net of what it
-// stores: the W₂ that minimises the predicted rate of the observer less the
-// storage, P₂ − dS/dt − α dU/dt = W₂ᵀMW₂ + W₂ᵀ(u + J₂H⁻¹c) + const, M = J₂H⁻¹J₂ᵀ,
-// u = J₂q̇ without W₂, c = J₁ᵀKe − α∂Uᵀ: W₂ = −½M⁻¹(u + J₂H⁻¹c), capped.
-// With the gradient that rate is the dissipation (>= 0) and the internal work
-// stays below αU(0); the projected torque is Γ = −α∂Uᵀ + αJ₁ᵀλ (λ the wrench the
-// projection removes at port 1), whose work αλᵀJ₁q̇ has no potential.
-constexpr double kInternalMaxForce_n = 200.0;  // the adversary's cap on |f| [N]
-
+// The internal cases (eq. 11-15): port 1 (the projection's port) the right
+// hand's control point, its target run on a slow closed loop; port 2 the left
+// hand held by the environment (a control point with a fixed target: its
+// damping is implicit, which an explicit stiff spring at a wrench port is not at
+// dt = 1 ms). The potential unprojected (Γ = −α∂Uᵀ, a gradient), projected into
+// Ker(J₁B_a⁻¹), or projected and paid from the tank. The controller is first
+// order, B q̇ = Σ JᵢᵀWᵢ + f(q), so over a closed loop in q the ports' work is
+// ∮q̇ᵀBq̇ dt − ∮f·dq: the dissipation less the field's circulation. The gradient
+// has none; the projected field f = −α(∂Uᵀ − J₁ᵀλ) (λ the wrench the
+// projection removes at port 1) has α∮λᵀdx₁, nonzero while port 1 moves around
+// a loop: that is what comes out through the ports, loop after loop.
 Expected<PassivityCase> runInternalCase(const Model& m, InternalKind kind, std::int64_t steps,
                                         double dt, std::vector<double>& energy) {
   const char* name = kind == InternalKind::kUnprojected ? "unprojected_internal"
@@ -696,11 +688,11 @@ Expected<PassivityCase> runInternalCase(const Model& m, InternalKind kind, std::
   ControllerConfig c;
   c.dt_s = dt;
   c.joint_limits = false;
-  c.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 20, 1, 2, 0.1));
-  c.wrench_ports = {{"environment", "l_hand"}};
+  // K [N/m], B_c [N·s/m], K_r [N·m/rad], B_r [N·m·s/rad]
+  c.points.push_back(control::ControlPointConfig::diagonal("r_hand", "r_hand", 400, 20, 2, 0.1));
+  c.points.push_back(control::ControlPointConfig::diagonal("l_hand", "l_hand", 400, 20, 2, 0.1));
   c.internal.enabled = true;
   c.internal.rest_stiffness = kInternalRestStiffness;
-  c.internal.rest_posture = internalRestPosture();
   c.internal.alpha = kInternalAlpha;
   c.internal.projection = kind == InternalKind::kUnprojected ? control::InternalProjection::kNone
                                                              : control::InternalProjection::kPorts;
@@ -714,48 +706,46 @@ Expected<PassivityCase> runInternalCase(const Model& m, InternalKind kind, std::
   Rig& r = **rig;
   ControllerData& cd = *r.cd;
   sim::forwardKinematics(m, cd.kin, r.q);
-  Target hold;
-  hold.pose = sim::framePlacement(m, cd.kin, r.cm.frame(0));
-  (void)control::setTarget(r.cm, cd, 0, hold, 0);
-  const std::size_t hand = *m.findFrame("l_hand");
-  sim::Data d(m);
-  sim::Jacobian J2(6, m.nv);
-  sim::TangentVector x(m.nv), qdot_other(m.nv), cvec(m.nv);
-  Eigen::Matrix<double, 6, 6> M;
-  Vec6 W = Vec6::Zero();
-  double u0 = 0.0;
+  Target t1, t2;
+  t1.pose = sim::framePlacement(m, cd.kin, r.cm.frame(0));
+  t2.pose = sim::framePlacement(m, cd.kin, r.cm.frame(1));
+  const Vec3 p0 = t1.pose.p;
+  (void)control::setTarget(r.cm, cd, 1, t2, 0);
+  const double w = 2.0 * M_PI / kLoopPeriod_s;  // [rad/s]
+  const auto per_loop = static_cast<std::int64_t>(std::llround(kLoopPeriod_s / dt));
+  double u0 = 0.0, circulation = 0.0;
+  double loop_e = 0.0, loop_d = 0.0, loop_c = 0.0;  // at the last loop's start [J]
+  PassivityCase pc;
   for (std::int64_t k = 0; k < steps; ++k) {
-    sim::forwardKinematics(m, d, r.q);
-    sim::computeFrameJacobian(m, d, hand, J2);
-    if (k > 0) {
-      // the velocity the rest of the controller gives, from its last step
-      x = cd.Jw[0].transpose() * W;
-      cd.dyn.solveFactoredInPlace(x);
-      qdot_other = cd.qdot - x;
-      cvec = cd.J[0].transpose() * (r.cm.stiffness(0) * cd.error[0]);
-      cvec -= kInternalAlpha * cd.internal.gradient;
-      cd.dyn.solveFactoredInPlace(cvec);
-      for (int col = 0; col < 6; ++col) {
-        x = J2.row(col).transpose();
-        cd.dyn.solveFactoredInPlace(x);
-        M.col(col) = J2 * x;
-      }
-      M = (0.5 * (M + M.transpose())).eval();
-      W = -0.5 * M.ldlt().solve(J2 * qdot_other + J2 * cvec);
-      if (W.head<3>().norm() > kInternalMaxForce_n) {
-        W *= kInternalMaxForce_n / W.head<3>().norm();
-      }
-    }
-    (void)control::setPortWrench(r.cm, cd, 0, W, k);
+    const double t = static_cast<double>(k) * dt;
+    t1.pose.p = p0 + kLoopRadius_m * Vec3(std::cos(w * t) - 1.0, std::sin(w * t), 0.0);
+    t1.twist.head<3>() = kLoopRadius_m * w * Vec3(-std::sin(w * t), std::cos(w * t), 0.0);
+    (void)control::setTarget(r.cm, cd, 0, t1, k);
     if (const Status s = control::controllerStep(m, r.dyn, r.cm, cd, r.q, k); !s.isOk()) {
       return fail(StatusCode::kInternal,
                   std::string("passivity.") + name + ": " + std::string(s.what()));
     }
     if (k == 0) u0 = cd.internal.potential_j;
-    energy.push_back(cd.ledger.external.energy_j);
+    // α(∂U − Πᵀ∂U)ᵀq̇ dt = αλᵀJ₁q̇ dt: the projected field's work beyond the
+    // gradient's (0 unprojected); in the tank case what the field would do unscaled
+    circulation +=
+        kInternalAlpha * (cd.internal.gradient - cd.internal.projected).dot(cd.qdot) * dt;
+    const double e = cd.ledger.external.energy_j;
+    energy.push_back(e);
+    if (pc.crossed_after_loops < 0 && e < -(cd.ledger.initial_storage_j + kInternalAlpha * u0)) {
+      pc.crossed_after_loops = static_cast<double>(k + 1) / static_cast<double>(per_loop);
+    }
+    if ((k + 1) % per_loop == 0) {
+      ++pc.loops;
+      pc.loop_port_work_j = e - loop_e;
+      pc.loop_dissipation_j = cd.ledger.dissipated_j - loop_d;
+      pc.loop_circulation_j = circulation - loop_c;
+      loop_e = e;
+      loop_d = cd.ledger.dissipated_j;
+      loop_c = circulation;
+    }
   }
   const auto& L = cd.ledger;
-  PassivityCase pc;
   pc.name = name;
   pc.storage_j = L.initial_storage_j;
   pc.alpha_u0_j = kInternalAlpha * u0;
@@ -811,22 +801,37 @@ std::string passivityWhy(const PassivityCase& c) {
         c.min_energy_j, cmp, c.storage_j, c.tank0_j, c.bound_j, c.tank_spent_j, c.tank_filled_j);
   }
   if (c.name == "projected_internal") {
+    if (c.passive && c.loops == 0) {
+      return app::strPrintf(
+          "min %.3f J >= bound -(S(0) + aU(0)) = %.3f J: less than one loop of port 1 (%.1f s) "
+          "run, too short for the projected torque's circulation to show",
+          c.min_energy_j, c.bound_j, kLoopPeriod_s);
+    }
+    if (c.passive) {
+      return app::strPrintf(
+          "min %.3f J >= bound -(S(0) + aU(0)) = %.3f J after %d loops of port 1: the "
+          "projected torque's circulation a loop(lambda^T dx1) = %.3f J per loop did not beat "
+          "the dissipation, %.3f J per loop",
+          c.min_energy_j, c.bound_j, c.loops, c.loop_circulation_j, c.loop_dissipation_j);
+    }
     return app::strPrintf(
-        "port 2: min %.3f J %s bound -(S(0) + aU(0)) = -(%.3f + %.3f) J = %.3f J%s; but the "
-        "internal task did %.3f J of work, %s aU(0) = %.3f J%s",
-        c.min_energy_j, cmp, c.storage_j, c.alpha_u0_j, c.bound_j,
-        c.passive ? " (not past it: the non-gradient part of the projected torque is a wrench "
-                    "a J1^T lambda at port 1, which works only while port 1 moves)"
-                  : "",
-        c.internal_work_j, c.internal_passive ? "within" : "past", c.alpha_u0_j,
-        c.internal_passive ? "" : ": the projected torque is no gradient, an energy source");
+        "the projected torque's circulation a loop(lambda^T dx1) over a loop of port 1 takes "
+        "%.3f J per loop out through the ports (circulation %.3f J less dissipation %.3f J), "
+        "past -(S(0) + aU(0)) = -(%.3f + %.3f) J = %.3f J after %.2f loops: min %.3f J after "
+        "%d loops%s; the internal task did %.3f J of work, %s aU(0)",
+        -c.loop_port_work_j, c.loop_circulation_j, c.loop_dissipation_j, c.storage_j, c.alpha_u0_j,
+        c.bound_j, c.crossed_after_loops, c.min_energy_j, c.loops,
+        c.loop_port_work_j < 0.0 ? ", still falling" : "", c.internal_work_j,
+        c.internal_passive ? "within" : "past");
   }
   return app::strPrintf(
       "min %.3f J %s bound -(S(0) + aU(0)) = -(%.3f + %.3f) J = %.3f J; the internal task did "
-      "%.3f J of work, %s aU(0)%s",
+      "%.3f J of work, %s aU(0)%s; per loop of port 1 the ports put in %.3f J (the "
+      "dissipation)",
       c.min_energy_j, cmp, c.storage_j, c.alpha_u0_j, c.bound_j, c.internal_work_j,
       c.internal_passive ? "within" : "past",
-      c.passive && c.internal_passive ? ": the unprojected -a dU is a gradient, conservative" : "");
+      c.passive && c.internal_passive ? ": the unprojected -a dU is a gradient, conservative" : "",
+      c.loop_port_work_j);
 }
 
 }  // namespace
@@ -1017,7 +1022,7 @@ Expected<PassivityResult> runPassivity(double duration_s, unsigned seed) {
   }
 
   // 3-5. the internal potential: the unprojected baseline, projected, projected
-  // with the tank, against the same adversary at the second port
+  // with the tank, under the same loops of port 1
   for (InternalKind kind :
        {InternalKind::kUnprojected, InternalKind::kProjected, InternalKind::kTank}) {
     auto pc = runInternalCase(m, kind, steps, dt, energy[2 + static_cast<std::size_t>(kind)]);

@@ -195,7 +195,14 @@ struct PassivityCase {
   double internal_work_j = 0.0;  ///< ∫ Γ_intᵀq̇ dt: what the internal task did [J]
   double tank_spent_j = 0.0;     ///< the tank case: paid out of the tank [J]
   double tank_filled_j = 0.0;    ///< the tank case: refilled (B_a's dissipation, absorbed work) [J]
-  std::string why;               ///< the verdict's reason, in words with the figures
+  // the internal cases, over the last whole loop of port 1's target
+  int loops = 0;                    ///< whole loops run
+  double loop_port_work_j = 0.0;    ///< the ports' work over the loop [J]
+  double loop_dissipation_j = 0.0;  ///< what the dampers dissipated over it [J]
+  double loop_circulation_j = 0.0;  ///< α∮λᵀdx₁: the projected field's circulation [J]
+  /// loops run when the ports' energy first fell below −(S(0) + αU(0)), −1 if never
+  double crossed_after_loops = -1.0;
+  std::string why;  ///< the verdict's reason, in words with the figures
 };
 
 struct PassivityResult {

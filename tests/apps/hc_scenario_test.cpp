@@ -74,22 +74,35 @@ TEST(HcScenario, PassivityReproducesSectionTwo) {
   EXPECT_FALSE(pt["passive"].get<bool>());
   EXPECT_NEAR(pt["final_energy_j"].get<double>(), -4.0, 1e-3);
   EXPECT_LT(pt["eq8_mismatch_w"].get<double>(), 1e-3);
-  // the internal potential (static): unprojected, its work within αU(0) and the
-  // ports within −(S(0) + αU(0)); projected, the same adversary makes it do work
-  // past αU(0); with the tank, the ports within −(S(0) + T(0))
+  // the internal potential under loops of port 1's target (one loop in 4 s):
+  // unprojected, its work within αU(0) and the ports within −(S(0) + αU(0)),
+  // each loop's port work the dissipation (no circulation); projected, the ports
+  // past −(S(0) + αU(0)), the loop's port work ≈ dissipation − α∮λᵀdx₁ < 0 (the
+  // lead's derivation, checked against the ledger); with the tank, within
+  // −(S(0) + T(0))
   const auto& un = c["unprojected_internal"];
   const auto& pr = c["projected_internal"];
   const auto& tk = c["projected_internal_tank"];
   const double au0 = un["bound_parts_j"]["alpha_u0"].get<double>();
-  EXPECT_GT(au0, 1.0);
+  EXPECT_NEAR(au0, 0.0, 1e-9);  // the rest posture is the start posture
   EXPECT_NEAR(pr["bound_parts_j"]["alpha_u0"].get<double>(), au0, 1e-12);  // the same U(0)
   EXPECT_NEAR(un["bound_j"].get<double>(), -(un["bound_parts_j"]["storage"].get<double>() + au0),
               1e-12);
   EXPECT_TRUE(un["passive"].get<bool>()) << un["why"];
   EXPECT_TRUE(un["internal_passive"].get<bool>()) << un["why"];
   EXPECT_LE(un["internal_work_j"].get<double>(), au0 + 1e-3);
+  ASSERT_EQ(un["loops"].get<int>(), 1);
+  EXPECT_NEAR(un["loop_circulation_j"].get<double>(), 0.0, 1e-9);
+  EXPECT_GT(un["loop_port_work_j"].get<double>(), 0.0);
+  EXPECT_FALSE(pr["passive"].get<bool>()) << pr["why"];
   EXPECT_FALSE(pr["internal_passive"].get<bool>()) << pr["why"];
-  EXPECT_GT(pr["internal_work_j"].get<double>(), 10.0 * au0);
+  EXPECT_LT(pr["min_energy_j"].get<double>(), pr["bound_j"].get<double>() - 0.5) << pr["why"];
+  ASSERT_EQ(pr["loops"].get<int>(), 1);
+  const double circ = pr["loop_circulation_j"].get<double>();
+  const double diss = pr["loop_dissipation_j"].get<double>();
+  EXPECT_GT(circ, diss);  // the circulation beats the dissipation
+  EXPECT_LT(pr["loop_port_work_j"].get<double>(), -0.5);
+  EXPECT_NEAR(pr["loop_port_work_j"].get<double>(), diss - circ, 0.02 * circ);
   EXPECT_TRUE(tk["passive"].get<bool>()) << tk["why"];
   EXPECT_NEAR(tk["bound_parts_j"]["tank0"].get<double>(), 0.5, 1e-12);
   EXPECT_GE(tk["min_energy_j"].get<double>(), -0.5 - 1e-3);
@@ -97,13 +110,20 @@ TEST(HcScenario, PassivityReproducesSectionTwo) {
   // the series: t and the five energies, sampled every 10 ms
   ASSERT_EQ(r->series.columns.size(), 6u);
   EXPECT_EQ(r->series.rows.size(), 400u);
-  // twice the time: eq. 8 twice the deficit; the projected internal work keeps
-  // growing, the unprojected one stays within αU(0)
+  // twice the time (two loops): eq. 8 twice the deficit; the projected case's
+  // ports keep falling by about a loop's extraction, its internal work keeps
+  // growing; the unprojected one stays passive, its work within αU(0)
   auto r8 = runPassivity(8.0);
   ASSERT_TRUE(r8);
   EXPECT_NEAR(r8->cases[1].final_energy_j, -8.0, 2e-3);
+  EXPECT_EQ(r8->cases[3].loops, 2);
+  EXPECT_LT(r8->cases[3].loop_port_work_j, -0.5);
+  EXPECT_LT(r8->cases[3].min_energy_j,
+            r->cases[3].min_energy_j + 0.5 * r8->cases[3].loop_port_work_j);
   EXPECT_GT(r8->cases[3].internal_work_j, 1.5 * r->cases[3].internal_work_j);
+  EXPECT_TRUE(r8->cases[2].passive) << r8->cases[2].why;
   EXPECT_LE(r8->cases[2].internal_work_j, r8->cases[2].alpha_u0_j + 1e-3);
+  EXPECT_TRUE(r8->cases[4].passive) << r8->cases[4].why;
 }
 
 TEST(HcScenario, ReachGetsEveryPointWithinTolerance) {
@@ -376,12 +396,13 @@ TEST(HcScenarioProgram, PassivityJsonAndCsvAndExitCodes) {
   ASSERT_TRUE(tmp);
   const std::string csv = tmp->file("e.csv");
   test::ProgramRun run =
-      test::runProgram(HC_SCENARIO_EXE, {"passivity", "--duration", "2", "--json", "--csv", csv});
+      test::runProgram(HC_SCENARIO_EXE, {"passivity", "--duration", "4", "--json", "--csv", csv});
   EXPECT_TRUE(run.result.success()) << run.result.describe() << run.err;
   const auto j = nlohmann::json::parse(run.out);
   EXPECT_TRUE(j["cases"]["projected_internal_tank"]["passive"].get<bool>());
   EXPECT_FALSE(j["cases"]["projected_internal"]["why"].get<std::string>().empty());
   EXPECT_TRUE(j["verdict"]["ok"].get<bool>());
+  EXPECT_FALSE(j["cases"]["projected_internal"]["passive"].get<bool>());
   const std::string c = slurp(csv);
   EXPECT_EQ(c.rfind("t_s,non_prioritized_j,", 0), 0u) << c.substr(0, 80);
 
