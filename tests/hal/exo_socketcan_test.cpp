@@ -1284,16 +1284,22 @@ TEST_F(ExoSocketCanKill, HcExoSigkillWithoutTheWatchLeavesTheTorqueOn) {
   const auto j = simSummary();
   ASSERT_EQ(j.value("drives", nlohmann::json::array()).size(), kDrives) << j.dump(2);
   int with_torque = 0;
+  std::array<bool, kDrives> on{};
   for (std::size_t i = 0; i < kDrives; ++i) {
     const auto& d = j["drives"][i];
     EXPECT_EQ(d["cia402"], "operation_enabled") << d.dump();
     EXPECT_EQ(d["nmt"], "operational") << d.dump();
     EXPECT_EQ(d["heartbeat_events"].get<int>(), 0) << d.dump();
     EXPECT_EQ(d["consumer_entry"].get<std::uint32_t>(), 0u) << d.dump();
-    with_torque += d["torque_nm"].get<double>() != 0.0;
+    on[i] = d["torque_nm"].get<double>() != 0.0;
+    with_torque += on[i];
   }
-  // the profile's joints are in quadrature: at most one is near 0 at any instant
-  EXPECT_GE(with_torque, 3) << j.dump(2);
+  // the profile's joint i has phase i·π/2: joints 0 and 2 are sin and −sin, 1 and
+  // 3 cos and −cos, so a pair crosses 0 together (and rounds to 0 N·m at the RPDO's
+  // resolution near it), but sin and cos never do: one pair at least is on
+  static_assert(kDrives == 4);
+  EXPECT_TRUE((on[0] && on[2]) || (on[1] && on[3])) << j.dump(2);
+  EXPECT_GE(with_torque, 2) << j.dump(2);
   std::printf("hc-exo SIGKILLed without the watch: %d of 4 drives still apply torque 1.5 s on\n",
               with_torque);
 }
