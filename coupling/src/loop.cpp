@@ -389,7 +389,45 @@ Expected<std::unique_ptr<CouplingLoop>> CouplingLoop::create(
   if (!c.guides.empty()) {
     if (auto g = l->setupGuides(); !g) return fail(g.error());
   }
+  if (c.network_targets.source != nullptr) {
+    if (auto nt = l->setupNetworkTargets(); !nt) return fail(nt.error());
+  }
   return l;
+}
+
+Expected<void> CouplingLoop::setupNetworkTargets() {
+  const NetworkTargetsConfig& n = cfg_.network_targets;
+  const auto bad = [](const std::string& m) {
+    return fail(StatusCode::kInvalidArgument, "coupling loop: network_targets: " + m);
+  };
+  if (n.max_per_cycle < 1 || n.max_per_cycle > 1024) {
+    return bad("max_per_cycle must be in [1, 1024] (got " + std::to_string(n.max_per_cycle) + ")");
+  }
+  auto g = TargetGate::create(n.gate);
+  if (!g) return fail(g.error().withContext("coupling loop: network_targets"));
+  gate_ = std::make_unique<TargetGate>(std::move(*g));
+  bool hand_listed = false;
+  for (std::size_t i = 0; i < gate_->points(); ++i) {
+    const auto cp = cm_->findPoint(gate_->name(i));
+    if (!cp) {
+      return bad(std::string("the controller has no control point '") + gate_->name(i) + "'");
+    }
+    net_cp_[i] = *cp;
+    if (*cp == hand_point_) hand_listed = true;
+  }
+  if (n.hand_from_network && !hand_listed) {
+    return bad("hand_from_network: the hand point '" + cfg_.hand_point +
+               "' is not one of the gate's points");
+  }
+  if (!n.hand_from_network && hand_listed) {
+    return bad("the hand point '" + cfg_.hand_point +
+               "' follows the exoskeleton: not a network point unless hand_from_network");
+  }
+  if (n.hand_from_network && (gm_ || cfg_.virtual_coupling.enabled)) {
+    return bad("hand_from_network: not together with guides or the virtual coupling");
+  }
+  net_hand_ = n.hand_from_network;
+  return {};
 }
 
 Expected<void> CouplingLoop::setupGuides() {
@@ -434,6 +472,7 @@ Status CouplingLoop::cycle(std::int64_t wake_ns) noexcept {
   {
     PhaseSpan span(*this, kPhaseTargets);
     operatorTargets();
+    networkTargets();
   }
   {
     PhaseSpan span(*this, kPhaseWorld);
@@ -509,6 +548,7 @@ void CouplingLoop::operatorTargets() noexcept {
     state_.last_target_ns = wake_ns_;
     anchored_ = true;
   }
+  if (net_hand_) return;                  // the hand follows the network (networkTargets)
   if (inSafeState()) {                    // the manikin holds its hand target until resumed
     if (cfg_.virtual_coupling.enabled) {  // and the coupling lets go of it
       state_.vc_wrench.setZero();
@@ -561,6 +601,36 @@ void CouplingLoop::operatorTargets() noexcept {
   state_.hand_target = t;
   state_.operator_target = t;
   state_.last_target_ns = wake_ns_;
+}
+
+void CouplingLoop::networkTargets() noexcept {
+  if (!world_ || !gate_) return;
+  const NetworkTargetsConfig& n = cfg_.network_targets;
+  const std::int64_t gnow = n.gate_now ? n.gate_now(n.gate_now_user) : realtimeNowNs();
+  const bool safe = inSafeState();  // samples are still taken and counted, not applied
+  TargetSample sample;
+  for (std::uint32_t k = 0; k < n.max_per_cycle && n.source->pollTarget(sample); ++k) {
+    const TargetCheck c = gate_->check(sample, gnow);
+    if (!c.accepted() || safe) continue;
+    const std::size_t cp = net_cp_[c.point];
+    if (const Status s = control::setTarget(*cm_, *cd_, cp, c.target, wake_ns_); !s.isOk()) {
+      ++state_.net_setter_refused;
+      continue;
+    }
+    if (cp == hand_point_) {
+      state_.hand_target = c.target;
+      state_.operator_target = c.target;
+      state_.last_target_ns = wake_ns_;
+    }
+  }
+  const TargetPoll p = gate_->poll(gnow);
+  state_.net_silent_mask = (state_.net_silent_mask | p.went_silent) & ~p.came_back;
+  for (std::size_t i = 0; i < gate_->points(); ++i) {
+    if ((p.release >> i) & 1U) {
+      control::clearTarget(*cd_, net_cp_[i]);
+      ++state_.net_released;
+    }
+  }
 }
 
 void CouplingLoop::virtualCoupling(const control::Target& t) noexcept {
@@ -878,6 +948,12 @@ void CouplingLoop::publishStatus() noexcept {
   s.worst_penetration_m = state_.worst_penetration_m;
   s.fault = state_.fault;
   s.device_reason = device_.safeReason();
+  if (gate_) {
+    s.net_verdicts = gate_->total().by_verdict;
+    s.net_timeouts = gate_->total().timeouts;
+  }
+  s.net_setter_refused = state_.net_setter_refused;
+  s.net_silent_mask = state_.net_silent_mask;
   status_.publish();
 }
 

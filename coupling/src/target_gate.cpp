@@ -5,6 +5,10 @@
 #include <cstring>
 #include <sstream>
 
+#include <time.h>
+
+#include "hc/coupling/network_targets.hpp"
+
 namespace hc::coupling {
 
 const char* targetVerdictName(TargetVerdict v) noexcept {
@@ -279,6 +283,12 @@ void TargetGate::snapshot(TargetGateSnapshot& out) const noexcept {
     out.last_accept_ns[i] = used ? state_[i].accept_ns : 0;
     out.last_stamp_ns[i] = used ? state_[i].stamp_ns : 0;
   }
+}
+
+std::int64_t realtimeNowNs() noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 }  // namespace hc::coupling

@@ -119,6 +119,8 @@
 
 #include "hc/control/controller.hpp"
 #include "hc/control/device_port.hpp"
+#include "hc/coupling/network_targets.hpp"
+#include "hc/coupling/target_gate.hpp"
 #include "hc/guides/guides.hpp"
 #include "hc/hal/haptic_device.hpp"
 #include "hc/rt/deadline_monitor.hpp"
@@ -315,6 +317,9 @@ struct CouplingConfig {
   /// torque_limit_nm from the device (HapticDevice::torqueLimitNm) where it
   /// says, else as given here. Default: the observer only (kOff).
   control::DevicePortConfig device_port;
+  /// Control-point targets from the network (network_targets.hpp): polled and
+  /// checked by a TargetGate in the targets phase. Off without a source.
+  NetworkTargetsConfig network_targets;
 };
 
 /// One cycle as the fault log keeps it.
@@ -367,6 +372,13 @@ struct LoopStatus {
   double worst_penetration_m = 0.0;  ///< the deepest since create() [m]
   LoopFault fault = LoopFault::kNone;
   hal::SafeReason device_reason = hal::SafeReason::kNone;
+  /// network targets (CouplingConfig::network_targets): the gate's verdicts
+  /// summed over points (index: TargetVerdict), its silences, the controller's
+  /// refusals of accepted ones, and the points silent now (bit = gate point)
+  std::array<std::uint64_t, kTargetVerdictCount> net_verdicts{};
+  std::uint64_t net_timeouts = 0;
+  std::uint64_t net_setter_refused = 0;
+  std::uint32_t net_silent_mask = 0;
 };
 
 /// What the loop latched and measured; all mutable state lives here.
@@ -460,6 +472,11 @@ struct CouplingState {
   double worst_penetration_m = 0.0;
   std::int64_t contact_phase_ns = 0;  ///< the last step's contact phase (monotonic clock) [ns]
   std::int64_t last_target_ns = 0;    ///< time of the last accepted hand target
+  /// network targets: accepted targets the controller refused (setTarget), the
+  /// points the gate reports silent (bit = gate point), releases done
+  std::uint64_t net_setter_refused = 0;
+  std::uint32_t net_silent_mask = 0;
+  std::uint64_t net_released = 0;
   // the last kFaultLogCycles cycles (a ring), frozen at the first fault
   std::array<CycleRecord, kFaultLogCycles> ring{};
   std::size_t ring_next = 0;
@@ -566,6 +583,7 @@ class CouplingLoop {
   bool hasManikin() const noexcept { return world_; }
   /// The manikin's configuration (tests may corrupt it to inject a fault).
   sim::ConfigVector& manikinConfiguration() noexcept { return q_; }
+  const sim::ConfigVector& manikinConfiguration() const noexcept { return q_; }
   /// Every control point's held start target, the operator's target of each
   /// point the exoskeleton does not drive (the guides' input; without guides the
   /// controller holds them itself). Tests may corrupt one to inject a fault.
@@ -575,6 +593,10 @@ class CouplingLoop {
   double periodS() const noexcept { return period_s_; }
   /// The device port (observer and passivity controller; CouplingConfig::device_port).
   const control::DevicePort& devicePort() const noexcept { return *port_; }
+  /// The network targets' gate (null without CouplingConfig::network_targets.source).
+  const TargetGate* targetGate() const noexcept { return gate_.get(); }
+  /// The controller point of gate point i (network targets).
+  std::size_t networkPoint(std::size_t i) const noexcept { return net_cp_[i]; }
 
  private:
   CouplingLoop(const sim::Model* manikin, const sim::DynamicsModel* dyn,
@@ -588,6 +610,8 @@ class CouplingLoop {
   void readDevice() noexcept;
   void operatorTargets() noexcept;
   void guidedTargets(const control::Target& hand) noexcept;
+  void networkTargets() noexcept;
+  Expected<void> setupNetworkTargets();
   void virtualCoupling(const control::Target& operator_target) noexcept;
   void worldStep() noexcept;
   void hapticPort() noexcept;
@@ -654,6 +678,10 @@ class CouplingLoop {
   std::size_t vc_port_ = 0;                    ///< the virtual coupling's wrench port
   bool fed_ = false;                           ///< this cycle's haptic port fed the wrench back
   double observer_delta_j_ = 0.0;  ///< this cycle's increment of the passivity observer [J]
+  // network targets (null gate without a source)
+  std::unique_ptr<TargetGate> gate_;
+  std::array<std::size_t, kMaxControlPoints> net_cp_{};  ///< gate point → controller point
+  bool net_hand_ = false;                                ///< the hand follows the network
 };
 
 }  // namespace hc::coupling
