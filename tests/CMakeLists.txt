@@ -117,6 +117,11 @@ if(TARGET hc::dds)
   hc_add_test(hc_dds_tests SOURCES dds/wire_test.cpp dds/bridge_test.cpp dds/threads_test.cpp
               dds/tsan_suppressions.cpp
               DEPS hc::dds hc_dds_types)
+  # the coupling loop over the bridge (issue 14): targets in, state out, a plain-C peer
+  if(TARGET hc::coupling_dds)
+    hc_add_test(hc_dds_couple_tests SOURCES dds/couple_test.cpp
+                DEPS hc::coupling_dds hc_dds_types)
+  endif()
 endif()
 
 if(HC_BUILD_APPS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/apps/CMakeLists.txt)
