@@ -262,7 +262,13 @@ struct DdsRig {
                                loop->controllerModel().frame(loop->networkPoint(0)))
         .p;
   }
+  /// Publishes the last cycle's state again until the bridge's ring takes it (a
+  /// burst of cycles can fill it: a publish is then dropped, counted).
+  void flush() {
+    EXPECT_TRUE(waitFor([&] { return pub->publish(*loop); }));
+  }
   Telem telemetry() {  // the latest telemetry received over DDS, after the last cycle
+    flush();
     Telem tm;
     const std::uint64_t want = loop->state().cycles;
     EXPECT_TRUE(waitFor([&] {
@@ -316,6 +322,7 @@ TEST(DdsCouple, Ros2TargetsMoveTheManikinsHandAndItsJointStatesArrive) {
   EXPECT_TRUE(rig.loop->controller().has_target[rig.loop->networkPoint(0)]);
 
   // the manikin's JointState, as a ROS 2 node reads it: names and the loop's positions
+  rig.flush();
   ASSERT_TRUE(waitFor([&] {
     sensor_msgs_msg_dds__JointState_ js{};
     void* samples[1] = {nullptr};
