@@ -13,6 +13,11 @@ target_include_directories(hc_couple_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hc_couple_lib PUBLIC hc_app_common hc_app_device hc_app_scene hc::coupling
                                            hc::control hc::hal hc::sim hc_app_loop
                                            nlohmann_json::nlohmann_json PRIVATE hc_warnings)
+# DDS (--dds, --targets dds|both): only when the bridge is built (Cyclone DDS found);
+# hc_coupling_dds brings the HC_HAVE_DDS definition
+if(TARGET hc::coupling_dds)
+  target_link_libraries(hc_couple_lib PUBLIC hc::coupling_dds)
+endif()
 add_executable(hc-couple main.cpp)
 target_link_libraries(hc-couple PRIVATE hc_couple_lib hc_warnings)
 install(TARGETS hc-couple RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <numbers>
 #include <thread>
@@ -18,6 +19,10 @@
 #include "hc/control/controller.hpp"
 #include "hc/coupling/loop.hpp"
 #include "hc/coupling/recording.hpp"
+#ifdef HC_HAVE_DDS
+#include "hc/coupling/dds_link.hpp"
+#include "hc/dds/bridge.hpp"
+#endif
 #include "hc/guides/guides.hpp"
 #include "hc/hal/can_exo.hpp"
 #include "hc/hal/exo_driver.hpp"
@@ -248,10 +253,67 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   lc.clock = clock;
   lc.guides = scene->guides;
   lc.device_port = scene->device_port;
+  // DDS: the bridge (its own non-RT thread) before the loop, its targets as the
+  // loop's network source, its state published after each cycle
+  const bool net_targets = o.targets != CoupleOptions::Targets::kExo;
+  if (net_targets && !scene->targets) {
+    return fail(StatusCode::kInvalidArgument,
+                "--targets dds|both needs the scene's targets: section (the points "
+                "that follow DDS targets and their limits; apps/hc_couple/SCENE.md): " +
+                    scene_source + " has none");
+  }
+#ifdef HC_HAVE_DDS
+  std::unique_ptr<dds::Bridge> bridge;
+  std::unique_ptr<coupling::BridgeTargetSource> dds_source;
+  if (o.dds || net_targets) {
+    if (net_targets) {
+      lc.network_targets.gate = *scene->targets;
+      std::vector<coupling::TargetPointLimits>& pts = lc.network_targets.gate.points;
+      if (o.targets == CoupleOptions::Targets::kBoth) {  // the hand stays with the exo
+        std::erase_if(pts, [&](const auto& p) { return p.name == scene->hand_point; });
+        if (pts.empty()) {
+          return fail(StatusCode::kInvalidArgument,
+                      "--targets both: the scene's targets: section lists only the "
+                      "hand point '" +
+                          scene->hand_point + "', which the exoskeleton drives");
+        }
+      } else {
+        for (const auto& p : pts) {
+          if (p.name == scene->hand_point) lc.network_targets.hand_from_network = true;
+        }
+      }
+    }
+    dds::BridgeConfig bc;
+    bc.domain_id = o.dds_domain;
+    bc.ns = o.dds_namespace;
+    coupling::fillBridgeConfig(bc, m, *dev, net_targets ? &lc.network_targets.gate : nullptr);
+    auto b = dds::Bridge::create(bc);
+    if (!b) return fail(b.error().withContext("hc-couple --dds"));
+    bridge = std::move(*b);
+    if (net_targets) {
+      dds_source = std::make_unique<coupling::BridgeTargetSource>(*bridge);
+      lc.network_targets.source = dds_source.get();
+    }
+  }
+#else
+  if (o.dds || net_targets) {
+    return fail(StatusCode::kUnavailable,
+                "--dds / --targets dds|both: this build has no DDS (Cyclone DDS was "
+                "not found at configure time)");
+  }
+#endif
   auto loop = coupling::CouplingLoop::create(m, *dyn, scene->controller, *q, *exo_model, *dev, lc);
   if (!loop) return fail(loop.error().withContext("hc-couple"));
   coupling::CouplingLoop& cl = **loop;
   const std::size_t joints = dev->jointCount();
+#ifdef HC_HAVE_DDS
+  std::unique_ptr<coupling::DdsStatePublisher> dds_pub;
+  if (bridge) {
+    auto p = coupling::DdsStatePublisher::create(*bridge, m, *dev);
+    if (!p) return fail(p.error().withContext("hc-couple --dds"));
+    dds_pub = std::move(*p);
+  }
+#endif
 
   // the real-time set-up of this thread (best effort unless asked)
   RtConfig rc;
@@ -289,16 +351,28 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
     std::unique_ptr<LatencyHistogram> guide_force = std::make_unique<LatencyHistogram>();
     double guide_w_max = 0.0;
     std::uint64_t guide_engaged = 0;
+    /// the DDS state publisher (RT-safe publish), if --dds
+    void (*publish)(const coupling::CouplingLoop& l, void* user) noexcept = nullptr;
+    void* publish_user = nullptr;
   } mx;
   mx.o = &o;
   mx.dev = dev;
   mx.joints = joints;
+#ifdef HC_HAVE_DDS
+  if (dds_pub) {
+    mx.publish = [](const coupling::CouplingLoop& l, void* u) noexcept {
+      (void)static_cast<coupling::DdsStatePublisher*>(u)->publish(l);
+    };
+    mx.publish_user = dds_pub.get();
+  }
+#endif
   if (!o.csv_path.empty()) mx.trace.reserve(static_cast<std::size_t>(o.duration_s * 100.0) + 2);
   mx.t_start = clock.now();
   mx.trace_every = static_cast<std::uint64_t>(std::max(1.0, o.rate_hz / 100.0));
   auto after = [](const CycleInfo& c, const coupling::CouplingLoop& l, void* u) noexcept {
     auto& x = *static_cast<Metrics*>(u);
     const coupling::CouplingState& s = l.state();
+    if (x.publish) x.publish(l, x.publish_user);
     if (l.inSafeState()) ++x.safe_cycles;
     x.tracking->record(static_cast<std::int64_t>(s.tracking_error_m * 1e6));  // µm
     // what the operator is given: the hand spring's force, or with a guide on
@@ -461,6 +535,25 @@ Expected<CoupleResult> runCouple(const CoupleOptions& opts) {
   }
   res.monitor_safe_requests = cl.state().monitor_requests;
   res.refused_targets = cl.state().refused_targets;
+  if (const coupling::TargetGate* g = cl.targetGate(); g != nullptr) {
+    res.net_targets = true;
+    for (std::size_t v = 0; v < coupling::kTargetVerdictCount; ++v) {
+      res.net_verdicts.emplace_back(
+          coupling::targetVerdictName(static_cast<coupling::TargetVerdict>(v)),
+          g->total().by_verdict[v]);
+    }
+    res.net_timeouts = g->total().timeouts;
+    res.net_setter_refused = cl.state().net_setter_refused;
+  }
+#ifdef HC_HAVE_DDS
+  if (bridge) {
+    const dds::BridgeStats bs = bridge->stats();
+    res.dds = true;
+    res.dds_published = bs.state_published;
+    res.dds_dropped = bs.state_dropped;
+    res.dds_targets_received = bs.targets_received;
+  }
+#endif
   res.safe_cycles = mx.safe_cycles;
   res.budget_us = static_cast<double>(cl.monitorModel().cycleBudgetNs()) * 1e-3;
   {
@@ -664,6 +757,19 @@ nlohmann::json toJson(const CoupleOptions& o, const CoupleResult& r) {
       {"loop_safe_reason", r.loop_safe_reason},
       {"safe_cycles", r.safe_cycles},
       {"refused_targets", r.refused_targets},
+      {"network_targets",
+       [&r] {
+         nlohmann::json j = nlohmann::json::object();
+         if (!r.net_targets) return j;
+         for (const auto& [name, n] : r.net_verdicts) j[name] = n;
+         j["timeouts"] = r.net_timeouts;
+         j["controller_refused"] = r.net_setter_refused;
+         return j;
+       }()},
+      {"dds",
+       {{"published", r.dds_published},
+        {"dropped", r.dds_dropped},
+        {"targets_received", r.dds_targets_received}}},
       {"fault_log", app::faultLogJson(r.fault_log, r.joints, true)},
       {"device", r.device},
       {"scene", r.scene},
@@ -758,6 +864,21 @@ std::string report(const CoupleOptions& /*o*/, const CoupleResult& r) {
       "exoskeleton: %s, missed PDOs %llu\n",
       r.loop_safe ? ("SAFE STATE: " + r.loop_safe_reason).c_str() : "enabled throughout",
       static_cast<unsigned long long>(r.missed_pdos));
+  if (r.dds) {
+    s += app::strPrintf("dds: state published %llu, dropped %llu; targets received %llu\n",
+                        static_cast<unsigned long long>(r.dds_published),
+                        static_cast<unsigned long long>(r.dds_dropped),
+                        static_cast<unsigned long long>(r.dds_targets_received));
+  }
+  if (r.net_targets) {
+    s += "network targets:";
+    for (const auto& [name, n] : r.net_verdicts) {
+      s += app::strPrintf(" %s %llu", name.c_str(), static_cast<unsigned long long>(n));
+    }
+    s += app::strPrintf(", timeouts %llu, refused by the controller %llu\n",
+                        static_cast<unsigned long long>(r.net_timeouts),
+                        static_cast<unsigned long long>(r.net_setter_refused));
+  }
   if (r.replayed) {
     s += app::strPrintf("replay: %s: %zu of %zu records, %llu divergences\n",
                         r.replay_exact ? "bit for bit" : "DIVERGED", r.replay_consumed,
@@ -814,6 +935,17 @@ std::string usageText() {
          "                        5 s otherwise)\n"
          "  --json FILE           the figures as JSON\n"
          "  --csv FILE            a trace every 10 ms: target, manikin hand, exo joints, force\n"
+         "  --dds                 publish state and telemetry over DDS (ROS 2 types and topics:\n"
+         "                        rt/<ns>/manikin/joint_states, exo/joint_states,\n"
+         "                        feedback/wrench, telemetry; targets in on\n"
+         "                        rt/<ns>/targets/<point>); a build without Cyclone DDS refuses\n"
+         "  --dds-domain N        DDS domain 0..232 (default: ROS_DOMAIN_ID if set, else 0)\n"
+         "  --dds-namespace NS    topic namespace (default hc)\n"
+         "  --targets exo|dds|both  who drives the scene's targets: points (default exo): dds:\n"
+         "                        DDS PoseStamped (the hand too if listed), both: the hand\n"
+         "                        from the exo, the other listed points from DDS; needs the\n"
+         "                        scene's targets: section; implies --dds. Stamps: CLOCK_REALTIME\n"
+         "                        (ROS time), checked against this host's CLOCK_REALTIME\n"
          "SIGINT/SIGTERM stop the loop cleanly: the drives are commanded to quick stop and\n"
          "disable voltage before the program reports and exits.\n"
          "exit status: 0 goal met, 1 not met or failed, 2 bad command line\n";
@@ -836,6 +968,7 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
     }
     return x;
   };
+  bool domain_given = false;
   while (!rd.done()) {
     const app::Arg a = rd.next();
     if (!a.isOption()) return fail(app::usageError("unexpected argument '" + a.text + "'"));
@@ -844,9 +977,11 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
       return o;
     }
     if (a.name == "--gravity" || a.name == "--enforce-rt" || a.name == "--virtual-time" ||
-        a.name == "--quiet") {
+        a.name == "--quiet" || a.name == "--dds") {
       if (auto f = rd.flag(a); !f) return fail(f.error());
-      if (a.name == "--gravity") {
+      if (a.name == "--dds") {
+        o.dds = true;
+      } else if (a.name == "--gravity") {
         o.gravity = true;
       } else if (a.name == "--quiet") {
         o.quiet = true;
@@ -904,6 +1039,27 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
       o.json_path = *v;
     } else if (a.name == "--csv") {
       o.csv_path = *v;
+    } else if (a.name == "--dds-domain") {
+      x = real(a.name, *v, 0, 232);
+      if (x) {
+        if (*x != std::floor(*x)) return fail(app::usageError("--dds-domain: not an integer"));
+        o.dds_domain = static_cast<std::uint32_t>(*x);
+        domain_given = true;
+        o.dds = true;
+      }
+    } else if (a.name == "--dds-namespace") {
+      o.dds_namespace = *v;
+      o.dds = true;
+    } else if (a.name == "--targets") {
+      if (*v == "exo") {
+        o.targets = CoupleOptions::Targets::kExo;
+      } else if (*v == "dds") {
+        o.targets = CoupleOptions::Targets::kDds;
+      } else if (*v == "both") {
+        o.targets = CoupleOptions::Targets::kBoth;
+      } else {
+        return fail(app::usageError("--targets: '" + *v + "' is not one of exo, dds, both"));
+      }
     } else {
       return fail(app::usageError("unknown option '" + a.name + "'"));
     }
@@ -914,6 +1070,24 @@ Expected<CoupleOptions> parseCommandLine(const std::vector<std::string>& args, b
     return fail(app::usageError(
         "--replay takes the device, the scene and the options from the recording: it cannot "
         "be combined with --record, --device or --scene"));
+  }
+  if (o.targets != CoupleOptions::Targets::kExo) o.dds = true;
+  if (!domain_given) {  // ROS 2's convention
+    if (const char* env = std::getenv("ROS_DOMAIN_ID"); env != nullptr && *env != '\0') {
+      char* end = nullptr;
+      const long d = std::strtol(env, &end, 10);
+      if (*end != '\0' || d < 0 || d > 232) {
+        return fail(
+            app::usageError(std::string("ROS_DOMAIN_ID: '") + env + "' is not a domain id 0..232"));
+      }
+      o.dds_domain = static_cast<std::uint32_t>(d);
+    }
+  }
+  if (o.targets != CoupleOptions::Targets::kExo &&
+      (!o.record_path.empty() || !o.replay_path.empty())) {
+    return fail(app::usageError(
+        "--targets dds|both: the DDS targets are not part of a recording: not with --record or "
+        "--replay"));
   }
   if (!o.candump_path.empty() && o.record_path.empty() && o.replay_path.empty()) {
     return fail(

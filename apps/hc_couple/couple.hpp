@@ -22,6 +22,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -59,6 +60,14 @@ struct CoupleOptions {
   RtPolicy policy = RtPolicy::kBestEffort;
   bool quiet = false;                       ///< no status line on stderr
   const std::atomic<bool>* stop = nullptr;  ///< set by a signal handler: stop cleanly
+  /// DDS (hc::dds, when built with Cyclone DDS): publish state and telemetry
+  bool dds = false;
+  std::uint32_t dds_domain = 0;      ///< --dds-domain; default ROS_DOMAIN_ID if set, else 0
+  std::string dds_namespace = "hc";  ///< --dds-namespace: topics rt/<ns>/...
+  /// --targets: who drives the scene's `targets:` points: the exoskeleton only
+  /// (exo), DDS (dds: the hand too if listed), or both (the hand from the exo, the
+  /// other listed points from DDS)
+  enum class Targets : std::uint8_t { kExo, kDds, kBoth } targets = Targets::kExo;
 };
 
 struct Percentiles {
@@ -92,8 +101,16 @@ struct CoupleResult {
   std::uint64_t monitor_safe_requests = 0;
   bool loop_safe = false;  ///< the coupling loop's safe state (any cause)
   std::string loop_safe_reason;
-  std::uint64_t safe_cycles = 0;                 ///< cycles that sent the safe command
-  std::uint64_t refused_targets = 0;             ///< operator targets refused (too fast, invalid)
+  std::uint64_t safe_cycles = 0;      ///< cycles that sent the safe command
+  std::uint64_t refused_targets = 0;  ///< operator targets refused (too fast, invalid)
+  /// --targets dds|both: the network targets' gate (TargetVerdict order), its
+  /// silences, the controller's refusals of accepted targets; --dds: what the
+  /// bridge published and dropped
+  bool net_targets = false;
+  std::vector<std::pair<std::string, std::uint64_t>> net_verdicts;
+  std::uint64_t net_timeouts = 0, net_setter_refused = 0;
+  bool dds = false;
+  std::uint64_t dds_published = 0, dds_dropped = 0, dds_targets_received = 0;
   bool stopped_by_request = false;               ///< a signal stopped the run
   std::vector<coupling::CycleRecord> fault_log;  ///< the cycles up to the first fault
   std::size_t joints = 0;                        ///< the device's joints
