@@ -12,6 +12,11 @@ if(TARGET hc::sim)
   endif()
 endif()
 
+# hc-dds: the DDS topics at a terminal (only with Cyclone DDS)
+if(TARGET hc::dds)
+  add_subdirectory(hc_dds)
+endif()
+
 # hal/ programs (hc-busload, hc-exo-sim, hc-exo), each in its own directory
 foreach(app hc_busload hc_exo_sim hc_exo)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${app}/CMakeLists.txt)
