@@ -79,3 +79,12 @@ if(TARGET hc::coupling)
                         RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
   add_test(NAME bench.target_gate_smoke COMMAND hc_target_gate_bench --benchmark_min_time=0.01)
 endif()
+
+# the real coupling cycle with the DDS bridge publishing and polling vs without (issue 14)
+if(TARGET hc::coupling_dds)
+  add_executable(hc_dds_couple_bench dds_couple_bench.cpp)
+  target_link_libraries(hc_dds_couple_bench PRIVATE hc::coupling_dds benchmark::benchmark
+                                                    hc_warnings)
+  set_target_properties(hc_dds_couple_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                                                       ${PROJECT_BINARY_DIR}/bench)
+endif()
