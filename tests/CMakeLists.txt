@@ -122,6 +122,13 @@ if(TARGET hc::dds)
     hc_add_test(hc_dds_couple_tests SOURCES dds/couple_test.cpp
                 DEPS hc::coupling_dds hc_dds_types)
   endif()
+  # hc-dds against hc-couple: two processes over loopback DDS (a tag and domain per run)
+  if(TARGET hc-couple AND TARGET hc-dds)
+    add_test(NAME dds.hc_dds_vs_hc_couple
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds/hc_dds_cli.sh $<TARGET_FILE:hc-couple>
+                     $<TARGET_FILE:hc-dds> ${PROJECT_SOURCE_DIR}/apps/hc_couple/scenes)
+    set_tests_properties(dds.hc_dds_vs_hc_couple PROPERTIES TIMEOUT 60 PASS_REGULAR_EXPRESSION "PASS")
+  endif()
 endif()
 
 if(HC_BUILD_APPS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/apps/CMakeLists.txt)
