@@ -11,6 +11,10 @@
 ///            operator's targets and the control points (below); with the
 ///            virtual coupling (VirtualCouplingConfig), its wrench on the
 ///            manikin's hand port in place of the hand's target
+///            with network targets (CouplingConfig::network_targets,
+///            network_targets.hpp), then the network's samples checked by a
+///            TargetGate and set on their points (the hand's too, in place of the
+///            exoskeleton's, if hand_from_network), and the gate's liveness
 ///   world    the manikin's controller step (eq. 10, joint limits, contacts)
 ///   contact  the part of the world step that is its contact phase (collision
 ///            detection of the manikin's skin against the scene's environment and
