@@ -127,7 +127,11 @@ if(TARGET hc::dds)
     add_test(NAME dds.hc_dds_vs_hc_couple
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dds/hc_dds_cli.sh $<TARGET_FILE:hc-couple>
                      $<TARGET_FILE:hc-dds> ${PROJECT_SOURCE_DIR}/apps/hc_couple/scenes)
-    set_tests_properties(dds.hc_dds_vs_hc_couple PROPERTIES TIMEOUT 60 PASS_REGULAR_EXPRESSION "PASS")
+    # label realtime: hc-couple runs on the real clock; the sanitizer builds (3-10x
+    # slower, beside other tests) miss its hard limit, so toolchain/check.sh leaves it
+    # to the release build's run
+    set_tests_properties(dds.hc_dds_vs_hc_couple PROPERTIES TIMEOUT 60 PASS_REGULAR_EXPRESSION "PASS"
+                         LABELS realtime)
   endif()
 endif()
 

@@ -12,7 +12,11 @@ preset() {
   echo "== $1: configure, build, test"
   cmake --preset "$1" >/dev/null
   cmake --build --preset "$1"
-  ctest --preset "$1" -LE "socketcan|vm" # vcan0 and the VM: run-tests.sh runs them
+  # vcan0 and the VM: run-tests.sh runs them; realtime: a program on the real clock
+  # whose hard limit a sanitizer build misses (the release build runs it)
+  local exclude="socketcan|vm"
+  if [ "$1" != aarch64 ]; then exclude="socketcan|vm|realtime"; fi
+  ctest --preset "$1" -LE "$exclude"
 }
 
 format() {
