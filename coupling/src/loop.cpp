@@ -552,7 +552,9 @@ void CouplingLoop::operatorTargets() noexcept {
   if (inSafeState()) {                    // the manikin holds its hand target until resumed
     if (cfg_.virtual_coupling.enabled) {  // and the coupling lets go of it
       state_.vc_wrench.setZero();
-      (void)control::setPortWrench(*cm_, *cd_, vc_port_, state_.vc_wrench, wake_ns_);
+      if (!control::setPortWrench(*cm_, *cd_, vc_port_, state_.vc_wrench, wake_ns_).isOk()) {
+        fault(LoopFault::kTargetRefused, cd_->faults.bits());  // already safe: latched, said
+      }
     }
     return;
   }

@@ -18,26 +18,12 @@
 #include "hc/dds/bridge.hpp"
 #include "sensor_msgs/msg/JointState.h"
 
+#include "dds_test_env.hpp"
+
 namespace {
 
-std::uint32_t loopbackDomain() {
-  static const std::uint32_t domain = [] {
-    const std::string xml =
-        "<CycloneDDS xmlns=\"https://cdds.io/config\"><Domain Id=\"any\">"
-        "<General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-        "<AllowMulticast>false</AllowMulticast></General>"
-        "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
-        "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>"
-        "<Peers><Peer Address=\"127.0.0.1\"/></Peers>"
-        "<Tag>hc_dds_bench_" +
-        std::to_string(getpid()) +
-        "</Tag></Discovery>"
-        "</Domain></CycloneDDS>";
-    setenv("CYCLONEDDS_URI", xml.c_str(), 1);
-    return static_cast<std::uint32_t>(1 + getpid() % 200);
-  }();
-  return domain;
-}
+// loopback only, a tag and a domain per process (tests/dds/dds_test_env.hpp)
+using hc::dds::test::loopbackDomain;
 
 hc::dds::BridgeConfig benchConfig(const char* ns) {
   hc::dds::BridgeConfig cfg;

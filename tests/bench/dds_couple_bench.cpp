@@ -20,28 +20,14 @@
 #include "hc/hal/simulated_exo.hpp"
 #include "hc/sim/models.hpp"
 
+#include "dds_test_env.hpp"
+
 namespace {
 
 using namespace hc;
 
-std::uint32_t loopbackDomain() {
-  static const std::uint32_t domain = [] {
-    const std::string xml =
-        "<CycloneDDS xmlns=\"https://cdds.io/config\"><Domain Id=\"any\">"
-        "<General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-        "<AllowMulticast>false</AllowMulticast></General>"
-        "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
-        "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>"
-        "<Peers><Peer Address=\"127.0.0.1\"/></Peers>"
-        "<Tag>hc_dds_couple_bench_" +
-        std::to_string(getpid()) +
-        "</Tag></Discovery>"
-        "</Domain></CycloneDDS>";
-    setenv("CYCLONEDDS_URI", xml.c_str(), 1);
-    return static_cast<std::uint32_t>(1 + getpid() % 200);
-  }();
-  return domain;
-}
+// loopback only, a tag and a domain per process (tests/dds/dds_test_env.hpp)
+using hc::dds::test::loopbackDomain;
 
 hal::DeviceConfig simExo4() {  // apps/devices/sim-exo4.yaml, written out
   hal::DeviceConfig d;
